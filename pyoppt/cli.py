@@ -1,4 +1,4 @@
-"""The ``pyoppt`` command: run, check, plugins, schema, and subcommands that plugins add.
+"""The ``pyoppt`` command: run, check, plugins, schema, playback, and plugins' subcommands.
 
 Exit status: 0 success, 1 a run that failed inside a plugin, 2 a bad problem file or command
 line. User mistakes never show a traceback.
@@ -252,6 +252,46 @@ def cmd_schema(args) -> int:
     return 0
 
 
+# playback -------------------------------------------------------------------------------------
+def _size(text: str) -> tuple[int, int]:
+    """argparse type: WIDTHxHEIGHT in pixels, e.g. 480x360."""
+    m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text)
+    if not m or min(int(m.group(1)), int(m.group(2))) < 16:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT in pixels (each >= 16), "
+                                         f"e.g. 480x360, got {text!r}")
+    return int(m.group(1)), int(m.group(2))
+
+
+def cmd_playback(args) -> int:
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from .playback import PlaybackError, open_playback
+
+    try:
+        pb = open_playback(args.run_dir, args.episode, size=args.size, top=args.top,
+                           registry=_manager().registry)
+    except PlaybackError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    console = _console()
+    progress = Progress(TextColumn(f"episode {pb.episode}: frames"), BarColumn(),
+                        MofNCompleteColumn(), TimeElapsedColumn(), console=console,
+                        disable=args.quiet)
+    with progress:
+        task = progress.add_task("frames", total=len(pb))
+
+        def on_frame(done: int, n: int) -> None:
+            progress.update(task, completed=done)
+        if args.gif:
+            written = [pb.write_gif(args.gif, frame_ms=args.frame_ms, on_frame=on_frame)]
+        else:
+            written = pb.write_pngs(args.png_dir, on_frame=on_frame)
+    where = args.gif if args.gif else f"{args.png_dir} ({len(written)} PNG files)"
+    if not args.quiet:
+        console.print(f"wrote {where}")
+    return 0
+
+
 # main -----------------------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="pyoppt", description="Online POMDP planning: run, check and list "
@@ -300,6 +340,23 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("schema", help="print the JSON schema of problem files")
     p.set_defaults(func=cmd_schema)
+
+    p = sub.add_parser("playback", help="replay a recorded episode as pictures, from the "
+                                        "records alone (needs output.save_particles = true)")
+    p.add_argument("run_dir", metavar="RUN_DIR", help="a run folder (pyoppt run ... --out DIR)")
+    p.add_argument("--episode", type=_count, metavar="E",
+                   help="the episode to replay (default: the first recorded)")
+    to = p.add_mutually_exclusive_group(required=True)
+    to.add_argument("--gif", metavar="FILE", help="write one animated GIF")
+    to.add_argument("--png-dir", metavar="DIR", help="write one PNG per step into DIR")
+    p.add_argument("--size", type=_size, default=(480, 360), metavar="WxH",
+                   help="scene picture in pixels (default 480x360); the belief panel is as tall")
+    p.add_argument("--top", type=_positive, default=5, metavar="N",
+                   help="root actions of the planner to list per step (default 5)")
+    p.add_argument("--frame-ms", type=_positive, default=800, metavar="MS",
+                   help="GIF: milliseconds per frame (default 800)")
+    p.add_argument("--quiet", action="store_true", help="no progress display")
+    p.set_defaults(func=cmd_playback)
 
     _manager().hook.pyoppt_register_commands(subparsers=sub)
     return parser

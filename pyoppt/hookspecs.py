@@ -80,3 +80,26 @@ def pyoppt_episode_end(run: Any, episode: int, record: dict) -> dict | None:
 @hookspec
 def pyoppt_run_end(run: Any, summary: dict) -> None:
     """A run has ended, ``summary`` written."""
+
+
+# Tools ---------------------------------------------------------------------------------------
+@hookspec(firstresult=True)
+def pyoppt_playback_view(problem: Any) -> Any:
+    """Offer the pictures ``pyoppt playback`` draws for a recorded problem, or ``None``.
+
+    ``problem`` is the :class:`pyoppt.config.LoadedProblem` of the run folder's
+    ``problem.toml``. A plugin that knows the problem (say, by its transition plugin's name)
+    returns an object following :class:`pyoppt.playback.PlaybackView`:
+
+    - ``scene(world, state) -> None`` puts the bodies of the :class:`pyoppt.world.World` in the
+      configuration of ``state`` (a list of numbers, as recorded); playback then renders it;
+    - ``draw_belief(ax, particles, state, record) -> None`` draws the belief the step was
+      planned from on a matplotlib ``Axes``: ``particles`` an ``(N, d)`` array (``N`` may be 0),
+      ``state`` the true state, ``record`` the whole ``steps.jsonl`` line;
+    - optionally ``camera``, a dict of keyword arguments for :meth:`World.render` (``target``,
+      ``distance``, ``yaw``, ``pitch``).
+
+    The first plugin that answers wins; when none does, playback uses a generic view (the world
+    as loaded, and the first two state dimensions of the particles). Playback reads records
+    only: a view must not plan or simulate.
+    """

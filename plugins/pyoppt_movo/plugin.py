@@ -4,6 +4,7 @@ its ``pyoppt movo`` subcommands."""
 from pyoppt.hookspecs import hookimpl
 
 from .commands import pyoppt_register_commands  # noqa: F401 - a hook implementation
+from .playback import pyoppt_playback_view  # noqa: F401 - a hook implementation
 
 
 @hookimpl
