@@ -140,7 +140,20 @@ def cmd_sweep(args) -> int:
                                TimeElapsedColumn, TimeRemainingColumn)
 
     from .sweep import SweepInterrupted, sweep
+    from .sweep_backends import BackendUnavailable, make_backend
 
+    if args.experiment and (args.file or args.grid or args.seeds is not None
+                            or args.seed is not None):
+        args.sweep_parser.error("--experiment names the problem files, grids and seeds: give "
+                                "no FILE, --grid, --seeds or --seed with it")
+    if not args.experiment and not args.file:
+        args.sweep_parser.error("give a problem FILE (with --grid KEY=V1,V2,...) or "
+                                "--experiment EXPERIMENT.toml")
+    try:
+        backend = make_backend(args.backend, args.workers, args.address)
+    except BackendUnavailable as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     console = _console()
     progress = Progress(TextColumn("combinations"), BarColumn(), MofNCompleteColumn(),
                         TextColumn("{task.fields[info]}"), TimeElapsedColumn(),
@@ -154,12 +167,23 @@ def cmd_sweep(args) -> int:
                             info=f"done {c['done']}, running {c['running']}, failed "
                                  f"{c['failed']}")
         try:
-            counts = sweep(args.file, args.grid or [], args.seeds, args.out, args.workers,
-                           base_seed=args.seed, sets=args.set or [], on_progress=on_progress)
+            if args.experiment:
+                from .experiments import run_experiment
+
+                counts = run_experiment(args.experiment, args.out, backend=backend,
+                                        sets=args.set or [], on_progress=on_progress)
+            else:
+                counts = sweep(args.file, args.grid or [], args.seeds or 1, args.out,
+                               base_seed=1 if args.seed is None else args.seed,
+                               sets=args.set or [], on_progress=on_progress, backend=backend)
         except SweepInterrupted as err:
             progress.stop()
             print(f"error: {err}", file=sys.stderr)
             return 1
+        except BackendUnavailable as err:
+            progress.stop()
+            print(f"error: {err}", file=sys.stderr)
+            return 2
     console.print(f"{counts['done']} of {counts['total']} combinations done "
                   f"({counts['skipped']} from an earlier call), {counts['failed']} failed; "
                   f"results in {Path(args.out) / 'results.csv'}")
@@ -315,17 +339,28 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("sweep", help="run every combination of grid values and seeds, "
-                                     "resumably, each with its own records")
-    problem_args(p)
+                                     "resumably, each with its own records (docs/sweeps.md)")
+    p.add_argument("file", nargs="?", help="the TOML problem file (or give --experiment)")
+    p.add_argument("--set", action="append", metavar="KEY.PATH=VALUE",
+                   help="override one value of the problem file (repeatable)")
+    p.add_argument("--experiment", metavar="EXPERIMENT.toml",
+                   help="run every part of an experiment file, each a problem file with its "
+                        "own grid and seeds, as one sweep")
     p.add_argument("--grid", action="append", metavar="KEY=V1,V2,...",
                    help="a key of the problem file and its values (repeatable); values are "
                         "TOML, commas inside [...] belong to the value")
-    p.add_argument("--seeds", type=_positive, default=1, help="seeds per grid point (default 1)")
-    p.add_argument("--seed", type=_count, default=1, help="the first seed (default 1)")
+    p.add_argument("--seeds", type=_positive, help="seeds per grid point (default 1)")
+    p.add_argument("--seed", type=_count, help="the first seed (default 1)")
     p.add_argument("--out", required=True, help="the sweep's folder; the same command resumes")
-    p.add_argument("--workers", type=_positive, default=1, help="worker processes (default 1)")
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="where combinations run: local worker processes, or Ray tasks "
+                        "(pip install 'pyoppt[ray]'); default local")
+    p.add_argument("--address", metavar="ADDR",
+                   help="ray: join this Ray cluster (e.g. auto) instead of starting a local Ray")
+    p.add_argument("--workers", type=_positive,
+                   help="combinations at a time (default 1; with --address, the cluster's CPUs)")
     p.add_argument("--quiet", action="store_true", help="no progress display")
-    p.set_defaults(func=cmd_sweep)
+    p.set_defaults(func=cmd_sweep, sweep_parser=p)
 
     p = sub.add_parser("check", help="validate a problem file and construct every component")
     problem_args(p)

@@ -1,15 +1,19 @@
 """Sweeps: every combination of grid values and seeds, each a full run with its own records.
 
     pyoppt sweep FILE --grid KEY=V1,V2 [--grid ...] --seeds N --out DIR [--workers K]
+    pyoppt sweep --experiment EXPERIMENT.toml --out DIR            (parts: pyoppt.experiments)
 
 A combination is one ``pyoppt run`` of FILE with its grid values applied as ``--set`` overrides
-and its own seed; its records go to ``DIR/runs/<id>/`` and its state to ``status.json`` there.
-A sweep can be stopped at any point, or lose a worker, and the same command resumes it:
-finished combinations are skipped, unfinished ones are run again from the start, so the final
-``results.csv`` (one row per episode, with the grid values) equals that of an uninterrupted
-sweep. A combination that fails is recorded with its error and the rest go on.
+and its own seed; its records go to ``DIR/runs/<id>/`` (``DIR/runs/<part>/<id>/`` for a part of
+an experiment) and its state to ``status.json`` there. A sweep can be stopped at any point, or
+lose a worker, and the same command resumes it: finished combinations are skipped, unfinished
+ones are run again from the start, so the final ``results.csv`` (one row per episode, with the
+grid values) equals that of an uninterrupted sweep. A combination that fails is recorded with
+its error and the rest go on. ``sweep.json`` describes the sweep and lists every combination's
+folder (docs/sweeps.md).
 
-The local backend is a process pool: each worker process has its own pybullet client.
+Where the combinations run is a backend's business (:mod:`pyoppt.sweep_backends`: a local
+process pool, or Ray); everything else here is shared by the backends.
 """
 
 from __future__ import annotations
@@ -20,15 +24,13 @@ import json
 import os
 import time
 import traceback
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
-from dataclasses import asdict, dataclass
-from multiprocessing import get_context
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
 from .errors import PluginError, Problem, ProblemFileError
 from .recording import read_jsonl, write_json_atomic
+from .sweep_backends import Backend, WorkerLost, make_backend
 
 
 @dataclass(frozen=True)
@@ -38,10 +40,16 @@ class Combination:
     index: int
     values: tuple[tuple[str, str], ...]
     seed: int
+    part: str = ""  # the experiment's part; "" for a sweep of one file
 
     @property
     def id(self) -> str:
         return f"{self.index:04d}"
+
+    @property
+    def folder(self) -> str:
+        """Its records' folder, relative to the sweep's folder."""
+        return f"runs/{self.part}/{self.id}" if self.part else f"runs/{self.id}"
 
     def overrides(self) -> list[str]:
         return [f"{k}={v}" for k, v in self.values]
@@ -82,13 +90,13 @@ def parse_grid(specs: Sequence[str]) -> list[tuple[str, list[str]]]:
     return grid
 
 
-def combinations(grid: list[tuple[str, list[str]]], seeds: int, base_seed: int
+def combinations(grid: list[tuple[str, list[str]]], seeds: int, base_seed: int, part: str = ""
                  ) -> list[Combination]:
     keys = [k for k, _ in grid]
     out = []
     for i, (vals, s) in enumerate(itertools.product(
             itertools.product(*[v for _, v in grid]), range(seeds))):
-        out.append(Combination(i, tuple(zip(keys, vals)), base_seed + s))
+        out.append(Combination(i, tuple(zip(keys, vals)), base_seed + s, part))
     return out
 
 
@@ -104,6 +112,8 @@ def run_combination(file: str, sets: list[str], combo: Combination, folder: str)
     status_file = out / "status.json"
     status = {"id": combo.id, "values": dict(combo.values), "seed": combo.seed,
               "state": "running", "pid": os.getpid(), "started": time.time()}
+    if combo.part:
+        status["part"] = combo.part
     write_json_atomic(status_file, status)
     try:
         manager = default_manager()
@@ -124,14 +134,29 @@ def run_combination(file: str, sets: list[str], combo: Combination, folder: str)
 # The sweep ------------------------------------------------------------------------------------
 @dataclass
 class SweepSpec:
+    """What a sweep of one file is; ``sweep.json`` keeps it, and a resume must match it."""
+
     file: str
     grid: list
     seeds: int
     base_seed: int
     sets: list
 
-    def matches(self, other: dict) -> bool:
-        return json.loads(json.dumps(asdict(self))) == other
+
+@dataclass
+class Part:
+    """One problem file with its grid, seeds and overrides. A sweep of one file is a single
+    part without a name; an experiment (:mod:`pyoppt.experiments`) has several."""
+
+    name: str
+    file: str  # absolute
+    grid: list  # [(key, [override values]), ...]
+    seeds: int
+    base_seed: int
+    sets: list = field(default_factory=list)
+
+    def combinations(self) -> list[Combination]:
+        return combinations(self.grid, self.seeds, self.base_seed, self.name)
 
 
 def _status(folder: Path) -> dict | None:
@@ -141,88 +166,134 @@ def _status(folder: Path) -> dict | None:
         return None
 
 
-def sweep(file: str | Path, grid_specs: Sequence[str], seeds: int, out: str | Path,
-          workers: int = 1, base_seed: int = 1, sets: Sequence[str] = (),
-          on_progress: Callable[[dict], None] | None = None) -> dict:
-    """Run (or resume) a sweep; returns counts. Raises SweepInterrupted if a worker died."""
+Relocate = Callable[[Part, Problem], Problem]
+
+
+def check_parts(parts: Sequence[Part], relocate: Relocate | None = None) -> None:
+    """Load every grid point's problem file before anything runs, so that a typo fails in
+    seconds; raises one ProblemFileError with every problem (``relocate`` may say where)."""
     from .config import load_problem
 
-    out = Path(out)
-    grid = parse_grid(grid_specs)
-    file = str(Path(file).resolve())
-    spec = SweepSpec(file, grid, seeds, base_seed, list(sets))
-    combos = combinations(grid, seeds, base_seed)
-    # Check every combination's problem file before starting any: a typo fails in seconds.
     problems: list[Problem] = []
-    for vals in {c.values for c in combos}:
-        try:
-            load_problem(file, list(sets) + [f"{k}={v}" for k, v in vals])
-        except ProblemFileError as err:
-            for p in err.problems:
-                if p not in problems:
-                    problems.append(p)
+    for part in parts:
+        for vals in dict.fromkeys(c.values for c in part.combinations()):
+            try:
+                load_problem(part.file, list(part.sets) + [f"{k}={v}" for k, v in vals])
+            except ProblemFileError as err:
+                for p in err.problems:
+                    p = relocate(part, p) if relocate else p
+                    if p not in problems:
+                        problems.append(p)
     if problems:
         raise ProblemFileError(problems)
+
+
+def sweep(file: str | Path, grid_specs: Sequence[str], seeds: int, out: str | Path,
+          workers: int | None = None, base_seed: int = 1, sets: Sequence[str] = (),
+          on_progress: Callable[[dict], None] | None = None,
+          backend: str | Backend = "local", address: str | None = None) -> dict:
+    """Run (or resume) a sweep of one file; returns counts. Raises SweepInterrupted if a
+    worker died, BackendUnavailable if the backend cannot run here."""
+    if isinstance(backend, str):
+        backend = make_backend(backend, workers, address)
+    grid = parse_grid(grid_specs)
+    file = str(Path(file).resolve())
+    part = Part("", file, grid, seeds, base_seed, list(sets))
+    check_parts([part])
+    spec = asdict(SweepSpec(file, grid, seeds, base_seed, list(sets)))
+    return run_parts([part], out, backend, spec, on_progress=on_progress)
+
+
+def run_parts(parts: Sequence[Part], out: str | Path, backend: Backend, spec: dict,
+              about: dict | None = None,
+              on_progress: Callable[[dict], None] | None = None) -> dict:
+    """Run (or resume) the combinations of checked ``parts`` into ``out`` on ``backend``.
+    ``spec`` is what a resume must match; ``about`` goes into sweep.json as it is."""
+    out = Path(out)
+    combos = [c for part in parts for c in part.combinations()]
     out.mkdir(parents=True, exist_ok=True)
     spec_file = out / "sweep.json"
-    if spec_file.exists() and not spec.matches(json.loads(spec_file.read_text())):
-        raise ProblemFileError([Problem(str(spec_file), "", "this folder holds a different "
-                                        "sweep; use another --out or remove it")])
-    write_json_atomic(spec_file, asdict(spec))
+    spec = json.loads(json.dumps(spec))
+    if spec_file.exists():
+        old = json.loads(spec_file.read_text())
+        if old.get("spec", old) != spec:  # a bare spec: a sweep.json of an earlier version
+            raise ProblemFileError([Problem(str(spec_file), "", "this folder holds a different "
+                                            "sweep; use another --out or remove it")])
+    write_json_atomic(spec_file, describe(parts, spec, about))
 
-    runs = out / "runs"
     counts = {"total": len(combos), "done": 0, "failed": 0, "running": 0, "skipped": 0}
-    pending = []
+    jobs = []
+    by_name = {part.name: part for part in parts}
     for c in combos:
-        st = _status(runs / c.id)
+        st = _status(out / c.folder)
         if st is not None and st.get("state") == "done":
             counts["done"] += 1
             counts["skipped"] += 1
         else:
-            pending.append(c)
+            part = by_name[c.part]
+            jobs.append((part.file, list(part.sets), c, str(out / c.folder)))
     report = on_progress or (lambda counts: None)
     report(dict(counts))
-    if pending:
-        ctx = get_context("spawn")  # a fresh interpreter per worker: one pybullet client each
-        with ProcessPoolExecutor(max_workers=max(1, workers), mp_context=ctx) as pool:
-            futures = {pool.submit(run_combination, file, list(sets), c, str(runs / c.id)): c
-                       for c in pending}
-            running = set(futures)
-            try:
-                while running:
-                    counts["running"] = min(len(running), max(1, workers))
-                    report(dict(counts))
-                    finished, running = wait(running, return_when=FIRST_COMPLETED)
-                    for f in finished:
-                        st = f.result()
-                        counts["done" if st["state"] == "done" else "failed"] += 1
-            except BrokenProcessPool:
-                counts["running"] = 0
-                report(dict(counts))
-                raise SweepInterrupted(counts, out) from None
+
+    def on_running(n: int) -> None:
+        counts["running"] = n
+        report(dict(counts))
+
+    def on_finished(st: dict) -> None:
+        counts["done" if st["state"] == "done" else "failed"] += 1
+
+    try:
+        backend.run(run_combination, jobs, on_running, on_finished)
+    except WorkerLost as err:
+        counts["running"] = 0
+        report(dict(counts))
+        raise SweepInterrupted(counts, out, str(err)) from None
     counts["running"] = 0
     report(dict(counts))
-    write_results(out, combos, [k for k, _ in grid])
+    keys = list(dict.fromkeys(k for part in parts for k, _ in part.grid))
+    write_results(out, combos, keys, part_column=any(part.name for part in parts))
     return counts
 
 
+def describe(parts: Sequence[Part], spec: dict, about: dict | None = None) -> dict:
+    """``sweep.json``: the spec a resume must match, the parts, and every combination with its
+    folder, resolved problem file and status, as paths relative to the sweep's folder."""
+    return {
+        "format": 1,
+        "spec": spec,
+        "experiment": about,
+        "results": "results.csv",
+        "parts": [{"name": p.name, "file": p.file, "grid": {k: v for k, v in p.grid},
+                   "seeds": p.seeds, "first_seed": p.base_seed, "set": list(p.sets),
+                   "folder": f"runs/{p.name}" if p.name else "runs"} for p in parts],
+        "combinations": [{"part": c.part, "id": c.id, "seed": c.seed, "values": dict(c.values),
+                          "folder": c.folder, "problem": f"{c.folder}/problem.toml",
+                          "status": f"{c.folder}/status.json"}
+                         for p in parts for c in p.combinations()],
+    }
+
+
 class SweepInterrupted(Exception):
-    def __init__(self, counts: dict, out: Path) -> None:
+    def __init__(self, counts: dict, out: Path, reason: str = "a worker process died") -> None:
         self.counts = counts
-        super().__init__(f"a worker process died; {counts['done']} of {counts['total']} "
+        super().__init__(f"{reason}; {counts['done']} of {counts['total']} "
                          f"combinations finished. Run the same command again to resume: "
                          f"finished ones are kept, the others rerun (records in {out})")
 
 
-def write_results(out: Path, combos: Iterable[Combination], keys: list[str]) -> Path:
+def write_results(out: Path, combos: Iterable[Combination], keys: list[str],
+                  part_column: bool = False) -> Path:
     """``results.csv``: one row per episode of every finished combination, with its grid
-    values; failed combinations get one row with their error."""
-    rows, fields = [], ["combination", "seed", "status"] + keys
+    values (empty for a key its part has no grid over); failed combinations get one row with
+    their error. ``part_column``: first column the combination's part (experiments)."""
+    rows, fields = [], ["part"] * part_column + ["combination", "seed", "status"] + keys
     for c in combos:
-        folder = out / "runs" / c.id
+        folder = out / c.folder
         st = _status(folder) or {"state": "missing"}
         base = {"combination": c.id, "seed": c.seed, "status": st.get("state"),
                 **dict(c.values)}
+        if part_column:
+            base["part"] = c.part
         if st.get("state") == "done":
             for ep in read_jsonl(folder / "episodes.jsonl"):
                 row = dict(base)

@@ -173,3 +173,97 @@ def test_killing_a_worker_then_rerunning_gives_the_uninterrupted_results(tmp_pat
     assert proc.returncode == 1 and "Run the same command again to resume" in err
     assert cli(args(out), env).returncode == 0
     assert rows(out) == rows(reference)
+
+
+# Experiment files: several parts in one sweep -------------------------------------------------
+def _experiment(tmp_path: Path, parts: str) -> Path:
+    """An experiment file in its own folder, beside a thin problem file that extends Tag."""
+    (tmp_path / "problems").mkdir(exist_ok=True)
+    (tmp_path / "problems" / "fast_tag.toml").write_text(
+        f'extends = {json.dumps(TAG)}\n[problem]\nruns = 2\nsteps = 8\n'
+        f'[solver.options]\nepisodes = 150\n')
+    (tmp_path / "exp").mkdir(exist_ok=True)
+    path = tmp_path / "exp" / "experiment.toml"
+    path.write_text('[experiment]\nname = "two_parts"\ndescription = "a test"\n' + parts)
+    return path
+
+
+def test_an_experiment_of_two_parts_runs_as_one_sweep(tmp_path):
+    from pyoppt.experiments import run_experiment
+
+    tag_from_exp = os.path.relpath(TAG, tmp_path / "exp")
+    exp = _experiment(tmp_path, f'''
+[[part]]
+name = "ucb"
+file = "../problems/fast_tag.toml"
+seeds = 2
+set = ["problem.runs=1"]
+[part.grid]
+"solver.options.ucb_c" = [5, 10.5]
+
+[[part]]
+name = "depth"
+file = "../problems/fast_tag.toml"
+seed = 3
+[part.grid]
+solver.options.max_depth = [3, 6]
+extends = [{json.dumps(tag_from_exp)}]
+''')
+    out = tmp_path / "s"
+    counts = run_experiment(exp, out, workers=2)
+    assert counts == {"total": 6, "done": 6, "failed": 0, "running": 0, "skipped": 0}
+    with open(out / "results.csv", newline="") as f:
+        reader = csv.DictReader(f)
+        table, fields = list(reader), reader.fieldnames
+    assert fields[:7] == ["part", "combination", "seed", "status", "solver.options.ucb_c",
+                          "solver.options.max_depth", "extends"]
+    ucb = [r for r in table if r["part"] == "ucb"]
+    depth = [r for r in table if r["part"] == "depth"]
+    assert len(ucb) == 4 and len(depth) == 4  # 2 x 2 seeds x 1 episode; 2 x 1 seed x 2 episodes
+    assert {r["solver.options.ucb_c"] for r in ucb} == {"5", "10.5"}
+    assert {r["seed"] for r in depth} == {"3"}
+    assert {r["solver.options.ucb_c"] for r in depth} == {""}
+    # sweep.json leads from each combination to its folder and resolved problem file.
+    about = json.loads((out / "sweep.json").read_text())
+    assert about["experiment"]["name"] == "two_parts"
+    assert [(c["part"], c["id"]) for c in about["combinations"]] == [
+        ("ucb", "0000"), ("ucb", "0001"), ("ucb", "0002"), ("ucb", "0003"),
+        ("depth", "0000"), ("depth", "0001")]
+    for c in about["combinations"]:
+        assert c["folder"] == f"runs/{c['part']}/{c['id']}"
+        assert "max_depth = " in (out / c["problem"]).read_text() or c["part"] == "ucb"
+    # The experiment resumes as one sweep.
+    again = run_experiment(exp, out)
+    assert again["skipped"] == 6 and again["done"] == 6
+
+
+def test_a_bad_key_in_a_part_names_the_experiment_file_the_part_and_the_key(tmp_path, capsys):
+    from pyoppt.cli import main
+
+    exp = _experiment(tmp_path, '''
+[[part]]
+name = "map"
+file = "../problems/fast_tag.toml"
+[part.grid]
+"solver.options.ucb_c" = [5]
+
+[[part]]
+name = "key_cells"
+file = "../problems/fast_tag.toml"
+sedes = 3
+[part.grid]
+"solver.options.ucb" = [5, 10]
+''')
+    lines = exp.read_text().splitlines()
+
+    def at(text: str) -> str:
+        return f"{exp}:{next(i for i, s in enumerate(lines, 1) if s.startswith(text))}"
+    out = tmp_path / "s"
+    assert main(["sweep", "--experiment", str(exp), "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    assert (f'{at("sedes")}: part "key_cells" sedes: unknown key "sedes"; '
+            f'did you mean "seeds"?') in err
+    assert (f'{at(chr(34) + "solver.options.ucb" + chr(34))}: part "key_cells" grid '
+            f'"solver.options.ucb": unknown option "ucb"; did you mean "ucb_c"?') in err
+    assert "2 problems" in err and not out.exists()

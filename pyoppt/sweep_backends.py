@@ -1,0 +1,146 @@
+"""Where a sweep's combinations run: the part of a sweep that differs between backends.
+
+A backend calls one function on many argument tuples, at most ``workers`` at a time, and
+reports as it goes: ``on_running(n)`` before it waits (n calls in flight) and
+``on_finished(result)`` for each call that returned. Everything else of a sweep — which
+combinations, resuming, failures, ``results.csv`` — is the same for every backend
+(:mod:`pyoppt.sweep`). A worker that dies raises :class:`WorkerLost`.
+
+- ``local``: a pool of spawned processes on this machine.
+- ``ray``: Ray tasks, on a local Ray started for the sweep or on an existing cluster
+  (``address``). Ray is an optional extra: ``pip install 'pyoppt[ray]'``.
+"""
+
+from __future__ import annotations
+
+import logging
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from multiprocessing import get_context
+from typing import Any, Callable, Sequence
+
+BACKENDS = ("local", "ray")
+
+Call = Callable[..., Any]
+Jobs = Sequence[tuple]
+
+
+class WorkerLost(Exception):
+    """A worker died while running a call; its call and the unfinished ones did not return."""
+
+
+class BackendUnavailable(Exception):
+    """The backend cannot be used here (its package is not installed)."""
+
+
+class Backend:
+    name = ""
+
+    def run(self, fn: Call, jobs: Jobs, on_running: Callable[[int], None],
+            on_finished: Callable[[Any], None]) -> None:
+        raise NotImplementedError
+
+
+class LocalBackend(Backend):
+    """A process pool; each worker is a fresh interpreter, so it has its own pybullet client."""
+
+    name = "local"
+
+    def __init__(self, workers: int | None = None) -> None:
+        self.workers = max(1, workers or 1)
+
+    def run(self, fn, jobs, on_running, on_finished) -> None:
+        if not jobs:
+            return
+        ctx = get_context("spawn")
+        with ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx) as pool:
+            running = {pool.submit(fn, *args) for args in jobs}
+            try:
+                while running:
+                    on_running(min(len(running), self.workers))
+                    finished, running = wait(running, return_when=FIRST_COMPLETED)
+                    for f in finished:
+                        on_finished(f.result())
+            except BrokenProcessPool:
+                raise WorkerLost("a worker process died") from None
+
+
+class RayBackend(Backend):
+    """Ray tasks. ``address`` joins an existing cluster (``"auto"``: the one on this machine);
+    without it a local Ray with ``workers`` CPUs is started and shut down at the end. A Ray
+    already initialised by the caller is used as it is and left running."""
+
+    name = "ray"
+
+    def __init__(self, workers: int | None = None, address: str | None = None) -> None:
+        try:
+            import ray  # noqa: F401
+        except ImportError:
+            raise BackendUnavailable("the ray backend needs Ray, an optional extra: "
+                                     "pip install 'pyoppt[ray]'") from None
+        self.workers, self.address = workers, address
+
+    def run(self, fn, jobs, on_running, on_finished) -> None:
+        import ray
+        from ray.exceptions import RayError, RayTaskError
+
+        if not jobs:
+            return
+        started = not ray.is_initialized()
+        if started:
+            quiet = dict(logging_level=logging.ERROR, log_to_driver=False)
+            if self.address:
+                try:
+                    ray.init(address=self.address, **quiet)
+                except (ConnectionError, RuntimeError, ValueError) as err:
+                    raise BackendUnavailable(f"cannot join the Ray cluster at "
+                                             f"{self.address!r}: {err}") from None
+            else:
+                ray.init(num_cpus=max(1, self.workers or 1), include_dashboard=False, **quiet)
+        # max_calls=1: every call gets a fresh worker process, as a single `pyoppt run` would.
+        # A process keeps its pybullet client and the worlds it built (World.shared caches
+        # them per process), and Ray reuses workers between tasks; without this, one
+        # combination's scene and client state would carry into the next. Starting a worker
+        # costs about a second, little beside a combination's episodes.
+        # max_retries=0: a dead worker is reported (the sweep resumes on the next call)
+        # rather than retried behind the user's back.
+        task = ray.remote(max_calls=1, max_retries=0)(fn)
+        limit = self.workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
+        queue = list(jobs)
+        in_flight: dict = {}
+        try:
+            while queue or in_flight:
+                while queue and len(in_flight) < limit:
+                    in_flight[task.remote(*queue.pop(0))] = True
+                on_running(len(in_flight))
+                ready, _ = ray.wait(list(in_flight), num_returns=1)
+                for ref in ready:
+                    del in_flight[ref]
+                    try:
+                        result = ray.get(ref)
+                    except RayTaskError:
+                        raise  # the call itself raised: as the local pool's f.result() does
+                    except RayError as err:
+                        raise WorkerLost(f"a Ray worker died ({type(err).__name__})") from None
+                    on_finished(result)
+        except BaseException:
+            for ref in in_flight:
+                try:
+                    ray.cancel(ref, force=True)
+                except Exception:  # noqa: BLE001 - Ray may already be gone; nothing to stop
+                    pass
+            raise
+        finally:
+            if started:
+                ray.shutdown()
+
+
+def make_backend(name: str, workers: int | None = None, address: str | None = None) -> Backend:
+    """The backend called ``name``; raises BackendUnavailable when it cannot run here."""
+    if name == "local":
+        if address:
+            raise BackendUnavailable("--address is for the ray backend (--backend ray)")
+        return LocalBackend(workers)
+    if name == "ray":
+        return RayBackend(workers, address)
+    raise BackendUnavailable(f"no sweep backend {name!r}; choose from {', '.join(BACKENDS)}")
