@@ -1,4 +1,5 @@
-"""The ``pyoppt`` command: run, check, plugins, schema, playback, and plugins' subcommands.
+"""The ``pyoppt`` command: run, check, plugins, schema, playback, plot, and plugins'
+subcommands.
 
 Exit status: 0 success, 1 a run that failed inside a plugin, 2 a bad problem file or command
 line. User mistakes never show a traceback.
@@ -190,6 +191,23 @@ def cmd_sweep(args) -> int:
     return 1 if counts["failed"] else 0
 
 
+# plot -----------------------------------------------------------------------------------------
+def cmd_plot(args) -> int:
+    from .plots import SweepFolderError, plot_sweep
+
+    try:
+        report = plot_sweep(args.sweep_dir, args.out, hook=_manager().hook)
+    except SweepFolderError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(f"{len(report.files)} file(s) written:")
+    for path in report.files:
+        print(f"  {path}")
+    for message in report.errors:
+        print(f"error: figures of plugin {message}", file=sys.stderr)
+    return 1 if report.errors else 0
+
+
 # check ----------------------------------------------------------------------------------------
 def cmd_check(args) -> int:
     from rich.table import Table
@@ -361,6 +379,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="combinations at a time (default 1; with --address, the cluster's CPUs)")
     p.add_argument("--quiet", action="store_true", help="no progress display")
     p.set_defaults(func=cmd_sweep, sweep_parser=p)
+
+    p = sub.add_parser("plot", help="figures and tables of a sweep: success and return by grid "
+                                    "value with 95%% intervals, and plugins' figures")
+    p.add_argument("sweep_dir", metavar="SWEEP_DIR", help="a sweep folder (pyoppt sweep --out)")
+    p.add_argument("--out", metavar="DIR", help="folder for the figures (default "
+                                                "SWEEP_DIR/figures)")
+    p.set_defaults(func=cmd_plot)
 
     p = sub.add_parser("check", help="validate a problem file and construct every component")
     problem_args(p)

@@ -103,3 +103,21 @@ def pyoppt_playback_view(problem: Any) -> Any:
     as loaded, and the first two state dimensions of the particles). Playback reads records
     only: a view must not plan or simulate.
     """
+
+
+@hookspec
+def pyoppt_sweep_figures(results: Any, out_dir: Any) -> list | None:
+    """Draw a sweep's problem-specific figures and tables, for ``pyoppt plot``.
+
+    ``results`` is the :class:`pyoppt.plots.SweepResults` of the sweep folder: ``results.done``
+    its episode rows (``results.csv`` with numbers, booleans, ``None`` and JSON lists restored),
+    ``results.grid_keys``, and ``results.problem_of(row)``, the resolved ``problem.toml`` of a
+    row's combination as a dict (``None`` when missing). ``out_dir`` is the
+    :class:`pathlib.Path` of the figures folder; it exists, and the generic figures
+    (``by_*.png``, ``summary.csv``) are already in it.
+
+    Return the paths written, or ``None`` (or ``[]``) when the sweep is not of this plugin's
+    problem; decide from the problem data (say, the transition plugin's name), not from folder
+    names. Every plugin is called in turn: one that raises is reported by ``pyoppt plot`` (exit
+    status 1) and the others still draw.
+    """

@@ -5,6 +5,7 @@ from pyoppt.hookspecs import hookimpl
 
 from .commands import pyoppt_register_commands  # noqa: F401 - a hook implementation
 from .playback import pyoppt_playback_view  # noqa: F401 - a hook implementation
+from .plots import pyoppt_sweep_figures  # noqa: F401 - a hook implementation
 
 
 @hookimpl

@@ -1,0 +1,599 @@
+"""MOVO figures of a sweep, for ``pyoppt plot``: where the robot lowers the wall, and what it buys.
+
+Answers the ``pyoppt_sweep_figures`` hook for sweeps whose problems use the ``movo_wall``
+transition, and writes into the figures folder:
+
+- ``movo_behaviour_map.png``: per start cell, the fraction of episodes that lowered the wall
+  before their first grasp attempt (:func:`wall_before_grasp`), one panel per object;
+- ``movo_success_map.png``: per start cell, success rate and mean discounted return;
+- ``movo_steps_to_grasp.png``: the steps of successful episodes, with and without the wall;
+- ``movo_ablation.png``: success rate and mean return per variant, at every (object, start
+  cell) that more than one variant started from (only when there is one);
+- ``wall_behaviour.csv`` / ``wall_behaviour.md``: the numbers behind them, with 95% intervals;
+- ``claims.json``: the numbers of the spec's five claims ("What must be shown").
+
+Terms, used everywhere below:
+
+- **object**: the grasp-success probability p of the real object, from the resolved problem
+  (execution transition options, else planning transition options, else ``[model]``, else the
+  transition's default): 0.8 the tube, 0.5 the ball;
+- **start cell**: the episode's ``object_start_xy`` on the 5 x 5 grid of the Markov-chain
+  heuristic (:func:`pyoppt_movo.markov_chain.cell_of`: x 0.70..1.10 in rows of 8 cm from the
+  robot, y -0.30..0.10 in columns of 8 cm, column 4 the edge column y > 0.02; positions off the
+  grid take the nearest cell), laid out as ``pyoppt movo heuristic-table`` prints it;
+- **variant**: the planning heuristic plugin and whether the wall actions are offered
+  (``wall_actions``); the *default* variant is ``movo_markov_chain`` with wall actions. The maps,
+  the step distributions and claims 1-4 use the default variant only; claim 5 and the ablation
+  figure compare variants. Other grid keys (planning time, say) are pooled within a variant.
+
+The measures and the claims are defined once, in :data:`MEASURES` and :data:`CLAIMS`.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+from pyoppt.hookspecs import hookimpl
+from pyoppt.plots import SweepResults, error_bars, mean_summary, new_figure, rate_summary
+
+from . import markov_chain as mc
+
+#: The transition plugin that marks a MOVO problem.
+TRANSITION = "movo_wall"
+#: The heuristic of the default variant.
+DEFAULT_HEURISTIC = "movo_markov_chain"
+#: Cells per side and the working area, as the heuristic's grid.
+N = mc.N
+AREA = mc.AREA
+EDGE_COLUMN = N - 1
+
+
+# Episodes ------------------------------------------------------------------------------------
+@dataclass(frozen=True, order=True)
+class Variant:
+    """The planner's configuration an ablation changes."""
+
+    heuristic: str
+    wall_actions: bool
+
+    @property
+    def is_default(self) -> bool:
+        return self.heuristic == DEFAULT_HEURISTIC and self.wall_actions
+
+    @property
+    def label(self) -> str:
+        name = self.heuristic.removeprefix("movo_")
+        return name + (", wall actions" if self.wall_actions else ", no wall actions")
+
+
+@dataclass(frozen=True)
+class Episode:
+    """One episode row of a MOVO sweep, with what the figures need."""
+
+    p: float
+    variant: Variant
+    cell: tuple[int, int]
+    wall_down_step: int | None
+    first_close_step: int | None
+    steps: int | None
+    success: bool
+    discounted_return: float | None
+
+
+def _options(problem: dict, role: str, kind: str) -> dict:
+    section = problem.get(role)
+    comp = section.get(kind) if isinstance(section, dict) else None
+    opts = comp.get("options") if isinstance(comp, dict) else None
+    return opts if isinstance(opts, dict) else {}
+
+
+def _plugin(problem: dict, role: str, kind: str) -> str | None:
+    section = problem.get(role)
+    comp = section.get(kind) if isinstance(section, dict) else None
+    return comp.get("plugin") if isinstance(comp, dict) else None
+
+
+def _transition_default(name: str) -> Any:
+    from .transition import WallOptions
+
+    return WallOptions.model_fields[name].default
+
+
+def problem_facts(problem: dict | None) -> tuple[float, Variant] | None:
+    """``(p, variant)`` of a resolved MOVO problem, or None when it is not one (its planning
+    transition is not ``movo_wall``). A solver whose ``leaf_estimate`` is ``zero`` or
+    ``rollout`` uses no heuristic: its variant is named after that estimate."""
+    if not isinstance(problem, dict) or _plugin(problem, "planning", "transition") != TRANSITION:
+        return None
+    model = problem.get("model") if isinstance(problem.get("model"), dict) else {}
+
+    def option(name: str, roles: tuple[str, ...]) -> Any:
+        for role in roles:
+            if role == "execution" and _plugin(problem, role, "transition") != TRANSITION:
+                continue
+            opts = _options(problem, role, "transition")
+            if name in opts:
+                return opts[name]
+        return model.get(name, _transition_default(name))
+
+    p = float(option("grasp_probability", ("execution", "planning")))
+    wall = bool(option("wall_actions", ("planning",)))
+    solver = problem.get("solver") if isinstance(problem.get("solver"), dict) else {}
+    leaf = (solver.get("options") or {}).get("leaf_estimate", "heuristic")
+    heuristic = (_plugin(problem, "planning", "heuristic") or "no heuristic"
+                 if leaf == "heuristic" else f"{leaf} leaf estimate")
+    return p, Variant(str(heuristic), wall)
+
+
+def _int(v: Any) -> int | None:
+    return int(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else None
+
+
+def movo_episodes(results: SweepResults) -> tuple[list[Episode], int]:
+    """The episodes of finished MOVO combinations, and how many MOVO rows were left out for
+    having no ``object_start_xy``."""
+    out, skipped = [], 0
+    for row in results.done:
+        facts = problem_facts(results.problem_of(row))
+        if facts is None:
+            continue
+        xy = row.get("object_start_xy")
+        if not (isinstance(xy, list) and len(xy) >= 2
+                and all(isinstance(v, (int, float)) for v in xy[:2])):
+            skipped += 1
+            continue
+        ret = row.get("discounted_return")
+        out.append(Episode(
+            p=facts[0], variant=facts[1], cell=mc.cell_of(float(xy[0]), float(xy[1])),
+            wall_down_step=_int(row.get("wall_down_step")),
+            first_close_step=_int(row.get("first_close_step")),
+            steps=_int(row.get("steps")), success=row.get("success") is True,
+            discounted_return=float(ret) if isinstance(ret, (int, float))
+            and not isinstance(ret, bool) else None))
+    return out, skipped
+
+
+# Measures and claims: the one place they are defined -------------------------------------------
+#: "Within the first few steps" of claim 2: the first WALL-DOWN is one of steps 0, 1, 2.
+EARLY_STEPS = 3
+#: Claim 1: the two columns farthest from the edge.
+FAR_COLUMNS = (0, 1)
+#: Claim 3: the centre column.
+MIDDLE_COLUMNS = (2,)
+#: Claim 5: the two columns nearest the edge.
+NEAR_EDGE_COLUMNS = (EDGE_COLUMN - 1, EDGE_COLUMN)
+
+
+def wall_before_grasp(e: Episode) -> bool:
+    """Lowered the wall before the first grasp attempt: a WALL-DOWN was executed, and either no
+    CLOSE was, or the first WALL-DOWN came at an earlier step than the first CLOSE."""
+    return e.wall_down_step is not None and (e.first_close_step is None
+                                             or e.wall_down_step < e.first_close_step)
+
+
+def direct_grasp(e: Episode) -> bool:
+    """Went for the grasp with the wall up: a CLOSE was executed, and no WALL-DOWN before the
+    first one. An episode with no grasp attempt at all is not a direct grasp."""
+    return e.first_close_step is not None and not wall_before_grasp(e)
+
+
+def early_wall(e: Episode) -> bool:
+    """Lowered the wall within the first ``EARLY_STEPS`` (3) steps: first WALL-DOWN at step 0,
+    1 or 2."""
+    return e.wall_down_step is not None and e.wall_down_step < EARLY_STEPS
+
+
+def late_wall(e: Episode) -> bool:
+    """Approached first, then lowered the wall: the first WALL-DOWN at step 1 or later. Before the
+    first WALL-DOWN the only legal actions are right-arm moves, CLOSE and (after a CLOSE) OPEN,
+    so at least one arm move or grasp attempt came first."""
+    return e.wall_down_step is not None and e.wall_down_step >= 1
+
+
+def wall_after_grasp_attempt(e: Episode) -> bool:
+    """Lowered the wall after a grasp attempt: the first CLOSE came before the first WALL-DOWN
+    (a failed CLOSE pushes the object a cell towards the edge)."""
+    return (e.wall_down_step is not None and e.first_close_step is not None
+            and e.first_close_step < e.wall_down_step)
+
+
+def any_wall(e: Episode) -> bool:
+    """Lowered the wall at some step of the episode."""
+    return e.wall_down_step is not None
+
+
+def succeeded(e: Episode) -> bool:
+    """The episode ended with the object grasped (the record's ``success``)."""
+    return e.success
+
+
+#: Every measure: name -> function of an episode (its docstring is the definition).
+MEASURES: dict[str, Callable[[Episode], bool]] = {
+    "wall_before_grasp": wall_before_grasp, "direct_grasp": direct_grasp,
+    "early_wall": early_wall, "late_wall": late_wall,
+    "wall_after_grasp_attempt": wall_after_grasp_attempt, "any_wall": any_wall,
+    "success": succeeded,
+}
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One claim of the spec and how it is measured: the share of episodes started in
+    ``columns`` (every row) for which each of ``measures`` holds, per object, and also per
+    column or per variant (``by``); default variant only unless ``by`` is ``"variant"``."""
+
+    number: int
+    name: str
+    statement: str
+    columns: tuple[int, ...]
+    measures: tuple[str, ...]
+    by: str | None = None  # None, "column" or "variant"
+
+
+CLAIMS: tuple[Claim, ...] = (
+    Claim(1, "direct_grasp", "started in the two columns farthest from the edge, the robot goes "
+          "for the grasp without lowering the wall in most episodes", FAR_COLUMNS,
+          ("direct_grasp",)),
+    Claim(2, "early_wall", "started in the edge column, the robot lowers the wall within its "
+          "first few steps in most episodes", (EDGE_COLUMN,), ("early_wall",)),
+    Claim(3, "late_wall", "started in the centre column, the robot sometimes approaches first "
+          "and lowers the wall later", MIDDLE_COLUMNS, ("late_wall", "wall_after_grasp_attempt")),
+    Claim(4, "slippery_object", "with p = 0.5 the wall is used from columns farther from the "
+          "edge than with p = 0.8", tuple(range(N)), ("wall_before_grasp", "any_wall"),
+          by="column"),
+    Claim(5, "ablations", "without the wall actions, or with the distance heuristic, success "
+          "near the edge (the two edge columns) drops", NEAR_EDGE_COLUMNS, ("success",),
+          by="variant"),
+)
+
+
+def _objects(episodes: list[Episode]) -> list[float]:
+    return sorted({e.p for e in episodes}, reverse=True)
+
+
+def _variants(episodes: list[Episode]) -> list[Variant]:
+    return sorted({e.variant for e in episodes}, key=lambda v: (not v.is_default, v.label))
+
+
+def claim_numbers(episodes: list[Episode]) -> dict:
+    """``claims.json``: each claim's definition and its numbers (``n``, ``count``, ``rate``,
+    Wilson 95% ``ci_low``/``ci_high``) per object, and per column or variant."""
+    out = []
+    for c in CLAIMS:
+        pool = [e for e in episodes if e.cell[1] in c.columns
+                and (c.by == "variant" or e.variant.is_default)]
+        rows = []
+        for p in _objects(episodes):
+            mine = [e for e in pool if e.p == p]
+            splits: list[tuple[dict, list[Episode]]]
+            if c.by == "column":
+                splits = [({"column": col}, [e for e in mine if e.cell[1] == col])
+                          for col in c.columns]
+            elif c.by == "variant":
+                splits = [({"variant": v.label, "default": v.is_default},
+                           [e for e in mine if e.variant == v]) for v in _variants(mine)]
+            else:
+                splits = [({}, mine)]
+            for extra, eps in splits:
+                for m in c.measures:
+                    rows.append({"object_p": p, **extra, "measure": m,
+                                 **rate_summary(MEASURES[m](e) for e in eps)})
+        out.append({"claim": c.number, "name": c.name, "statement": c.statement,
+                    "columns": list(c.columns),
+                    "variants": "all" if c.by == "variant" else "default",
+                    "measures": {m: " ".join(MEASURES[m].__doc__.split()) for m in c.measures},
+                    "results": rows})
+    return {"grid": {"area": list(AREA), "cells": N, "layout": mc.LAYOUT,
+                     "edge_column": EDGE_COLUMN},
+            "default_variant": Variant(DEFAULT_HEURISTIC, True).label,
+            "interval": "Wilson score, 95%", "claims": out}
+
+
+# Tables --------------------------------------------------------------------------------------
+def _cell_ranges(row: int, col: int) -> tuple[str, str]:
+    x0, x1, y0, y1 = AREA
+    dx, dy = (x1 - x0) / N, (y1 - y0) / N
+    return (f"{x0 + row * dx:.2f}..{x0 + (row + 1) * dx:.2f}",
+            f"{y0 + col * dy:+.2f}..{y0 + (col + 1) * dy:+.2f}")
+
+
+def cell_numbers(episodes: list[Episode]) -> list[dict]:
+    """One record per (object, variant, start cell) with episodes: ``n``, the wall measure
+    ``wall_before_grasp`` (count, rate, Wilson 95%), ``any_wall``, success (count, rate,
+    Wilson 95%) and the mean discounted return (Student-t 95%)."""
+    groups: dict[tuple, list[Episode]] = {}
+    for e in episodes:
+        groups.setdefault((e.p, e.variant, e.cell), []).append(e)
+    order = {v: i for i, v in enumerate(_variants(episodes))}
+    out = []
+    for (p, v, (r, c)), eps in sorted(groups.items(),
+                                      key=lambda kv: (-kv[0][0], order[kv[0][1]], kv[0][2])):
+        wall = rate_summary(wall_before_grasp(e) for e in eps)
+        succ = rate_summary(e.success for e in eps)
+        ret = mean_summary(e.discounted_return for e in eps)
+        xr, yr = _cell_ranges(r, c)
+        out.append({
+            "object_p": p, "variant": v.label, "default": v.is_default, "row": r, "col": c,
+            "x_range": xr, "y_range": yr, "n": len(eps),
+            "wall_before_grasp": wall["count"], "wall_rate": wall["rate"],
+            "wall_ci_low": wall["ci_low"], "wall_ci_high": wall["ci_high"],
+            "any_wall": sum(any_wall(e) for e in eps),
+            "successes": succ["count"], "success_rate": succ["rate"],
+            "success_ci_low": succ["ci_low"], "success_ci_high": succ["ci_high"],
+            "mean_return": ret["mean"], "return_ci_low": ret["ci_low"],
+            "return_ci_high": ret["ci_high"]})
+    return out
+
+
+CELL_FIELDS = ("object_p", "variant", "default", "row", "col", "x_range", "y_range", "n",
+               "wall_before_grasp", "wall_rate", "wall_ci_low", "wall_ci_high", "any_wall",
+               "successes", "success_rate", "success_ci_low", "success_ci_high", "mean_return",
+               "return_ci_low", "return_ci_high")
+
+
+def ablation_keys(cells: list[dict]) -> list[tuple[float, int, int]]:
+    """The (object, row, col) that more than one variant started from, in table order."""
+    seen: dict[tuple, set] = {}
+    for c in cells:
+        seen.setdefault((c["object_p"], c["row"], c["col"]), set()).add(c["variant"])
+    return [k for k, vs in seen.items() if len(vs) > 1]
+
+
+def _rate_text(rate: float | None, lo: float | None, hi: float | None) -> str:
+    return "-" if rate is None else f"{rate:.2f} [{lo:.2f}, {hi:.2f}]"
+
+
+def write_tables(cells: list[dict], claims: dict, out_dir: Path, skipped: int) -> list[Path]:
+    """``wall_behaviour.csv`` (:data:`CELL_FIELDS`, one line per object, variant and cell) and
+    ``wall_behaviour.md`` (grids of the default variant, the ablation cells, the claims)."""
+    csv_path, md_path = out_dir / "wall_behaviour.csv", out_dir / "wall_behaviour.md"
+    with open(csv_path, "w", newline="", encoding="utf-8") as f:
+        w = csv.DictWriter(f, fieldnames=CELL_FIELDS)
+        w.writeheader()
+        for c in cells:
+            w.writerow({k: ("" if c[k] is None else c[k]) for k in CELL_FIELDS})
+    lines = ["# MOVO: wall behaviour", "",
+             f"Start cells: {mc.LAYOUT}; working area x {AREA[0]:.2f}..{AREA[1]:.2f}, "
+             f"y {AREA[2]:+.2f}..{AREA[3]:+.2f}, 8 cm cells. Rates with Wilson 95% intervals, "
+             f"mean discounted return with Student-t 95% intervals. Definitions: docs/plots.md."]
+    if skipped:
+        lines.append(f"{skipped} episode(s) without object_start_xy are left out.")
+    default = [c for c in cells if c["default"]]
+    for p in sorted({c["object_p"] for c in default}, reverse=True):
+        for title, key in (("lowered the wall before the first grasp attempt", "wall"),
+                           ("success", "success")):
+            lines += ["", f"## p = {p:g}, default variant: {title} (rate [95% CI], count/n)", "",
+                      "| x \\ y | " + " | ".join(_cell_ranges(0, col)[1]
+                                                + (" (edge)" if col == EDGE_COLUMN else "")
+                                                for col in range(N)) + " |",
+                      "|---" * (N + 1) + "|"]
+            table = {(c["row"], c["col"]): c for c in default if c["object_p"] == p}
+            for r in range(N):
+                row = []
+                for col in range(N):
+                    c = table.get((r, col))
+                    if c is None:
+                        row.append("n = 0")
+                        continue
+                    k = c["wall_before_grasp"] if key == "wall" else c["successes"]
+                    rate = c["wall_rate"] if key == "wall" else c["success_rate"]
+                    lo = c[f"{key}_ci_low"]
+                    hi = c[f"{key}_ci_high"]
+                    row.append(f"{_rate_text(rate, lo, hi)} {k}/{c['n']}")
+                lines.append(f"| {_cell_ranges(r, 0)[0]} | " + " | ".join(row) + " |")
+    keys = ablation_keys(cells)
+    if keys:
+        lines += ["", "## Variants at the cells more than one variant started from", "",
+                  "| p | cell (row, col) | variant | n | success rate [95% CI] | mean discounted "
+                  "return [95% CI] | wall before grasp |", "|---|---|---|---:|---:|---:|---:|"]
+        for p, r, col in keys:
+            for c in cells:
+                if (c["object_p"], c["row"], c["col"]) == (p, r, col):
+                    ret = "-" if c["mean_return"] is None else f"{c['mean_return']:.1f}" + (
+                        f" [{c['return_ci_low']:.1f}, {c['return_ci_high']:.1f}]"
+                        if c["return_ci_low"] is not None else "")
+                    lines.append(f"| {p:g} | ({r}, {col}) | {c['variant']} | {c['n']} | "
+                                 + _rate_text(c["success_rate"], c["success_ci_low"],
+                                              c["success_ci_high"])
+                                 + f" | {ret} | {c['wall_before_grasp']}/{c['n']} |")
+    lines += ["", "## The five claims", "",
+              "| claim | p | split | measure | count/n | rate [95% CI] |",
+              "|---|---|---|---|---:|---:|"]
+    for c in claims["claims"]:
+        for r in c["results"]:
+            split = (f"column {r['column']}" if "column" in r else r.get("variant", "")
+                     ) or ("column " if len(c["columns"]) == 1 else "columns ") + ", ".join(
+                         map(str, c["columns"]))
+            lines.append(f"| {c['claim']} {c['name']} | {r['object_p']:g} | {split} | "
+                         f"{r['measure']} | {r['count']}/{r['n']} | "
+                         f"{_rate_text(r['rate'], r['ci_low'], r['ci_high'])} |")
+    md_path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return [csv_path, md_path]
+
+
+# Figures -------------------------------------------------------------------------------------
+def _grid_axes(ax, title: str) -> None:
+    ax.set_xticks(range(N), [_cell_ranges(0, c)[1] + ("\nedge" if c == EDGE_COLUMN else "")
+                             for c in range(N)], fontsize=7)
+    ax.set_yticks(range(N), [_cell_ranges(r, 0)[0] for r in range(N)], fontsize=7)
+    ax.set_xlabel("object y (m), column; the edge is at the right")
+    ax.set_ylabel("object x (m), row; the robot is at the top")
+    ax.set_title(title, fontsize=9)
+
+
+def _cell_map(ax, values: list[list[float]], texts: list[list[str]], title: str,
+              vmin: float, vmax: float, cmap: str):
+    import numpy as np
+
+    img = ax.imshow(np.array(values, dtype=float), vmin=vmin, vmax=vmax, cmap=cmap,
+                    origin="upper")
+    for r in range(N):
+        for c in range(N):
+            v = values[r][c]
+            light = math.isnan(v) or (v - vmin) / ((vmax - vmin) or 1) < 0.55
+            ax.text(c, r, texts[r][c], ha="center", va="center", fontsize=7,
+                    color="white" if (light and not math.isnan(v)) else "black")
+    _grid_axes(ax, title)
+    return img
+
+
+def _default_cells(cells: list[dict], p: float) -> dict:
+    return {(c["row"], c["col"]): c for c in cells if c["default"] and c["object_p"] == p}
+
+
+def behaviour_map(cells: list[dict], path: Path) -> Path | None:
+    """Figure 1: fraction of episodes that lowered the wall before the first grasp attempt."""
+    objects = sorted({c["object_p"] for c in cells if c["default"]}, reverse=True)
+    if not objects:
+        return None
+    fig = new_figure(4.6 * len(objects) + 1.0, 4.8)
+    axes = fig.subplots(1, len(objects), squeeze=False)[0]
+    img = None
+    for ax, p in zip(axes, objects):
+        table = _default_cells(cells, p)
+        vals = [[table[(r, c)]["wall_rate"] if (r, c) in table else math.nan for c in range(N)]
+                for r in range(N)]
+        texts = [[(f"{table[(r, c)]['wall_rate']:.2f}\nn={table[(r, c)]['n']}"
+                   if (r, c) in table else "n=0") for c in range(N)] for r in range(N)]
+        img = _cell_map(ax, vals, texts, f"p = {p:g}: wall lowered before the first grasp "
+                                         f"attempt", 0.0, 1.0, "viridis")
+    fig.colorbar(img, ax=list(axes), shrink=0.8, label="fraction of episodes")
+    fig.suptitle("MOVO, default variant: where the robot lowers the wall first", fontsize=10)
+    fig.savefig(path, dpi=110)
+    return path
+
+
+def success_map(cells: list[dict], path: Path) -> Path | None:
+    """Figure 2: success rate and mean discounted return per start cell, per object."""
+    objects = sorted({c["object_p"] for c in cells if c["default"]}, reverse=True)
+    if not objects:
+        return None
+    means = [c["mean_return"] for c in cells if c["default"] and c["mean_return"] is not None]
+    lo, hi = (min(means), max(means)) if means else (0.0, 1.0)
+    if hi <= lo:
+        lo, hi = lo - 1.0, hi + 1.0
+    fig = new_figure(4.6 * len(objects) + 1.0, 9.0)
+    axes = fig.subplots(2, len(objects), squeeze=False)
+    for j, p in enumerate(objects):
+        table = _default_cells(cells, p)
+        for i, (key, name, vmin, vmax, cmap, fmt) in enumerate((
+                ("success_rate", "success rate", 0.0, 1.0, "viridis", "{:.2f}"),
+                ("mean_return", "mean discounted return", lo, hi, "cividis", "{:.0f}"))):
+            vals = [[(table[(r, c)][key] if (r, c) in table and table[(r, c)][key] is not None
+                      else math.nan) for c in range(N)] for r in range(N)]
+            texts = [[(fmt.format(table[(r, c)][key]) + f"\nn={table[(r, c)]['n']}"
+                       if (r, c) in table and table[(r, c)][key] is not None else "n=0")
+                      for c in range(N)] for r in range(N)]
+            img = _cell_map(axes[i][j], vals, texts, f"p = {p:g}: {name}", vmin, vmax, cmap)
+            if j == len(objects) - 1:
+                fig.colorbar(img, ax=list(axes[i]), shrink=0.8, label=name)
+    fig.suptitle("MOVO, default variant: outcome by start cell", fontsize=10)
+    fig.savefig(path, dpi=110)
+    return path
+
+
+def steps_figure(episodes: list[Episode], path: Path) -> Path | None:
+    """Figure 3: episode steps of the successful episodes, wall lowered or not."""
+    default = [e for e in episodes if e.variant.is_default and e.success and e.steps is not None]
+    objects = sorted({e.p for e in default}, reverse=True)
+    if not objects:
+        return None
+    top = max(e.steps for e in default)
+    bins = [b - 0.5 for b in range(1, top + 2)]
+    fig = new_figure(5.0 * len(objects), 4.0)
+    axes = fig.subplots(1, len(objects), squeeze=False)[0]
+    for ax, p in zip(axes, objects):
+        groups = []
+        for name, test in (("wall lowered", True), ("wall not lowered", False)):
+            steps = sorted(e.steps for e in default if e.p == p and any_wall(e) == test)
+            med = f", median {steps[len(steps) // 2]}" if steps else ""
+            groups.append((steps, f"{name} (n={len(steps)}{med})"))
+        ax.hist([g[0] for g in groups], bins=bins, label=[g[1] for g in groups],
+                color=["#C44E52", "#4C72B0"])
+        ax.set_xlabel("steps of the episode (successful episodes)")
+        ax.set_ylabel("episodes")
+        ax.set_title(f"p = {p:g}: steps to grasp", fontsize=9)
+        ax.legend(fontsize=7)
+    fig.suptitle("MOVO, default variant: steps to a successful grasp", fontsize=10)
+    fig.savefig(path, dpi=110)
+    return path
+
+
+def ablation_figure(cells: list[dict], path: Path) -> Path | None:
+    """Figure 4: success rate and mean return per variant at each cell several variants share."""
+    keys = ablation_keys(cells)
+    if not keys:
+        return None
+    variants = []
+    for c in cells:
+        if c["variant"] not in variants:
+            variants.append(c["variant"])
+    by = {(c["object_p"], c["row"], c["col"], c["variant"]): c for c in cells}
+    width = 0.8 / len(variants)
+    colors = ["#4C72B0", "#C44E52", "#55A868", "#8172B2", "#CCB974", "#64B5CD"]
+    fig = new_figure(min(40.0, max(8.0, 2.0 + 1.3 * len(keys))), 8.0)
+    axes = fig.subplots(2, 1)
+    for ax, (est, lo, hi, name) in zip(axes, (
+            ("success_rate", "success_ci_low", "success_ci_high", "success rate"),
+            ("mean_return", "return_ci_low", "return_ci_high", "mean discounted return"))):
+        for j, v in enumerate(variants):
+            got = [by.get((p, r, col, v)) for p, r, col in keys]
+            h, yerr = error_bars([g[est] if g else None for g in got],
+                                 [g[lo] if g else None for g in got],
+                                 [g[hi] if g else None for g in got])
+            xs = [i - 0.4 + width * (j + 0.5) for i in range(len(keys))]
+            ax.bar(xs, h, width=width, yerr=yerr, capsize=3, label=v,
+                   color=colors[j % len(colors)], edgecolor="black", linewidth=0.5)
+            for x, g in zip(xs, got):
+                if g:  # n just above the bottom of the panel
+                    ax.text(x, 0.01, f"n={g['n']}", transform=ax.get_xaxis_transform(),
+                            ha="center", va="bottom", fontsize=6)
+        ax.set_xticks(range(len(keys)), [f"p={p:g}\ncell ({r}, {col})" for p, r, col in keys],
+                      fontsize=8)
+        ax.set_ylabel(name + " (95% CI)")
+        ax.axhline(0, color="black", linewidth=0.5)
+        ax.grid(axis="y", alpha=0.3)
+        if est == "success_rate":
+            ax.set_ylim(0, 1.05)
+            ax.legend(fontsize=7)
+    fig.suptitle("MOVO ablations by start cell (row, col; col 4 at the edge), 95% intervals",
+                 fontsize=10)
+    fig.savefig(path, dpi=110)
+    return path
+
+
+# The hook ------------------------------------------------------------------------------------
+def write_figures(results: SweepResults, out_dir: Path) -> list[Path]:
+    """Every MOVO figure and table of a sweep into ``out_dir``; ``[]`` when it has no MOVO
+    episode."""
+    episodes, skipped = movo_episodes(results)
+    if not episodes:
+        return []
+    out_dir = Path(out_dir)
+    cells = cell_numbers(episodes)
+    claims = claim_numbers(episodes)
+    written = write_tables(cells, claims, out_dir, skipped)
+    claims_path = out_dir / "claims.json"
+    claims_path.write_text(json.dumps(claims, indent=2) + "\n", encoding="utf-8")
+    written.append(claims_path)
+    for draw, name in ((behaviour_map, "movo_behaviour_map.png"),
+                       (success_map, "movo_success_map.png"),
+                       (ablation_figure, "movo_ablation.png")):
+        path = draw(cells, out_dir / name)
+        if path:
+            written.append(path)
+    path = steps_figure(episodes, out_dir / "movo_steps_to_grasp.png")
+    if path:
+        written.append(path)
+    return written
+
+
+@hookimpl
+def pyoppt_sweep_figures(results, out_dir):
+    """The MOVO figures, for sweeps of ``movo_wall`` problems; None for any other sweep."""
+    return write_figures(results, out_dir) or None
