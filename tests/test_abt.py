@@ -160,3 +160,17 @@ def test_nodes_offer_only_the_legal_actions_when_asked():
         tried = {names[e[2]] for e in s.root.entries}
         assert ("west" in tried) == expect_west and ("sample" in tried) == expect_west
         assert len(tried) == (11 if legal else 13)
+
+
+def test_max_backup_values_a_belief_by_its_best_action():
+    # With a perfect ear one listen tells the side: V(after listening) = 10 (open the safe door),
+    # so under max backup Q(listen) = -1 + 0.95 * 10. The mean backup also averages in the
+    # exploratory openings of the tiger's door below, and comes out lower.
+    s = solver(build_tiger(accuracy=1.0), episodes=5000, backup="max")
+    s.plan(30)
+    assert s.root.entry(LISTEN)[Q] == pytest.approx(-1 + 0.95 * 10, abs=0.3)
+    for child in s.root.entry(LISTEN)[3].values():
+        assert child.v == max(e[Q] for e in child.entries)
+    m = solver(build_tiger(accuracy=1.0), episodes=5000)
+    m.plan(30)
+    assert m.root.entry(LISTEN)[Q] < 8.0

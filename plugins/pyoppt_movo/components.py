@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import math
 import random
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import Field
@@ -17,7 +17,7 @@ from pyoppt.spaces import Dimension, Space
 from . import markov_chain
 from .robot.kinematics import EE, arm
 from .scene import (CLOSE, GRASP, GRIPPER, HOME, OPEN, OX, OY, OZ, RIGHT_START, STATE_SIZE,
-                    WALL, WALL_CONFIG, WALL_DOWN, SceneOptions)
+                    WALL, WALL_CONFIG, WALL_DOWN, SceneOptions, WindowOptions)
 from .transition import StepInfo, single_info
 
 
@@ -25,6 +25,23 @@ from .transition import StepInfo, single_info
 class SensorOptions(SceneOptions):
     object_noise: float = Field(0.03, ge=0, description="object (x, y) error, uniform +-")
     encoder_noise: float = Field(0.05, ge=0, description="right-arm encoder error, uniform +-")
+    object_margin: float = Field(0.005, ge=0, description="consistent states: how far beyond "
+                                 "the particles' own extent a redrawn object may lie (m)")
+    joint_margin: float = Field(0.02, ge=0, description="consistent states: the same for "
+                                "redrawn joints (rad)")
+
+
+def _draw_in_box(centre: np.ndarray, half: float, values: np.ndarray, margin: float, n: int,
+                 rng: np.random.Generator) -> np.ndarray:
+    """``n`` points uniform in the box centre +- half, cut per axis to the extent of ``values``
+    widened by ``margin``; axes where the two do not overlap use the whole box."""
+    lo, hi = centre - half, centre + half
+    if len(values):
+        vlo, vhi = values.min(axis=0) - margin, values.max(axis=0) + margin
+        clo, chi = np.maximum(lo, vlo), np.minimum(hi, vhi)
+        overlap = clo <= chi
+        lo, hi = np.where(overlap, clo, lo), np.where(overlap, chi, hi)
+    return lo + rng.random((n, len(centre))) * (hi - lo)
 
 
 class MovoSensors(Observation):
@@ -57,17 +74,28 @@ class MovoSensors(Observation):
         return np.concatenate([obj, enc, s[:, [WALL, GRIPPER, GRASP]]], axis=1)
 
     def consistent_states(self, observation, states, rng):
-        """Redraw object (x, y) and right-arm joints inside the noise boxes around the
-        observation, and take the flags from it: the states a depleted belief restarts from."""
+        """States like ``states`` that agree with ``observation``: for rejuvenation and for a
+        depleted belief. The object (x, y) is redrawn uniformly inside the observation's noise
+        box intersected with the given states' own extent widened by ``object_margin`` (the
+        exact posterior of a resting object under uniform noise is uniform on an intersection of
+        such boxes); when they do not overlap, inside the whole box. Joints that already agree
+        stay; the others are redrawn the same way in the encoder box. Flags come from the
+        observation."""
         o = np.asarray(observation, float)
         s = np.array(states, float)
-        a, e = self.options.object_noise, self.options.encoder_noise
-        s[:, [OX, OY]] = o[:2] + rng.uniform(-1, 1, (len(s), 2)) * a
-        s[:, 6:12] = o[2:8] + rng.uniform(-1, 1, (len(s), 6)) * e
+        opt = self.options
+        n = len(s)
+        s[:, [OX, OY]] = _draw_in_box(o[:2], opt.object_noise, s[:, [OX, OY]], opt.object_margin,
+                                      n, rng)
+        joints = s[:, 6:12]
+        bad = np.any(np.abs(joints - o[2:8]) > opt.encoder_noise, axis=1)
+        if bad.any():
+            joints[bad] = _draw_in_box(o[2:8], opt.encoder_noise, joints, opt.joint_margin,
+                                       int(bad.sum()), rng)
         s[:, [WALL, GRIPPER, GRASP]] = o[8:11]
         s[:, 12:18] = WALL_CONFIG if o[8] else HOME
         if o[8]:  # nothing lies beyond a lowered wall
-            s[:, OY] = np.minimum(s[:, OY], self.options.wall_y_limit)
+            s[:, OY] = np.minimum(s[:, OY], opt.wall_y_limit)
         return s
 
     def likelihood(self, observation, next_states, actions):
@@ -195,7 +223,7 @@ class MovoInitialBelief(InitialBelief):
 
 
 # Heuristics -----------------------------------------------------------------------------------
-class ChainOptions(SceneOptions):
+class ChainOptions(WindowOptions):
     grasp_probability: float = Field(0.8, ge=0, le=1, description="p of the object")
     support_probability: float = Field(0.95, ge=0, le=1, description="p_support by the wall")
     success_reward: float = Field(2000.0, description="R_S")
@@ -203,11 +231,23 @@ class ChainOptions(SceneOptions):
     step_cost: float = Field(50.0, description="c")
     step_length: float = Field(0.037, gt=0, description="median grasp-point travel of one arm "
                                                         "action: turns distance into steps")
+    failed_attempt_cost: float = Field(
+        0.0, ge=0, description="k: also charge each failed attempt of the chain, "
+        "- k (t - P_S); 0 is the spec's chain, 750 what the reward charges (empty closed gripper "
+        "700 plus the step to reopen)")
+    distance: Literal["window", "grasp_point"] = Field(
+        "window", description="d of the approach term: 'grasp_point' is the spec's object-"
+        "grasp point distance in the table plane; 'window' measures to the grasp window's centre "
+        "in the gripper frame and adds how far the hand is outside the window's height band and "
+        "tilt limit (see docs/movo.md, 'The heuristic's distance')")
+    tilt_length: float = Field(0.3, ge=0, description="with distance = 'window': metres of "
+                               "approach that one unit of excess tilt (sine) counts as")
 
 
 class MovoMarkovChain(Heuristic):
     """V(s) = gamma^t (P_S R_S - P_F R_F) - t c - c d / step_length, from the absorbing chain of
-    grasp attempts on the 5 x 5 grid (wall up or down), d the object-grasp point distance."""
+    grasp attempts on the 5 x 5 grid (wall up or down); d the distance still to travel to a
+    grasp (the ``distance`` option: to the grasp window, or the spec's grasp-point distance)."""
 
     name = "movo_markov_chain"
     Options = ChainOptions
@@ -219,16 +259,39 @@ class MovoMarkovChain(Heuristic):
         self._look = markov_chain.value_lookup(
             o.grasp_probability, gamma=context.discount, r_success=o.success_reward,
             r_fail=o.failure_penalty, step_cost=o.step_cost, p_support=o.support_probability,
-            area=area)
+            area=area, failed_attempt_cost=o.failed_attempt_cost)
         self._fk = arm("right").fk6
         self._per_m = o.step_cost / o.step_length
+        self._window = o.distance == "window"
+        self._centre = 0.5 * (o.window_ahead - o.window_behind)
+        self._h = (o.table_top + o.window_height[0], o.table_top + o.window_height[1])
+        self._tilt = math.sin(math.radians(o.window_tilt_deg))
+
+    def approach_distance(self, state: tuple) -> float:
+        """d of the approach term, in metres (``distance`` option)."""
+        frames, rot = self._fk(state[6:12])
+        ee = frames[EE]
+        dx, dy = state[OX] - ee[0], state[OY] - ee[1]
+        if not self._window:
+            return math.hypot(dx, dy)
+        # The spec's d pulls the grasp point onto the object from any side, but a grasp needs
+        # the object ahead of the fingers, centred between them, with the hand level at grasp
+        # height: measure to the window's centre in the gripper frame, plus what is left to fix.
+        ax, cl = (rot[0][0], rot[1][0], rot[2][0]), (rot[0][1], rot[1][1], rot[2][1])
+        na = math.hypot(ax[0], ax[1]) or 1.0
+        nc = math.hypot(cl[0], cl[1]) or 1.0
+        along = (dx * ax[0] + dy * ax[1]) / na - self._centre
+        side = (dx * cl[0] + dy * cl[1]) / nc
+        lo, hi = self._h
+        height = max(0.0, lo - ee[2]) + max(0.0, ee[2] - hi)
+        tilt = max(0.0, abs(ax[2]) - self._tilt) + max(0.0, abs(cl[2]) - self._tilt)
+        return math.hypot(along, side) + height + self.options.tilt_length * tilt
 
     def value(self, state: tuple) -> float:
         if state[GRASP]:
             return 0.0
-        ee = self._fk(state[6:12])[0][EE]
-        d = math.hypot(state[OX] - ee[0], state[OY] - ee[1])
-        return self._look(state[OX], state[OY], state[WALL]) - self._per_m * d
+        return (self._look(state[OX], state[OY], state[WALL])
+                - self._per_m * self.approach_distance(state))
 
     def value_batch(self, states) -> np.ndarray:
         return np.array([self.value(tuple(s)) for s in np.asarray(states, float).tolist()])

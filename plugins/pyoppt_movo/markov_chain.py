@@ -129,14 +129,21 @@ def chain(p: float, wall: bool, p_support: float = P_SUPPORT, n: int = N) -> Cha
 @lru_cache(maxsize=256)
 def value_table(p: float, wall: bool, gamma: float = GAMMA, r_success: float = R_SUCCESS,
                 r_fail: float = R_FAIL, step_cost: float = STEP_COST,
-                p_support: float = P_SUPPORT, n: int = N) -> np.ndarray:
+                p_support: float = P_SUPPORT, n: int = N,
+                failed_attempt_cost: float = 0.0) -> np.ndarray:
     """``gamma^t * (P_S * R_S - P_F * R_F) - t * c`` for each start cell, ``(n, n)`` by ``[row, col]``.
 
     This is the first part of the spec's heuristic (without the approach-distance term), the
     table the project must print for comparison with the published ones. Read-only (cached).
+
+    ``failed_attempt_cost`` k > 0 also charges each failed attempt, ``- k (t - P_S)`` (every
+    attempt but a successful last one fails): the spec's chain prices a failure at one step,
+    where the model charges the empty closed gripper and a step to reopen it.
     """
     res = chain(p, wall, p_support, n)
     v = gamma ** res.t * (res.p_success * r_success - res.p_fail * r_fail) - res.t * step_cost
+    if failed_attempt_cost:
+        v = v - failed_attempt_cost * (res.t - res.p_success)
     return _frozen(v)
 
 
@@ -194,7 +201,8 @@ class ValueLookup:
 def value_lookup(p: float, gamma: float = GAMMA, r_success: float = R_SUCCESS,
                  r_fail: float = R_FAIL, step_cost: float = STEP_COST,
                  p_support: float = P_SUPPORT,
-                 area: tuple[float, float, float, float] = AREA, n: int = N) -> ValueLookup:
+                 area: tuple[float, float, float, float] = AREA, n: int = N,
+                 failed_attempt_cost: float = 0.0) -> ValueLookup:
     """The :class:`ValueLookup` of both wall states for one object, built once and cached."""
-    args = (gamma, r_success, r_fail, step_cost, p_support, n)
+    args = (gamma, r_success, r_fail, step_cost, p_support, n, failed_attempt_cost)
     return ValueLookup(value_table(p, False, *args), value_table(p, True, *args), area)

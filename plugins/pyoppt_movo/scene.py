@@ -82,6 +82,20 @@ class SceneOptions(Options):
                                                     "(0.18 - wall radius - object radius)")
 
 
+class WindowOptions(SceneOptions):
+    """The grasp window (spec "Transition"), shared by the transition that tests it and the
+    heuristic that steers towards it; set them once in ``[model]``."""
+
+    window_behind: float = Field(0.0075, ge=0, description="grasp window: object axis at most "
+                                                           "this far short of the grasp point")
+    window_ahead: float = Field(0.03, ge=0, description="... and at most this far beyond it")
+    window_side: float = Field(0.015, ge=0, description="... and within this sideways")
+    window_height: tuple[float, float] = Field((0.05, 0.18), description="grasp point height "
+                                               "above the table for a grasp")
+    window_tilt_deg: float = Field(15.0, ge=0, description="approach and closing directions "
+                                   "within this of horizontal")
+
+
 # Arm capsules -------------------------------------------------------------------------------
 # Link k of the FK frames runs from frame k to frame k + 1; link 0 (arm base to shoulder) never
 # moves, so it is left out of the right arm's checks.

@@ -26,7 +26,7 @@ from pyoppt.components import Transition
 from . import collision as col
 from .robot.kinematics import EE, arm
 from .scene import (CLOSE, GRASP, GRIPPER, HOME, N_ARM_ACTIONS, OPEN, OX, OY, WALL, WALL_CONFIG,
-                    WALL_DOWN, WALL_UP, SceneOptions, action_space, arm_capsules, arm_deltas,
+                    WALL_DOWN, WALL_UP, WindowOptions, action_space, arm_capsules, arm_deltas,
                     left_arm_capsules, state_space)
 from .scene import arm_capsules_batch
 
@@ -49,7 +49,7 @@ class StepInfo(NamedTuple):
 INFO_FIELDS = StepInfo._fields
 
 
-class WallOptions(SceneOptions):
+class WallOptions(WindowOptions):
     grasp_probability: float = Field(0.8, ge=0, le=1, description="p: grasp success inside "
                                      "the window (0.8 the tube, 0.5 a ball)")
     support_probability: float = Field(0.95, ge=0, le=1, description="p_support: success with "
@@ -62,14 +62,6 @@ class WallOptions(SceneOptions):
     substeps: int = Field(3, ge=3, description="intermediate configurations checked per move "
                                                "(the spec asks for at least 3)")
     wall_actions: bool = Field(True, description="offer WALL-DOWN and WALL-UP")
-    window_behind: float = Field(0.0075, ge=0, description="grasp window: object axis at most "
-                                                           "this far short of the grasp point")
-    window_ahead: float = Field(0.03, ge=0, description="... and at most this far beyond it")
-    window_side: float = Field(0.015, ge=0, description="... and within this sideways")
-    window_height: tuple[float, float] = Field((0.05, 0.18), description="grasp point height "
-                                               "above the table for a grasp")
-    window_tilt_deg: float = Field(15.0, ge=0, description="approach and closing directions "
-                                   "within this of horizontal")
     contact_tolerance: float = Field(0.001, ge=0, description="penetration below this is a "
                                      "touch, not a collision (the palm face touches an object at "
                                      "the window's rear limit)")

@@ -314,9 +314,11 @@ def test_every_reward_line_fires_in_its_case_and_only_then(c, case, expected):
 
 # Heuristics -----------------------------------------------------------------------------------
 def test_markov_chain_heuristic_is_the_table_minus_the_approach_cost(c):
+    from pyoppt_movo.components import MovoMarkovChain
     from pyoppt_movo.markov_chain import cell_of, value_table
 
-    h = c["heuristic"]
+    # distance = "grasp_point" is the spec's formula, term for term
+    h = MovoMarkovChain(MovoMarkovChain.Options(distance="grasp_point"), c["context"])
     s = state(object_xy=(0.9, -0.1))
     ee, _, _ = ee_pose(RIGHT_START)
     d = math.hypot(0.9 - ee[0], -0.1 - ee[1])
@@ -325,6 +327,69 @@ def test_markov_chain_heuristic_is_the_table_minus_the_approach_cost(c):
     assert h.value(s) == pytest.approx(expected)
     assert h.value(state(object_xy=(0.9, -0.1), wall=1)) > h.value(s) - 1e-9
     assert h.value(state(grasp=1)) == 0.0
+
+
+def test_window_distance_measures_to_the_grasp_window_centre(c):
+    h = c["heuristic"]  # distance = "window", the default
+    tr = c["transition"]
+    centre = in_front(RIGHT_START, along=0.01125)
+    s = state(object_xy=centre)
+    assert tr.in_window(centre[0], centre[1], *ee_pose(RIGHT_START))
+    assert h.approach_distance(s) == pytest.approx(0.0, abs=1e-9)
+    side = state(object_xy=in_front(RIGHT_START, along=0.01125, side=0.03))
+    assert h.approach_distance(side) == pytest.approx(0.03, abs=1e-6)
+    # the spec's distance sees the sideways object as no farther than one 3 cm ahead; the
+    # window distance tells that the one ahead is nearly graspable (0.019 from the centre)
+    ahead = state(object_xy=in_front(RIGHT_START, along=0.03))
+    assert h.approach_distance(ahead) == pytest.approx(0.03 - 0.01125, abs=1e-6)
+    assert h.value(ahead) > h.value(side)
+    # a tilted hand is farther from a grasp than a level one at the same place
+    tilted = list(s)
+    tilted[10] += 0.6  # wrist_spherical_2 and wrist_3 tip the hand's axes out of the horizontal
+    tilted[11] += 0.6
+    assert h.approach_distance(tuple(tilted)) > h.approach_distance(s)
+
+
+def test_failed_attempt_cost_charges_every_failed_attempt_of_the_chain():
+    from pyoppt_movo.markov_chain import chain, value_table
+
+    for p in (0.8, 0.5):
+        for wall in (False, True):
+            res = chain(p, wall)
+            base = value_table(p, wall)
+            assert np.allclose(value_table(p, wall, failed_attempt_cost=750.0),
+                               base - 750.0 * (res.t - res.p_success))
+    # failures cost more where they are likely: the wall gains most for a slippery object
+    gain = (value_table(0.5, True, failed_attempt_cost=750.0)
+            - value_table(0.5, False, failed_attempt_cost=750.0))
+    assert np.all(gain > value_table(0.5, True) - value_table(0.5, False) - 1e-9)
+
+
+def test_rejuvenation_keeps_a_resting_objects_belief_spread():
+    from pyoppt.model import Model
+    from pyoppt.solvers.abt.belief_update import particle_filter
+
+    parts = components()
+    model = Model(parts["context"], parts["transition"], parts["observation"], parts["reward"],
+                  parts["terminal"], parts["initial_belief"], parts["heuristic"])
+    truth = state(object_xy=(0.9, -0.1))
+    # a collapsed belief: every particle holds the true object position, 1 mm from nothing else
+    prev = [truth] * 200
+    rand = random.Random(0)
+    nxt, _ = parts["transition"].step(truth, 0, rand)
+    obs = parts["observation"].sample(nxt, 0, random.Random(1))
+    for rejuvenation, expect_spread in ((0.0, False), (0.3, True)):
+        out = particle_filter(model, prev, 0, obs, [], 200, 2, np.random.default_rng(0),
+                              rejuvenation=rejuvenation)
+        b = np.array(out.particles)
+        xy = np.unique(b[:, :2], axis=0)
+        assert (len(xy) > 40) == expect_spread
+        lik = parts["observation"].likelihood(np.array(obs), b, np.zeros(len(b), int))
+        assert np.all(lik > 0)  # nothing the observation rules out
+        # redrawn objects stay within the particles' own extent widened by object_margin
+        assert np.all(np.abs(b[:, :2] - [0.9, -0.1]) <= 0.005 + 1e-12)
+        if expect_spread:
+            assert out.stats["belief_rejuvenated"] == 60
 
 
 def test_distance_heuristic_decays_with_distance(c):

@@ -13,6 +13,15 @@ the belief is not a few particles copied many times. If nothing at all agrees an
 offers no construction, the fallback keeps the propagated particles unweighted: the belief then
 ignores this one observation rather than collapsing. Each event is reported in the step
 statistics (``belief_event``) and logged.
+
+Rejuvenation. Resampling only ever copies particles, so a part of the state that no transition
+noise moves (an object at rest) loses its spread step by step until one value is left, which
+the next observation may rule out although the true state never moved. With ``rejuvenation``
+> 0, that fraction of the new belief is redrawn by ``Observation.consistent_states`` from the
+resampled particles (resample-move); the plugin decides what to redraw and how (MOVO draws the
+object inside the particles' own extent, widened a little, intersected with the observation's
+box). Redrawn states the likelihood rejects are dropped, so rejuvenation never adds states the
+observation rules out.
 """
 
 from __future__ import annotations
@@ -54,7 +63,8 @@ def _systematic(weights: np.ndarray, n: int, rng: np.random.Generator) -> np.nda
 
 def particle_filter(model: Model, previous: list[tuple], action: int, observation: tuple,
                     tree_particles: list[tuple], n: int, max_rounds: int,
-                    rng: np.random.Generator, target: float = 1.0) -> BeliefUpdate:
+                    rng: np.random.Generator, target: float = 1.0,
+                    rejuvenation: float = 0.0) -> BeliefUpdate:
     space = model.state_space
     prev = space.to_batch(previous)
     pool: list[np.ndarray] = []
@@ -116,5 +126,29 @@ def particle_filter(model: Model, previous: list[tuple], action: int, observatio
     elif rounds > 1 and "belief_event" not in stats:
         stats["belief_event"] = "replenished"
     chosen = states[_systematic(w, n, rng)]
+    k = int(round(rejuvenation * n))
+    if k and stats.get("belief_event") != "depleted_fallback":
+        chosen, stats["belief_rejuvenated"] = _rejuvenate(model, observation, action, chosen, k,
+                                                          rng)
     stats["belief_unique"] = int(len(np.unique(chosen, axis=0)))
     return BeliefUpdate([space.to_single(s) for s in chosen], stats)
+
+
+def _rejuvenate(model: Model, observation: tuple, action: int, chosen: np.ndarray, k: int,
+                rng: np.random.Generator) -> tuple[np.ndarray, int]:
+    """Replace ``k`` random particles of ``chosen`` by the observation plugin's consistent
+    states built from the whole resampled belief; returns the belief and how many were
+    replaced."""
+    made = model.observation.consistent_states(np.asarray(observation, float), chosen, rng)
+    if made is None or not len(made):
+        return chosen, 0
+    made = np.asarray(made, dtype=chosen.dtype)
+    finite_or_raise("observation", model.observation.name, "consistent states", made)
+    ok = made[_weights(model, observation, made, np.full(len(made), action), rng) > 0]
+    k = min(k, len(ok))
+    if not k:
+        return chosen, 0
+    out = chosen.copy()
+    out[rng.choice(len(out), size=k, replace=False)] = ok[rng.choice(len(ok), size=k,
+                                                                     replace=False)]
+    return out, k

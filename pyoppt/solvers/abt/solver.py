@@ -55,6 +55,16 @@ class ABTOptions(Options):
     replenish_target: float = Field(
         1.0, gt=0, le=1, description="replenishing stops once this fraction of min_particles "
                                      "candidates agree with the observation")
+    backup: Literal["mean", "max"] = Field(
+        "mean", description="mean: an action's value is the mean of the sampled discounted "
+                            "returns through it; max: the mean of r + gamma V(b'), V(b') = the "
+                            "best action value of the next belief (ABT's V(b) = max_a Q(b, a)), "
+                            "so that untried-first exploration of wide action sets does not drag "
+                            "an action's value towards that of random continuations")
+    rejuvenation: float = Field(
+        0.0, ge=0, le=1, description="fraction of each new belief redrawn by the observation "
+                                     "plugin's consistent_states (resample-move), so that state "
+                                     "parts no transition noise moves keep their spread")
     action_values_reported: int = Field(10, ge=1, description="root actions listed in the step "
                                                               "statistics")
 
@@ -168,6 +178,7 @@ class ABT(Solver):
         clock = time.process_time
         max_seen = 0
         created = 0
+        max_backup = self.options.backup == "max"
 
         count = 0
         while True:
@@ -221,7 +232,7 @@ class ABT(Solver):
                         children[k] = child
                         created += 1
                         child.particles.append(s2)
-                        value = leaf(s2, depth)
+                        value = child.v = leaf(s2, depth)
                         break
                 else:
                     child = find(children, o)
@@ -230,7 +241,7 @@ class ABT(Solver):
                         add(children, o, child)
                         created += 1
                         child.particles.append(s2)
-                        value = leaf(s2, depth)
+                        value = child.v = leaf(s2, depth)
                         break
                 child.particles.append(s2)
                 node = child
@@ -239,12 +250,21 @@ class ABT(Solver):
                 max_seen = depth
             # Back up the discounted return into each action's running mean.
             g = value
-            for node, entry, r in reversed(path):
-                g = r + discount * g
-                node.n += 1
-                n = entry[1] + 1
-                entry[1] = n
-                entry[0] += (g - entry[0]) / n
+            if max_backup:
+                for node, entry, r in reversed(path):
+                    g = r + discount * g
+                    node.n += 1
+                    n = entry[1] + 1
+                    entry[1] = n
+                    entry[0] += (g - entry[0]) / n
+                    g = node.v = max([e[0] for e in node.entries])
+            else:
+                for node, entry, r in reversed(path):
+                    g = r + discount * g
+                    node.n += 1
+                    n = entry[1] + 1
+                    entry[1] = n
+                    entry[0] += (g - entry[0]) / n
         self._max_depth_seen = max_seen
         self._tree_size += created
         return count
@@ -289,7 +309,7 @@ class ABT(Solver):
             self.model, root.particles, action, observation,
             child.particles if child is not None else [],
             self.options.min_particles, self.options.replenish_rounds, self.rng,
-            self.options.replenish_target)
+            self.options.replenish_target, self.options.rejuvenation)
         new_root = child if child is not None else self._new_node(result.particles[0])
         new_root.particles = result.particles
         self.root = new_root

@@ -18,13 +18,14 @@ Q, N, ACTION, CHILDREN = 0, 1, 2, 3
 class Node:
     """One belief node."""
 
-    __slots__ = ("particles", "n", "entries", "untried")
+    __slots__ = ("particles", "n", "entries", "untried", "v")
 
     def __init__(self, untried: list[int]) -> None:
         self.particles: list[tuple] = []
         self.n = 0
         self.entries: list[list] = []
         self.untried = untried
+        self.v = 0.0  # max-backup only: max_a Q(b, a), or the leaf estimate before any try
 
     def entry(self, action: int) -> list | None:
         for e in self.entries:
