@@ -17,7 +17,7 @@ from pyoppt.spaces import Dimension, Space
 from . import markov_chain
 from .robot.kinematics import EE, arm
 from .scene import (CLOSE, GRASP, GRIPPER, HOME, OPEN, OX, OY, OZ, RIGHT_START, STATE_SIZE,
-                    WALL, WALL_CONFIG, WALL_DOWN, SceneOptions, WindowOptions)
+                    WALL, WALL_CONFIG, WALL_DOWN, WALL_UP, SceneOptions, WindowOptions)
 from .transition import StepInfo, single_info
 
 
@@ -187,6 +187,11 @@ class MovoTerminal(Terminal):
         return {
             "wall_down_step": wall_down,
             "first_close_step": first_close,
+            # the wall as it was when the hand first closed (None: never closed); unlike
+            # wall_down_step, not fooled by WALL-DOWN/WALL-UP pairs used to wait and look
+            "wall_at_first_close": None if first_close is None
+            else bool(trajectory[first_close]["state"][WALL]),
+            "wall_actions": sum(t["action"] in (WALL_DOWN, WALL_UP) for t in trajectory),
             "grasped": bool(last and last["next_state"][GRASP]),
             "out_of_bounds": bool(last and last["info"].out_of_bounds),
             "collisions": int(sum(t["info"].table_hit + t["info"].left_arm_hit + t["info"].pushed
@@ -236,7 +241,7 @@ class ChainOptions(WindowOptions):
         "- k (t - P_S); 0 is the spec's chain, 750 what the reward charges (empty closed gripper "
         "700 plus the step to reopen)")
     distance: Literal["window", "grasp_point"] = Field(
-        "window", description="d of the approach term: 'grasp_point' is the spec's object-"
+        "grasp_point", description="d of the approach term: 'grasp_point' is the spec's object-"
         "grasp point distance in the table plane; 'window' measures to the grasp window's centre "
         "in the gripper frame and adds how far the hand is outside the window's height band and "
         "tilt limit (see docs/movo.md, 'The heuristic's distance')")

@@ -314,11 +314,9 @@ def test_every_reward_line_fires_in_its_case_and_only_then(c, case, expected):
 
 # Heuristics -----------------------------------------------------------------------------------
 def test_markov_chain_heuristic_is_the_table_minus_the_approach_cost(c):
-    from pyoppt_movo.components import MovoMarkovChain
     from pyoppt_movo.markov_chain import cell_of, value_table
 
-    # distance = "grasp_point" is the spec's formula, term for term
-    h = MovoMarkovChain(MovoMarkovChain.Options(distance="grasp_point"), c["context"])
+    h = c["heuristic"]  # the defaults are the spec's formula, term for term
     s = state(object_xy=(0.9, -0.1))
     ee, _, _ = ee_pose(RIGHT_START)
     d = math.hypot(0.9 - ee[0], -0.1 - ee[1])
@@ -330,7 +328,9 @@ def test_markov_chain_heuristic_is_the_table_minus_the_approach_cost(c):
 
 
 def test_window_distance_measures_to_the_grasp_window_centre(c):
-    h = c["heuristic"]  # distance = "window", the default
+    from pyoppt_movo.components import MovoMarkovChain
+
+    h = MovoMarkovChain(MovoMarkovChain.Options(distance="window"), c["context"])
     tr = c["transition"]
     centre = in_front(RIGHT_START, along=0.01125)
     s = state(object_xy=centre)

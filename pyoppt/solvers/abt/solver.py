@@ -59,7 +59,8 @@ class ABTOptions(Options):
         "mean", description="mean: an action's value is the mean of the sampled discounted "
                             "returns through it; max: the mean of r + gamma V(b'), V(b') = the "
                             "best action value of the next belief (ABT's V(b) = max_a Q(b, a)), "
-                            "so that untried-first exploration of wide action sets does not drag "
+                            "with its leaf estimate standing in for actions not yet tried, so "
+                            "that untried-first exploration of wide action sets does not drag "
                             "an action's value towards that of random continuations")
     rejuvenation: float = Field(
         0.0, ge=0, le=1, description="fraction of each new belief redrawn by the observation "
@@ -232,7 +233,7 @@ class ABT(Solver):
                         children[k] = child
                         created += 1
                         child.particles.append(s2)
-                        value = child.v = leaf(s2, depth)
+                        value = child.v = child.h = leaf(s2, depth)
                         break
                 else:
                     child = find(children, o)
@@ -241,7 +242,7 @@ class ABT(Solver):
                         add(children, o, child)
                         created += 1
                         child.particles.append(s2)
-                        value = child.v = leaf(s2, depth)
+                        value = child.v = child.h = leaf(s2, depth)
                         break
                 child.particles.append(s2)
                 node = child
@@ -257,7 +258,10 @@ class ABT(Solver):
                     n = entry[1] + 1
                     entry[1] = n
                     entry[0] += (g - entry[0]) / n
-                    g = node.v = max([e[0] for e in node.entries])
+                    best = max([e[0] for e in node.entries])
+                    if node.untried and node.h > best:
+                        best = node.h
+                    g = node.v = best
             else:
                 for node, entry, r in reversed(path):
                     g = r + discount * g

@@ -18,14 +18,17 @@ Q, N, ACTION, CHILDREN = 0, 1, 2, 3
 class Node:
     """One belief node."""
 
-    __slots__ = ("particles", "n", "entries", "untried", "v")
+    __slots__ = ("particles", "n", "entries", "untried", "v", "h")
 
     def __init__(self, untried: list[int]) -> None:
         self.particles: list[tuple] = []
         self.n = 0
         self.entries: list[list] = []
         self.untried = untried
-        self.v = 0.0  # max-backup only: max_a Q(b, a), or the leaf estimate before any try
+        # Max backup only: v = max_a Q(b, a), where the leaf estimate h stands in for the
+        # actions not tried yet (one random try must not replace a heuristic's estimate).
+        self.v = 0.0
+        self.h = 0.0
 
     def entry(self, action: int) -> list | None:
         for e in self.entries:
