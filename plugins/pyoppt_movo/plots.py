@@ -83,6 +83,7 @@ class Episode:
     steps: int | None
     success: bool
     discounted_return: float | None
+    wall_at_first_close: bool | None = None  # None: never closed, or not recorded
 
 
 def _options(problem: dict, role: str, kind: str) -> dict:
@@ -154,7 +155,9 @@ def movo_episodes(results: SweepResults) -> tuple[list[Episode], int]:
             first_close_step=_int(row.get("first_close_step")),
             steps=_int(row.get("steps")), success=row.get("success") is True,
             discounted_return=float(ret) if isinstance(ret, (int, float))
-            and not isinstance(ret, bool) else None))
+            and not isinstance(ret, bool) else None,
+            wall_at_first_close=row.get("wall_at_first_close")
+            if isinstance(row.get("wall_at_first_close"), bool) else None))
     return out, skipped
 
 
@@ -202,6 +205,18 @@ def wall_after_grasp_attempt(e: Episode) -> bool:
             and e.first_close_step < e.wall_down_step)
 
 
+def closed_wall_down(e: Episode) -> bool:
+    """The wall was down when the hand first closed. Unlike ``wall_before_grasp``, a WALL-DOWN
+    taken back by a WALL-UP before the grasp (the planner's way of waiting a step to look
+    again) does not count."""
+    return e.wall_at_first_close is True
+
+
+def closed_wall_up(e: Episode) -> bool:
+    """The hand first closed with the wall up (a CLOSE was executed)."""
+    return e.wall_at_first_close is False
+
+
 def any_wall(e: Episode) -> bool:
     """Lowered the wall at some step of the episode."""
     return e.wall_down_step is not None
@@ -217,6 +232,7 @@ MEASURES: dict[str, Callable[[Episode], bool]] = {
     "wall_before_grasp": wall_before_grasp, "direct_grasp": direct_grasp,
     "early_wall": early_wall, "late_wall": late_wall,
     "wall_after_grasp_attempt": wall_after_grasp_attempt, "any_wall": any_wall,
+    "closed_wall_down": closed_wall_down, "closed_wall_up": closed_wall_up,
     "success": succeeded,
 }
 
@@ -244,7 +260,8 @@ CLAIMS: tuple[Claim, ...] = (
     Claim(3, "late_wall", "started in the centre column, the robot sometimes approaches first "
           "and lowers the wall later", MIDDLE_COLUMNS, ("late_wall", "wall_after_grasp_attempt")),
     Claim(4, "slippery_object", "with p = 0.5 the wall is used from columns farther from the "
-          "edge than with p = 0.8", tuple(range(N)), ("wall_before_grasp", "any_wall"),
+          "edge than with p = 0.8", tuple(range(N)),
+          ("wall_before_grasp", "any_wall", "closed_wall_down"),
           by="column"),
     Claim(5, "ablations", "without the wall actions, or with the distance heuristic, success "
           "near the edge (the two edge columns) drops", NEAR_EDGE_COLUMNS, ("success",),

@@ -285,3 +285,15 @@ def test_other_sweeps_get_no_movo_figures(tmp_path):
     res = SweepResults.load(root)
     assert mp.pyoppt_sweep_figures(results=res, out_dir=tmp_path) is None
     assert not (tmp_path / "claims.json").exists()
+
+
+def test_wall_at_the_first_close_is_read_from_the_records():
+    # A WALL-DOWN taken back before the grasp counts for wall_before_grasp but not for
+    # closed_wall_down, which reads the wall as it was when the hand first closed.
+    ep = mp.Episode(p=0.8, variant=None, cell=(2, 2), wall_down_step=1, first_close_step=5,
+                    steps=6, success=True, discounted_return=1000.0, wall_at_first_close=False)
+    assert mp.MEASURES["wall_before_grasp"](ep)
+    assert not mp.MEASURES["closed_wall_down"](ep) and mp.MEASURES["closed_wall_up"](ep)
+    never = mp.Episode(p=0.8, variant=None, cell=(2, 2), wall_down_step=None,
+                       first_close_step=None, steps=40, success=False, discounted_return=-900.0)
+    assert not mp.MEASURES["closed_wall_down"](never) and not mp.MEASURES["closed_wall_up"](never)
