@@ -8,12 +8,14 @@ A plugin is a module named by an entry point in the group ``pyoppt``::
 and implements any of the hooks below with ``@pyoppt.hookimpl``. pyoppt's own solver is
 registered through the same hooks as any third-party plugin.
 
-Two families of hooks:
+Three families of hooks:
 
 - **Registration** hooks run once, when the plugin manager starts: they tell pyoppt which
   components and command-line subcommands a plugin offers.
 - **Lifecycle** hooks run around a run, an episode and a step. They observe and record; they
   never run inside the tree search, which calls components directly.
+- **Tool** hooks let a plugin draw its problem in ``pyoppt playback`` and ``pyoppt plot``,
+  from records alone.
 """
 
 from __future__ import annotations
