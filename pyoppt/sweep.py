@@ -239,8 +239,13 @@ def run_parts(parts: Sequence[Part], out: str | Path, backend: Backend, spec: di
         counts["running"] = n
         report(dict(counts))
 
+    keys = list(dict.fromkeys(k for part in parts for k, _ in part.grid))
+
     def on_finished(st: dict) -> None:
         counts["done" if st["state"] == "done" else "failed"] += 1
+        # results.csv grows as the sweep goes, so `pyoppt plot` can draw a sweep in progress;
+        # combinations not run yet are rows with status "missing"
+        write_results(out, combos, keys, part_column=any(part.name for part in parts))
 
     try:
         backend.run(run_combination, jobs, on_running, on_finished)
@@ -250,7 +255,6 @@ def run_parts(parts: Sequence[Part], out: str | Path, backend: Backend, spec: di
         raise SweepInterrupted(counts, out, str(err)) from None
     counts["running"] = 0
     report(dict(counts))
-    keys = list(dict.fromkeys(k for part in parts for k, _ in part.grid))
     write_results(out, combos, keys, part_column=any(part.name for part in parts))
     return counts
 

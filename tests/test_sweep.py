@@ -143,6 +143,23 @@ def test_a_failing_combination_is_recorded_and_the_rest_go_on(tmp_path):
     assert len([t for t in table if t["status"] == "done"]) == 4  # 2 combinations x 2 episodes
 
 
+def test_results_grow_as_the_sweep_goes(tmp_path):
+    # `pyoppt plot` can draw a sweep in progress: results.csv is rewritten as each combination
+    # finishes, with the combinations not finished yet as "running" or "missing" rows.
+    seen = []
+
+    def progress(counts):
+        if counts["done"] == 1 and not seen:
+            seen.append(rows(tmp_path / "s"))
+    sweep(TAG, ["solver.options.ucb_c=5,10"], seeds=1, out=tmp_path / "s", workers=1, sets=FAST,
+          on_progress=progress)
+    partial = seen[0]
+    assert [r["status"] for r in partial[:2]] == ["done", "done"]
+    assert partial[2]["status"] in ("running", "missing") and len(partial) == 3
+    final = rows(tmp_path / "s")
+    assert [{k: r[k] for k in final[0]} for r in partial[:2]] == final[:2]  # + an error column
+
+
 def test_killing_a_worker_then_rerunning_gives_the_uninterrupted_results(tmp_path):
     env = dict(os.environ)
     slow = ["problem.runs=3", "problem.steps=20", "solver.options.episodes=1500"]
