@@ -16,6 +16,7 @@ import pytest
 from pyoppt.errors import ProblemFileError
 from pyoppt.recording import read_jsonl
 from pyoppt.sweep import combinations, parse_grid, split_values, sweep
+from sweep_helpers import busy_worker
 
 ROOT = Path(__file__).resolve().parents[1]
 TAG = str(ROOT / "problems" / "tag.toml")
@@ -174,15 +175,8 @@ def test_killing_a_worker_then_rerunning_gives_the_uninterrupted_results(tmp_pat
     victim = None
     deadline = time.monotonic() + 120
     while victim is None and time.monotonic() < deadline:
-        for st_file in (out / "runs").glob("*/status.json") if (out / "runs").exists() else []:
-            try:
-                st = json.loads(st_file.read_text())
-            except json.JSONDecodeError:
-                continue
-            steps = st_file.parent / "steps.jsonl"
-            if st.get("state") == "running" and steps.exists() and len(read_jsonl(steps)) > 3:
-                victim = st["pid"]
-                break
+        st = busy_worker(out / "runs")
+        victim = st["pid"] if st else None
         time.sleep(0.05)
     assert victim is not None, "no worker got going"
     os.kill(victim, signal.SIGKILL)

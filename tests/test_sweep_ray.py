@@ -17,8 +17,8 @@ from pathlib import Path
 import pytest
 
 from pyoppt.cli import main
-from pyoppt.recording import read_jsonl
 from pyoppt.sweep import SweepInterrupted, sweep
+from sweep_helpers import busy_worker
 
 ROOT = Path(__file__).resolve().parents[1]
 TAG = str(ROOT / "problems" / "tag.toml")
@@ -72,16 +72,11 @@ def _kill_first_busy_worker(runs: Path, killed: list, stop: threading.Event) -> 
     """Kill the process of the first combination a few steps into its run."""
     deadline = time.monotonic() + 120
     while not stop.is_set() and time.monotonic() < deadline:
-        for st_file in runs.glob("*/status.json") if runs.exists() else []:
-            try:
-                st = json.loads(st_file.read_text())
-            except json.JSONDecodeError:
-                continue
-            steps = st_file.parent / "steps.jsonl"
-            if st.get("state") == "running" and steps.exists() and len(read_jsonl(steps)) > 3:
-                os.kill(st["pid"], signal.SIGKILL)
-                killed.append(st["id"])
-                return
+        st = busy_worker(runs)
+        if st is not None:
+            os.kill(st["pid"], signal.SIGKILL)
+            killed.append(st["id"])
+            return
         time.sleep(0.05)
 
 

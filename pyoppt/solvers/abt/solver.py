@@ -251,24 +251,17 @@ class ABT(Solver):
                 max_seen = depth
             # Back up the discounted return into each action's running mean.
             g = value
-            if max_backup:
-                for node, entry, r in reversed(path):
-                    g = r + discount * g
-                    node.n += 1
-                    n = entry[1] + 1
-                    entry[1] = n
-                    entry[0] += (g - entry[0]) / n
+            for node, entry, r in reversed(path):
+                g = r + discount * g
+                node.n += 1
+                n = entry[1] + 1
+                entry[1] = n
+                entry[0] += (g - entry[0]) / n
+                if max_backup:  # the parent sees this belief's value, not this return
                     best = max([e[0] for e in node.entries])
                     if node.untried and node.h > best:
                         best = node.h
                     g = node.v = best
-            else:
-                for node, entry, r in reversed(path):
-                    g = r + discount * g
-                    node.n += 1
-                    n = entry[1] + 1
-                    entry[1] = n
-                    entry[0] += (g - entry[0]) / n
         self._max_depth_seen = max_seen
         self._tree_size += created
         return count
