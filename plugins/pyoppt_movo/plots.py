@@ -84,6 +84,7 @@ class Episode:
     success: bool
     discounted_return: float | None
     wall_at_first_close: bool | None = None  # None: never closed, or not recorded
+    wall_actions: int | None = None  # WALL-DOWN and WALL-UP actions executed
 
 
 def _options(problem: dict, role: str, kind: str) -> dict:
@@ -157,7 +158,8 @@ def movo_episodes(results: SweepResults) -> tuple[list[Episode], int]:
             discounted_return=float(ret) if isinstance(ret, (int, float))
             and not isinstance(ret, bool) else None,
             wall_at_first_close=row.get("wall_at_first_close")
-            if isinstance(row.get("wall_at_first_close"), bool) else None))
+            if isinstance(row.get("wall_at_first_close"), bool) else None,
+            wall_actions=_int(row.get("wall_actions"))))
     return out, skipped
 
 
@@ -217,6 +219,12 @@ def closed_wall_up(e: Episode) -> bool:
     return e.wall_at_first_close is False
 
 
+def wall_toggled(e: Episode) -> bool:
+    """Lowered and raised the wall again (two or more wall actions): the wall used as a way to
+    spend a step without moving the arm, while the observations sharpen the belief."""
+    return e.wall_actions is not None and e.wall_actions >= 2
+
+
 def any_wall(e: Episode) -> bool:
     """Lowered the wall at some step of the episode."""
     return e.wall_down_step is not None
@@ -233,6 +241,7 @@ MEASURES: dict[str, Callable[[Episode], bool]] = {
     "early_wall": early_wall, "late_wall": late_wall,
     "wall_after_grasp_attempt": wall_after_grasp_attempt, "any_wall": any_wall,
     "closed_wall_down": closed_wall_down, "closed_wall_up": closed_wall_up,
+    "wall_toggled": wall_toggled,
     "success": succeeded,
 }
 
@@ -254,7 +263,7 @@ class Claim:
 CLAIMS: tuple[Claim, ...] = (
     Claim(1, "direct_grasp", "started in the two columns farthest from the edge, the robot goes "
           "for the grasp without lowering the wall in most episodes", FAR_COLUMNS,
-          ("direct_grasp",)),
+          ("direct_grasp", "closed_wall_up", "wall_toggled")),
     Claim(2, "early_wall", "started in the edge column, the robot lowers the wall within its "
           "first few steps in most episodes", (EDGE_COLUMN,), ("early_wall",)),
     Claim(3, "late_wall", "started in the centre column, the robot sometimes approaches first "

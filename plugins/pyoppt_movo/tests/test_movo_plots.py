@@ -297,3 +297,7 @@ def test_wall_at_the_first_close_is_read_from_the_records():
     never = mp.Episode(p=0.8, variant=None, cell=(2, 2), wall_down_step=None,
                        first_close_step=None, steps=40, success=False, discounted_return=-900.0)
     assert not mp.MEASURES["closed_wall_down"](never) and not mp.MEASURES["closed_wall_up"](never)
+    waited = mp.Episode(p=0.8, variant=None, cell=(2, 0), wall_down_step=3, first_close_step=9,
+                        steps=10, success=True, discounted_return=900.0, wall_at_first_close=True,
+                        wall_actions=5)
+    assert mp.MEASURES["wall_toggled"](waited) and not mp.MEASURES["wall_toggled"](ep)
