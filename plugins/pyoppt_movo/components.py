@@ -25,9 +25,14 @@ from .transition import StepInfo, single_info
 class SensorOptions(SceneOptions):
     object_noise: float = Field(0.03, ge=0, description="object (x, y) error, uniform +-")
     encoder_noise: float = Field(0.05, ge=0, description="right-arm encoder error, uniform +-")
-    object_margin: float = Field(0.005, ge=0, description="consistent states: how far beyond "
+    # Redraws happen every step (rejuvenation, replenishment), so a margin m widens the belief
+    # every step, and the next observation box (half-width a) trims it back by about w^2/(4a)
+    # a side: the belief can not get narrower than w = 2 sqrt(a m). With 5 mm and 0.02 rad
+    # that floor was +-2.4 cm for the object and more than the whole encoder box for the joints,
+    # so waiting never sharpened the belief (docs/movo.md, 'Particle depletion').
+    object_margin: float = Field(0.0005, ge=0, description="consistent states: how far beyond "
                                  "the particles' own extent a redrawn object may lie (m)")
-    joint_margin: float = Field(0.02, ge=0, description="consistent states: the same for "
+    joint_margin: float = Field(0.0005, ge=0, description="consistent states: the same for "
                                 "redrawn joints (rad)")
 
 
@@ -128,6 +133,9 @@ class RewardOptions(Options):
                                                  "level_tolerance")
     level_tolerance: float = Field(0.2, ge=0, description="radians")
     out_of_bounds: float = Field(-250.0, description="object out of the working area")
+    wall_move: float = Field(0.0, le=0, description="WALL-DOWN or WALL-UP, on top of the step; "
+                             "not in the spec's table, where moving the left arm costs a step "
+                             "like any action and so ties with waiting (docs/movo.md, 'Waiting')")
 
 
 class MovoReward(Reward):
@@ -155,6 +163,8 @@ class MovoReward(Reward):
             r += o.not_level
         if info.out_of_bounds:
             r += o.out_of_bounds
+        if action == WALL_DOWN or action == WALL_UP:
+            r += o.wall_move
         return r
 
     def reward_batch(self, states, actions, next_states, info):
@@ -247,6 +257,10 @@ class ChainOptions(WindowOptions):
         "tilt limit (see docs/movo.md, 'The heuristic's distance')")
     tilt_length: float = Field(0.3, ge=0, description="with distance = 'window': metres of "
                                "approach that one unit of excess tilt (sine) counts as")
+    cone: float = Field(0.0, ge=0, description="with distance = 'window': the object must be at "
+                        "least cone x its sideways offset ahead of the window before the hand "
+                        "closes in; a hand short of that counts the way back and forth again "
+                        "(0: off; see docs/movo.md, 'The heuristic's distance')")
 
 
 class MovoMarkovChain(Heuristic):
@@ -271,6 +285,8 @@ class MovoMarkovChain(Heuristic):
         self._centre = 0.5 * (o.window_ahead - o.window_behind)
         self._h = (o.table_top + o.window_height[0], o.table_top + o.window_height[1])
         self._tilt = math.sin(math.radians(o.window_tilt_deg))
+        self._cone, self._side = o.cone, o.window_side
+        self._half = 0.5 * (o.window_ahead + o.window_behind)
 
     def approach_distance(self, state: tuple) -> float:
         """d of the approach term, in metres (``distance`` option)."""
@@ -290,7 +306,15 @@ class MovoMarkovChain(Heuristic):
         lo, hi = self._h
         height = max(0.0, lo - ee[2]) + max(0.0, ee[2] - hi)
         tilt = max(0.0, abs(ax[2]) - self._tilt) + max(0.0, abs(cl[2]) - self._tilt)
-        return math.hypot(along, side) + height + self.options.tilt_length * tilt
+        d = math.hypot(along, side) + height + self.options.tilt_length * tilt
+        if self._cone:
+            # Beside the object, the straight way in sweeps a finger into it: the hand must back
+            # off to the approach cone and come in again, so count the shortfall twice. Without
+            # this the hand parks alongside the object, where every move pushes or strays.
+            short = self._cone * max(0.0, abs(side) - self._side) - (along + self._half)
+            if short > 0.0:
+                d += 2.0 * short
+        return d
 
     def value(self, state: tuple) -> float:
         if state[GRASP]:

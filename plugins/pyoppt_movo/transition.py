@@ -62,6 +62,10 @@ class WallOptions(WindowOptions):
     substeps: int = Field(3, ge=3, description="intermediate configurations checked per move "
                                                "(the spec asks for at least 3)")
     wall_actions: bool = Field(True, description="offer WALL-DOWN and WALL-UP")
+    wait: bool = Field(True, description="keep OPEN legal with the hand already open: the spec's "
+                       "action set, where it is the one action that spends a step without "
+                       "moving an arm; false leaves it out, and a wall toggle then stands in "
+                       "for waiting")
     contact_tolerance: float = Field(0.001, ge=0, description="penetration below this is a "
                                      "touch, not a collision (the palm face touches an object at "
                                      "the window's rear limit)")
@@ -96,14 +100,16 @@ class MovoWall(Transition):
         self._tilt = math.sin(math.radians(o.window_tilt_deg))
         arm_actions = tuple(range(N_ARM_ACTIONS))
         self._legal = {
-            (wall, grip): arm_actions + ((OPEN,) if grip else (CLOSE,))
+            (wall, grip): arm_actions + ((OPEN,) if grip or o.wait else ())
+            + (() if grip else (CLOSE,))
             + (((WALL_UP,) if wall else (WALL_DOWN,)) if o.wall_actions else ())
             for wall in (0, 1) for grip in (0, 1)}
 
     def legal_actions(self, state: tuple) -> tuple[int, ...]:
-        """No actions that cannot change anything: OPEN with the hand open, CLOSE with it
-        closed, WALL-DOWN with the wall down, WALL-UP with it up. The flags are observed
-        exactly, so every particle of a belief node shares them."""
+        """No actions that cannot change anything: CLOSE with the hand closed, WALL-DOWN with
+        the wall down, WALL-UP with it up, and OPEN with the hand open unless it is the wait
+        (the ``wait`` option). The flags are observed exactly, so every particle of a belief
+        node shares them."""
         return self._legal[(int(state[WALL]), int(state[GRIPPER]))]
 
     # The arm ------------------------------------------------------------------------------

@@ -392,6 +392,58 @@ def test_rejuvenation_keeps_a_resting_objects_belief_spread():
             assert out.stats["belief_rejuvenated"] == 60
 
 
+def test_the_cone_charges_a_hand_alongside_the_object_the_way_round(c):
+    from pyoppt_movo.components import MovoMarkovChain
+
+    plain, cone = (MovoMarkovChain(MovoMarkovChain.Options(distance="window", cone=k),
+                                   c["context"]) for k in (0.0, 1.0))
+    # 1 cm ahead of the window centre, 10 cm sideways: 0.1 - 0.015 - (0.01 + 0.01875) short of
+    # the cone, counted twice
+    beside = state(object_xy=in_front(RIGHT_START, along=0.01125 + 0.01, side=0.10))
+    short = 0.10 - 0.015 - (0.01 + 0.01875)
+    assert cone.approach_distance(beside) - plain.approach_distance(beside) == \
+        pytest.approx(2 * short, abs=1e-6)
+    # inside the cone, and inside the window itself, nothing changes
+    for along, side in ((0.20, 0.05), (0.01125, 0.014), (0.0, 0.0)):
+        s = state(object_xy=in_front(RIGHT_START, along=along, side=side))
+        assert cone.approach_distance(s) == pytest.approx(plain.approach_distance(s), abs=1e-12)
+
+
+# A hand the planner parked alongside the tube in the wall study (far key cell, seed 1, step 20):
+# every arm action that does not push the tube leaves the window distance a local minimum.
+PARKED = dict(object_xy=(0.9158, -0.2670),
+              q=(-0.1785, -1.3263, -1.2715, 0.1685, 1.2444, -1.4234))
+
+
+def test_with_the_cone_a_greedy_descent_leaves_the_parking_place_for_the_window(c):
+    from pyoppt_movo.components import MovoMarkovChain
+    from pyoppt_movo.scene import N_ARM_ACTIONS
+
+    tr = components(control_noise=0.0)["transition"]
+    rand = random.Random(0)
+
+    def descend(h, s, steps=25):
+        d = h.approach_distance(s)
+        for _ in range(steps):
+            if tr.in_window(s[0], s[1], *ee_pose(s[6:12])):
+                return True
+            moves = []
+            for a in range(N_ARM_ACTIONS):
+                s2, info = tr.step(s, a, rand)
+                if not (info.pushed or info.table_hit or info.left_arm_hit):
+                    moves.append((h.approach_distance(s2), s2))
+            best, s2 = min(moves, key=lambda m: m[0])
+            if best >= d:
+                return False  # stuck: no move gets closer
+            d, s = best, s2
+        return False
+
+    start = state(**PARKED)
+    for k, reaches in ((0.0, False), (1.0, True)):
+        h = MovoMarkovChain(MovoMarkovChain.Options(distance="window", cone=k), c["context"])
+        assert descend(h, start) is reaches
+
+
 def test_distance_heuristic_decays_with_distance(c):
     h = c["distance"]
     near, far = state(object_xy=in_front(RIGHT_START, 0.0)), state(object_xy=(1.05, 0.05))
@@ -464,15 +516,68 @@ def test_tree_groups_observations_by_object_position_and_flags_only(c):
     assert g.find_child(children, wall) is None  # a flag differs
 
 
-def test_legal_actions_leave_out_the_no_ops(c):
+def test_legal_actions_leave_out_the_no_ops_but_keep_the_wait(c):
     tr = c["transition"]
     names = tr.action_space.names
     up_open = {names[a] for a in tr.legal_actions(state())}
     assert "close" in up_open and "wall_down" in up_open
-    assert "open" not in up_open and "wall_up" not in up_open
+    assert "open" in up_open  # the wait: the one action that moves no arm
+    assert "wall_up" not in up_open
     down_closed = {names[a] for a in tr.legal_actions(state(wall=1, gripper=1))}
     assert "open" in down_closed and "wall_up" in down_closed
     assert "close" not in down_closed and "wall_down" not in down_closed
-    assert len(up_open) == 66
-    nowall = components(wall_actions=False)["transition"]
-    assert len(nowall.legal_actions(state())) == 65
+    assert len(up_open) == 67
+    assert len(components(wall_actions=False)["transition"].legal_actions(state())) == 66
+    nowait = components(wait=False)["transition"]
+    assert "open" not in {names[a] for a in nowait.legal_actions(state())}
+    assert len(nowait.legal_actions(state())) == 66
+
+
+def test_open_with_the_hand_open_only_spends_a_step(c):
+    tr, rw = c["transition"], c["reward"]
+    s = state()
+    nxt, info = tr.step(s, OPEN, random.Random(0))
+    assert nxt == s
+    assert rw.reward(s, OPEN, nxt, info) == -50.0
+
+
+def test_wall_moves_cost_the_wall_move_option_and_nothing_else_does():
+    from movo_helpers import context
+    from pyoppt_movo.components import MovoReward
+
+    tr = components()["transition"]
+    plain, costly = (MovoReward(MovoReward.Options(wall_move=v), context()) for v in (0.0, -10.0))
+    for s, a in ((state(), WALL_DOWN), (state(wall=1), WALL_UP), (state(), 0), (state(), OPEN),
+                 (state(), CLOSE)):
+        nxt, info = tr.step(s, a, random.Random(0))
+        extra = costly.reward(s, a, nxt, info) - plain.reward(s, a, nxt, info)
+        assert extra == (-10.0 if a in (WALL_DOWN, WALL_UP) else 0.0)
+
+
+@pytest.mark.parametrize("object_margin, joint_margin, sharp", [(0.0005, 0.0005, True),
+                                                                (0.005, 0.02, False)])
+def test_waiting_sharpens_the_object_belief_unless_the_margins_put_a_floor_under_it(
+        object_margin, joint_margin, sharp):
+    """Fifteen OPEN waits with the tube at rest. Under uniform noise the posterior is the
+    intersection of the boxes seen, well inside +-1 cm by then; each redraw's margin widens the
+    belief again, and the wide margins of before held it near +-2.4 cm (2 sqrt(a m))."""
+    from pyoppt.model import Model
+    from pyoppt.solvers.abt.belief_update import particle_filter
+    from pyoppt_movo.components import MovoSensors
+
+    parts = components()
+    sensors = MovoSensors(MovoSensors.Options(object_margin=object_margin,
+                                              joint_margin=joint_margin), parts["context"])
+    model = Model(parts["context"], parts["transition"], sensors, parts["reward"],
+                  parts["terminal"], parts["initial_belief"], parts["heuristic"])
+    rng, rand = np.random.default_rng(0), random.Random(0)
+    belief = [tuple(s) for s in parts["initial_belief"].sample_batch(500, rng)]
+    truth = belief[0]
+    for _ in range(15):
+        obs = sensors.sample(truth, OPEN, rand)
+        belief = particle_filter(model, belief, OPEN, obs, [], 500, 10, rng, target=0.2,
+                                 rejuvenation=0.2).particles
+    xy = np.array(belief)[:, :2]
+    assert np.all((xy.min(0) <= truth[:2]) & (truth[:2] <= xy.max(0)))  # the truth stays in
+    width = np.ptp(xy, axis=0).max()
+    assert (width < 0.015) if sharp else (width > 0.03)
