@@ -22,7 +22,8 @@ Terms, used everywhere below:
   robot, y -0.30..0.10 in columns of 8 cm, column 4 the edge column y > 0.02; positions off the
   grid take the nearest cell), laid out as ``pyoppt movo heuristic-table`` prints it;
 - **variant**: the planning heuristic plugin and whether the wall actions are offered
-  (``wall_actions``); the *default* variant is ``movo_markov_chain`` with wall actions. The maps,
+  (``wall_actions``), and the planner's wall-move cost; the *default* variant is
+  ``movo_markov_chain`` with wall actions and the sweep's main wall-move cost. The maps,
   the step distributions and claims 1-4 use the default variant only; claim 5 and the ablation
   figure compare variants. Other grid keys (planning time, say) are pooled within a variant.
 
@@ -34,7 +35,8 @@ from __future__ import annotations
 import csv
 import json
 import math
-from dataclasses import dataclass
+from collections import Counter
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Callable
 
@@ -56,19 +58,25 @@ EDGE_COLUMN = N - 1
 # Episodes ------------------------------------------------------------------------------------
 @dataclass(frozen=True, order=True)
 class Variant:
-    """The planner's configuration an ablation changes."""
+    """The planner's configuration an ablation changes. ``wall_move`` is the planner's extra
+    cost of a wall action (reward option); ``main`` marks the cost most of the sweep's
+    Markov-chain episodes with wall actions planned with (set by :func:`movo_episodes`), so a
+    part that only changes that cost is an ablation of its own."""
 
     heuristic: str
     wall_actions: bool
+    wall_move: float = 0.0
+    main: bool = True
 
     @property
     def is_default(self) -> bool:
-        return self.heuristic == DEFAULT_HEURISTIC and self.wall_actions
+        return self.heuristic == DEFAULT_HEURISTIC and self.wall_actions and self.main
 
     @property
     def label(self) -> str:
         name = self.heuristic.removeprefix("movo_")
-        return name + (", wall actions" if self.wall_actions else ", no wall actions")
+        label = name + (", wall actions" if self.wall_actions else ", no wall actions")
+        return label if self.main else label + f", wall_move {self.wall_move:g}"
 
 
 @dataclass(frozen=True)
@@ -125,11 +133,12 @@ def problem_facts(problem: dict | None) -> tuple[float, Variant] | None:
 
     p = float(option("grasp_probability", ("execution", "planning")))
     wall = bool(option("wall_actions", ("planning",)))
+    wall_move = float(_options(problem, "planning", "reward").get("wall_move", 0.0))
     solver = problem.get("solver") if isinstance(problem.get("solver"), dict) else {}
     leaf = (solver.get("options") or {}).get("leaf_estimate", "heuristic")
     heuristic = (_plugin(problem, "planning", "heuristic") or "no heuristic"
                  if leaf == "heuristic" else f"{leaf} leaf estimate")
-    return p, Variant(str(heuristic), wall)
+    return p, Variant(str(heuristic), wall, wall_move)
 
 
 def _int(v: Any) -> int | None:
@@ -160,6 +169,14 @@ def movo_episodes(results: SweepResults) -> tuple[list[Episode], int]:
             wall_at_first_close=row.get("wall_at_first_close")
             if isinstance(row.get("wall_at_first_close"), bool) else None,
             wall_actions=_int(row.get("wall_actions"))))
+    # The main wall-move cost: the one most default-heuristic episodes with wall actions used.
+    costs = Counter(e.variant.wall_move for e in out
+                    if e.variant.heuristic == DEFAULT_HEURISTIC and e.variant.wall_actions)
+    if len(costs) > 1:
+        main = max(costs, key=lambda c: (costs[c], -abs(c)))
+        out = [replace(e, variant=replace(e.variant, main=e.variant.wall_move == main))
+               if e.variant.heuristic == DEFAULT_HEURISTIC and e.variant.wall_actions else e
+               for e in out]
     return out, skipped
 
 

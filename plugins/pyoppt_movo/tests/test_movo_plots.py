@@ -301,3 +301,24 @@ def test_wall_at_the_first_close_is_read_from_the_records():
                         steps=10, success=True, discounted_return=900.0, wall_at_first_close=True,
                         wall_actions=5)
     assert mp.MEASURES["wall_toggled"](waited) and not mp.MEASURES["wall_toggled"](ep)
+
+
+def test_a_part_that_only_changes_the_wall_move_cost_is_a_variant_of_its_own(tmp_path):
+    """The planner's wall-move cost is part of the variant; the cost most default-heuristic
+    episodes planned with stays the default, so the claims do not pool the ablation in."""
+    costly = problem(0.8)
+    costly["planning"]["reward"] = {"plugin": "movo_reward", "options": {"wall_move": -10.0}}
+    assert mp.problem_facts(costly)[1].wall_move == -10.0
+    saved = dict(COMBOS)
+    try:
+        COMBOS.clear()
+        COMBOS["0000"] = (costly, [(centre(2, 0), N_, 0, True, 1800.0, 1)] * 3)
+        COMBOS["0001"] = (TUBE, [(centre(2, 0), 0, 2, True, 1500.0, 3)] * 2)
+        episodes, _ = mp.movo_episodes(SweepResults.load(make_movo_sweep(tmp_path / "s")))
+    finally:
+        COMBOS.clear()
+        COMBOS.update(saved)
+    default = [e for e in episodes if e.variant.is_default]
+    assert len(default) == 3 and all(e.variant.wall_move == -10.0 for e in default)
+    (other,) = {e.variant for e in episodes if not e.variant.is_default}
+    assert other.label == "markov_chain, wall actions, wall_move 0"
