@@ -88,9 +88,9 @@ def segment_segment_distance(p0, p1, q0, q1):
     [0, 1]. This is the standard clamped closest-point algorithm (Ericson, *Real-Time Collision
     Detection*, 5.1.9): solve the unconstrained 2x2 system for ``s``, clamp, solve ``t`` for that
     ``s``, and if ``t`` was clamped re-solve ``s``. Degenerate segments (length < 1e-12 m) are
-    points; segments within 1e-6 rad of parallel take ``s = 0`` first (any point of the overlap
-    is a closest point). When several pairs are closest (parallel overlap) one of them is
-    returned.
+    points; segments within 1e-6 rad of parallel take the best of each end of one segment
+    against the other (exact when parallel). When several pairs are closest (parallel overlap)
+    one of them is returned.
     """
     px, py, pz = p0
     ux, uy, uz = p1
@@ -124,11 +124,10 @@ def segment_segment_distance(p0, p1, q0, q1):
         else:
             b = ux * vx + uy * vy + uz * vz
             denom = a * e - b * b
-            if denom > _PARALLEL_EPS * a * e:
-                s = (b * f - c * e) / denom
-                s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
-            else:
-                s = 0.0
+            if denom <= _PARALLEL_EPS * a * e:
+                return _parallel(wx, wy, wz, ux, uy, uz, vx, vy, vz, a, b, c, e, f)
+            s = (b * f - c * e) / denom
+            s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
             t = (b * s + f) / e
             if t < 0.0:
                 t = 0.0
@@ -142,6 +141,23 @@ def segment_segment_distance(p0, p1, q0, q1):
     dy = wy + s * uy - t * vy
     dz = wz + s * uz - t * vz
     return _sqrt(dx * dx + dy * dy + dz * dz), s, t
+
+
+def _parallel(wx, wy, wz, ux, uy, uz, vx, vy, vz, a, b, c, e, f):
+    """Closest pair of (near-)parallel segments: the best of each end of one segment against
+    the other segment. Exact for parallel segments; taking s = 0 alone missed a shared
+    endpoint at the far end by up to length x angle."""
+    best = None
+    for s, t in ((0.0, f / e), (1.0, (b + f) / e), (-c / a, 0.0), ((b - c) / a, 1.0)):
+        s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
+        t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+        dx = wx + s * ux - t * vx
+        dy = wy + s * uy - t * vy
+        dz = wz + s * uz - t * vz
+        d2 = dx * dx + dy * dy + dz * dz
+        if best is None or d2 < best[0]:
+            best = (d2, s, t)
+    return _sqrt(best[0]), best[1], best[2]
 
 
 def capsule_capsule(p0, p1, r1, q0, q1, r2):
@@ -183,11 +199,10 @@ def capsule_capsule(p0, p1, r1, q0, q1, r2):
         else:
             b = ux * vx + uy * vy + uz * vz
             denom = a * e - b * b
-            if denom > _PARALLEL_EPS * a * e:
-                s = (b * f - c * e) / denom
-                s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
-            else:
-                s = 0.0
+            if denom <= _PARALLEL_EPS * a * e:
+                return _parallel(wx, wy, wz, ux, uy, uz, vx, vy, vz, a, b, c, e, f)[0] - r1 - r2
+            s = (b * f - c * e) / denom
+            s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
             t = (b * s + f) / e
             if t < 0.0:
                 t = 0.0
@@ -494,17 +509,17 @@ def capsule_vertical_cylinder(p0, p1, r, cx, cy, z0, z1, rc):
         if denom > _PARALLEL_EPS * a * e:
             s = (b * f - c * e) / denom
             s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
-        else:
-            s = 0.0
-        t = (b * s + f) / e
-        if t < 0.0:
-            t = 0.0
-            s = -c / a
-            s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
-        elif t > 1.0:
-            t = 1.0
-            s = (b - c) / a
-            s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
+            t = (b * s + f) / e
+            if t < 0.0:
+                t = 0.0
+                s = -c / a
+                s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
+            elif t > 1.0:
+                t = 1.0
+                s = (b - c) / a
+                s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
+        else:  # a vertical arm segment
+            _, s, t = _parallel(wx, wy, wz, ux, uy, uz, 0.0, 0.0, hz, a, b, c, e, f)
     x = px + s * ux
     y = py + s * uy
     z = pz + s * uz
@@ -649,6 +664,19 @@ def segment_segment_distance_batch(p0, p1, q0, q1):
     s_hi = np.clip((b - c) / sa, 0.0, 1.0)
     s = np.where(t < 0.0, s_lo, np.where(t > 1.0, s_hi, s))
     t = np.clip(t, 0.0, 1.0)
+    # (Near-)parallel segments: the best of each end of one against the other, as _parallel.
+    par = ~general & ~pa & ~pe
+    if par.any():
+        cands = [(np.zeros_like(a), f / se), (np.ones_like(a), (b + f) / se),
+                 (-c / sa, np.zeros_like(a)), ((b - c) / sa, np.ones_like(a))]
+        best = np.full(len(a), np.inf)
+        for cs, ct in cands:
+            cs, ct = np.clip(cs, 0.0, 1.0), np.clip(ct, 0.0, 1.0)
+            dd = w + cs[:, None] * u - ct[:, None] * v
+            d2 = np.einsum("ij,ij->i", dd, dd)
+            better = par & (d2 < best)
+            best = np.where(better, d2, best)
+            s, t = np.where(better, cs, s), np.where(better, ct, t)
     # Degenerate cases.
     t = np.where(pa, np.where(pe, 0.0, np.clip(f / se, 0.0, 1.0)), np.where(pe, 0.0, t))
     s = np.where(pa, 0.0, np.where(pe, s_lo, s))

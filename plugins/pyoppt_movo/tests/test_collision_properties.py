@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from pyoppt_movo import collision as col
@@ -21,8 +21,10 @@ def brute_segments(p0, p1, q0, q1, n=201):
     return np.min(np.linalg.norm(a[:, None, :] - b[None, :, :], axis=2))
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=150, deadline=None, derandomize=True)
 @given(point, point, point, point)
+# nearly parallel, sharing an end at the far side: taking s = 0 alone missed it by 1.2e-7 m
+@example((0.0, 1.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 1.0, 1.192092896e-07))
 def test_segment_distance_is_the_true_minimum(p0, p1, q0, q1):
     d, s, t = col.segment_segment_distance(p0, p1, q0, q1)
     assert 0.0 <= s <= 1.0 and 0.0 <= t <= 1.0
@@ -41,7 +43,7 @@ box_lo = (0.55, -0.60, 0.0)
 box_hi = (1.35, 0.20, 0.74)
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=150, deadline=None, derandomize=True)
 @given(point, point, st.floats(0.0, 0.1))
 def test_capsule_box_gap_sign_matches_sampled_points(p0, p1, r):
     shift = np.array([0.95, -0.2, 0.74])
