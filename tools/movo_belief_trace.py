@@ -15,7 +15,6 @@ belief that stopped sharpening (docs/results/wall_behaviour.md). Needs ``output.
 from __future__ import annotations
 
 import argparse
-import math
 import random
 import sys
 from pathlib import Path
@@ -25,20 +24,9 @@ import numpy as np
 from pyoppt.build import build
 from pyoppt.config import load_problem
 from pyoppt.recording import read_jsonl
-from pyoppt_movo.robot.kinematics import EE
 from pyoppt_movo.scene import CLOSE
 
 SHOWN = ("open", "wall_down", "wall_up", "close")
-
-
-def window_offset(heuristic, state) -> tuple[float, float]:
-    """(along, side) of the object from the grasp window's centre, in the gripper frame."""
-    frames, rot = heuristic._fk(state[6:12])
-    ee = frames[EE]
-    dx, dy = state[0] - ee[0], state[1] - ee[1]
-    ax, cl = (rot[0][0], rot[1][0]), (rot[0][1], rot[1][1])
-    na, nc = math.hypot(*ax) or 1.0, math.hypot(*cl) or 1.0
-    return (dx * ax[0] + dy * ax[1]) / na - heuristic._centre, (dx * cl[0] + dy * cl[1]) / nc
 
 
 def main() -> None:
@@ -49,7 +37,7 @@ def main() -> None:
     args = ap.parse_args()
     built = build(load_problem(args.run / "problem.toml", []))
     model, h = built.planning, built.planning.heuristic
-    if not hasattr(h, "approach_distance"):
+    if not hasattr(h, "window_offset"):
         sys.exit(f"{args.run}: the planning heuristic is not movo_markov_chain")
     rand = random.Random(0)
     print("step action        true along/side   belief along/side (sd)        object sd   "
@@ -62,8 +50,8 @@ def main() -> None:
         parts = [tuple(p) for p in rec.get("particles") or []]
         if not parts:
             sys.exit(f"{args.run}: step {rec['step']} has no saved particles")
-        off = np.array([window_offset(h, p) for p in parts])
-        t_along, t_side = window_offset(h, rec["state"])
+        off = np.array([h.window_offset(p) for p in parts])
+        t_along, t_side = h.window_offset(tuple(rec["state"]))
         grasps = sum(model.step(p, CLOSE, rand)[4].grasp_success
                      for p in parts for _ in range(args.samples))
         hb = float(np.mean([h.value(p) for p in parts]))

@@ -288,21 +288,30 @@ class MovoMarkovChain(Heuristic):
         self._cone, self._side = o.cone, o.window_side
         self._half = 0.5 * (o.window_ahead + o.window_behind)
 
-    def approach_distance(self, state: tuple) -> float:
-        """d of the approach term, in metres (``distance`` option)."""
+    def window_offset(self, state: tuple) -> tuple[float, float]:
+        """The object's offset from the grasp window's centre in the gripper frame, in metres:
+        (along the approach direction, sideways along the closing direction)."""
+        return self._window_frame(state)[:2]
+
+    def _window_frame(self, state: tuple):
         frames, rot = self._fk(state[6:12])
         ee = frames[EE]
         dx, dy = state[OX] - ee[0], state[OY] - ee[1]
-        if not self._window:
-            return math.hypot(dx, dy)
-        # The spec's d pulls the grasp point onto the object from any side, but a grasp needs
-        # the object ahead of the fingers, centred between them, with the hand level at grasp
-        # height: measure to the window's centre in the gripper frame, plus what is left to fix.
         ax, cl = (rot[0][0], rot[1][0], rot[2][0]), (rot[0][1], rot[1][1], rot[2][1])
         na = math.hypot(ax[0], ax[1]) or 1.0
         nc = math.hypot(cl[0], cl[1]) or 1.0
-        along = (dx * ax[0] + dy * ax[1]) / na - self._centre
-        side = (dx * cl[0] + dy * cl[1]) / nc
+        return ((dx * ax[0] + dy * ax[1]) / na - self._centre, (dx * cl[0] + dy * cl[1]) / nc,
+                ee, ax, cl)
+
+    def approach_distance(self, state: tuple) -> float:
+        """d of the approach term, in metres (``distance`` option)."""
+        if not self._window:
+            ee = self._fk(state[6:12])[0][EE]
+            return math.hypot(state[OX] - ee[0], state[OY] - ee[1])
+        # The spec's d pulls the grasp point onto the object from any side, but a grasp needs
+        # the object ahead of the fingers, centred between them, with the hand level at grasp
+        # height: measure to the window's centre in the gripper frame, plus what is left to fix.
+        along, side, ee, ax, cl = self._window_frame(state)
         lo, hi = self._h
         height = max(0.0, lo - ee[2]) + max(0.0, ee[2] - hi)
         tilt = max(0.0, abs(ax[2]) - self._tilt) + max(0.0, abs(cl[2]) - self._tilt)

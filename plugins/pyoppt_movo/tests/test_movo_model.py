@@ -338,6 +338,8 @@ def test_window_distance_measures_to_the_grasp_window_centre(c):
     assert h.approach_distance(s) == pytest.approx(0.0, abs=1e-9)
     side = state(object_xy=in_front(RIGHT_START, along=0.01125, side=0.03))
     assert h.approach_distance(side) == pytest.approx(0.03, abs=1e-6)
+    assert h.window_offset(s) == pytest.approx((0.0, 0.0), abs=1e-9)
+    assert h.window_offset(side) == pytest.approx((0.0, 0.03), abs=1e-6)
     # the spec's distance sees the sideways object as no farther than one 3 cm ahead; the
     # window distance tells that the one ahead is nearly graspable (0.019 from the centre)
     ahead = state(object_xy=in_front(RIGHT_START, along=0.03))
