@@ -29,10 +29,14 @@ class SensorOptions(SceneOptions):
     # every step, and the next observation box (half-width a) trims it back by about w^2/(4a)
     # a side: the belief can not get narrower than w = 2 sqrt(a m). With 5 mm and 0.02 rad
     # that floor was +-2.4 cm for the object and more than the whole encoder box for the joints,
-    # so waiting never sharpened the belief (docs/movo.md, 'Particle depletion').
-    object_margin: float = Field(0.0005, ge=0, description="consistent states: how far beyond "
+    # so waiting never sharpened the belief (docs/movo.md, 'Particle depletion'). Too small a
+    # margin lets resampling lose the extremes until the truth falls outside. Measured over 30
+    # waits (tools/movo_belief_waits.py): 0.1 mm keeps the truth inside in 240 of 240 with a
+    # spread 1.4 times the exact posterior's (0.5 mm: 3.1 times); for the six joints 0.2 mrad
+    # keeps it inside in 238 of 240, 1.4 times (0.5 mrad: 239, 2.1 times; none: 135).
+    object_margin: float = Field(0.0001, ge=0, description="consistent states: how far beyond "
                                  "the particles' own extent a redrawn object may lie (m)")
-    joint_margin: float = Field(0.0005, ge=0, description="consistent states: the same for "
+    joint_margin: float = Field(0.0002, ge=0, description="consistent states: the same for "
                                 "redrawn joints (rad)")
 
 
@@ -83,20 +87,19 @@ class MovoSensors(Observation):
         depleted belief. The object (x, y) is redrawn uniformly inside the observation's noise
         box intersected with the given states' own extent widened by ``object_margin`` (the
         exact posterior of a resting object under uniform noise is uniform on an intersection of
-        such boxes); when they do not overlap, inside the whole box. Joints that already agree
-        stay; the others are redrawn the same way in the encoder box. Flags come from the
-        observation."""
+        such boxes); when they do not overlap, inside the whole box. The right-arm joints are
+        redrawn the same way in the encoder box. Flags come from the observation."""
         o = np.asarray(observation, float)
         s = np.array(states, float)
         opt = self.options
         n = len(s)
         s[:, [OX, OY]] = _draw_in_box(o[:2], opt.object_noise, s[:, [OX, OY]], opt.object_margin,
                                       n, rng)
-        joints = s[:, 6:12]
-        bad = np.any(np.abs(joints - o[2:8]) > opt.encoder_noise, axis=1)
-        if bad.any():
-            joints[bad] = _draw_in_box(o[2:8], opt.encoder_noise, joints, opt.joint_margin,
-                                       int(bad.sum()), rng)
+        # All joints, not just those the encoders rule out: a waiting arm has no control noise,
+        # so keeping the agreeing joints let resampling copy them down to one value in about
+        # 13 waits, a belief sure of a hand pose that the encoders had not pinned down.
+        s[:, 6:12] = _draw_in_box(o[2:8], opt.encoder_noise, s[:, 6:12], opt.joint_margin, n,
+                                  rng)
         s[:, [WALL, GRIPPER, GRASP]] = o[8:11]
         s[:, 12:18] = WALL_CONFIG if o[8] else HOME
         if o[8]:  # nothing lies beyond a lowered wall

@@ -556,7 +556,7 @@ def test_wall_moves_cost_the_wall_move_option_and_nothing_else_does():
         assert extra == (-10.0 if a in (WALL_DOWN, WALL_UP) else 0.0)
 
 
-@pytest.mark.parametrize("object_margin, joint_margin, sharp", [(0.0005, 0.0005, True),
+@pytest.mark.parametrize("object_margin, joint_margin, sharp", [(0.0001, 0.0002, True),
                                                                 (0.005, 0.02, False)])
 def test_waiting_sharpens_the_object_belief_unless_the_margins_put_a_floor_under_it(
         object_margin, joint_margin, sharp):
@@ -583,3 +583,48 @@ def test_waiting_sharpens_the_object_belief_unless_the_margins_put_a_floor_under
     assert np.all((xy.min(0) <= truth[:2]) & (truth[:2] <= xy.max(0)))  # the truth stays in
     width = np.ptp(xy, axis=0).max()
     assert (width < 0.015) if sharp else (width > 0.03)
+
+
+def _wait_and_filter(sensors, n_waits: int, seed: int):
+    """OPEN waits with the truth drawn apart from the belief, as in a run (a truth that is one
+    of the particles would stay consistent for ever and hide a collapse). Yields, per wait, the
+    belief, the truth and the exact posterior box of the joints: the resting arm's encoder boxes
+    intersected with the initial belief's extent."""
+    from pyoppt.model import Model
+    from pyoppt.solvers.abt.belief_update import particle_filter
+
+    parts = components()
+    model = Model(parts["context"], parts["transition"], sensors, parts["reward"],
+                  parts["terminal"], parts["initial_belief"], parts["heuristic"])
+    rng, rand = np.random.default_rng(seed), random.Random(seed)
+    truth = tuple(parts["initial_belief"].sample_batch(1, np.random.default_rng(1000 + seed))[0])
+    belief = [tuple(s) for s in parts["initial_belief"].sample_batch(1000, rng)]
+    lo, hi = np.array(belief)[:, 6:12].min(0), np.array(belief)[:, 6:12].max(0)
+    e = sensors.options.encoder_noise
+    for _ in range(n_waits):
+        obs = sensors.sample(truth, OPEN, rand)
+        lo, hi = np.maximum(lo, np.array(obs[2:8]) - e), np.minimum(hi, np.array(obs[2:8]) + e)
+        belief = particle_filter(model, belief, OPEN, obs, [], 1000, 10, rng, target=0.2,
+                                 rejuvenation=0.2).particles  # as movo_2arm.toml sets ABT
+        yield np.array(belief), np.array(truth), (lo, hi)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_joint_belief_of_a_waiting_arm_keeps_the_exact_posterior_spread(seed):
+    """A waiting arm has no control noise, so only rejuvenation keeps the joint belief spread.
+    Redrawing just the joints the encoders ruled out let resampling copy the rest down to one
+    value within about 13 waits, often not the truth (the truth left the belief's extent in 54
+    of 240 waits). Redrawing all of them keeps the truth inside and the spread near the exact
+    posterior's, uniform on the intersection of the encoder boxes."""
+    from pyoppt_movo.components import MovoSensors
+
+    sensors = MovoSensors(MovoSensors.Options(), components()["context"])
+    outside, ratios = 0, []
+    for k, (belief, truth, (lo, hi)) in enumerate(_wait_and_filter(sensors, 25, seed)):
+        j = belief[:, 6:12]
+        outside += not np.all((j.min(0) <= truth[6:12]) & (truth[6:12] <= j.max(0)))
+        if k >= 14:
+            assert len({tuple(r) for r in j.round(9)}) > 100  # no collapse to a few values
+            ratios.append(np.std(j, axis=0).mean() / ((hi - lo) / math.sqrt(12)).mean())
+    assert outside <= 2
+    assert 0.8 < np.mean(ratios) < 1.8
