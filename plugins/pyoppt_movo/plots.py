@@ -59,14 +59,18 @@ EDGE_COLUMN = N - 1
 @dataclass(frozen=True, order=True)
 class Variant:
     """The planner's configuration an ablation changes. ``wall_move`` is the planner's extra
-    cost of a wall action (reward option); ``main`` marks the cost most of the sweep's
-    Markov-chain episodes with wall actions planned with (set by :func:`movo_episodes`), so a
-    part that only changes that cost is an ablation of its own."""
+    cost of a wall action (reward option) and ``planning_time`` its CPU seconds per step
+    (solver option, None where the problem sets an episode budget instead). ``main`` marks the
+    pair of them that most of the sweep's Markov-chain episodes with wall actions planned with
+    (set by :func:`movo_episodes`), so a part that changes only these is an ablation of its
+    own; ``differs`` then says how, for its label."""
 
     heuristic: str
     wall_actions: bool
     wall_move: float = 0.0
+    planning_time: float | None = None
     main: bool = True
+    differs: str = ""
 
     @property
     def is_default(self) -> bool:
@@ -76,7 +80,7 @@ class Variant:
     def label(self) -> str:
         name = self.heuristic.removeprefix("movo_")
         label = name + (", wall actions" if self.wall_actions else ", no wall actions")
-        return label if self.main else label + f", wall_move {self.wall_move:g}"
+        return label if self.main else label + self.differs
 
 
 @dataclass(frozen=True)
@@ -135,10 +139,13 @@ def problem_facts(problem: dict | None) -> tuple[float, Variant] | None:
     wall = bool(option("wall_actions", ("planning",)))
     wall_move = float(_options(problem, "planning", "reward").get("wall_move", 0.0))
     solver = problem.get("solver") if isinstance(problem.get("solver"), dict) else {}
-    leaf = (solver.get("options") or {}).get("leaf_estimate", "heuristic")
+    solver_opts = solver.get("options") if isinstance(solver.get("options"), dict) else {}
+    leaf = solver_opts.get("leaf_estimate", "heuristic")
     heuristic = (_plugin(problem, "planning", "heuristic") or "no heuristic"
                  if leaf == "heuristic" else f"{leaf} leaf estimate")
-    return p, Variant(str(heuristic), wall, wall_move)
+    budget = solver_opts.get("planning_time")
+    planning_time = float(budget) if isinstance(budget, (int, float)) else None
+    return p, Variant(str(heuristic), wall, wall_move, planning_time)
 
 
 def _int(v: Any) -> int | None:
@@ -169,14 +176,20 @@ def movo_episodes(results: SweepResults) -> tuple[list[Episode], int]:
             wall_at_first_close=row.get("wall_at_first_close")
             if isinstance(row.get("wall_at_first_close"), bool) else None,
             wall_actions=_int(row.get("wall_actions"))))
-    # The main wall-move cost: the one most default-heuristic episodes with wall actions used.
-    costs = Counter(e.variant.wall_move for e in out
-                    if e.variant.heuristic == DEFAULT_HEURISTIC and e.variant.wall_actions)
-    if len(costs) > 1:
-        main = max(costs, key=lambda c: (costs[c], -abs(c)))
-        out = [replace(e, variant=replace(e.variant, main=e.variant.wall_move == main))
-               if e.variant.heuristic == DEFAULT_HEURISTIC and e.variant.wall_actions else e
-               for e in out]
+    # The main (wall-move cost, planning time): the pair most default-heuristic episodes with
+    # wall actions used; ties go to the smaller cost and the shorter search.
+    def ablatable(e: Episode) -> bool:
+        return e.variant.heuristic == DEFAULT_HEURISTIC and e.variant.wall_actions
+
+    configs = Counter((e.variant.wall_move, e.variant.planning_time) for e in out if ablatable(e))
+    if len(configs) > 1:
+        wm, pt = max(configs, key=lambda c: (configs[c], -abs(c[0]), -(c[1] or 0.0)))
+
+        def marked(v: Variant) -> Variant:
+            differs = (f", wall_move {v.wall_move:g}" if v.wall_move != wm else "") + \
+                (f", {v.planning_time:g} s per step" if v.planning_time != pt else "")
+            return replace(v, main=not differs, differs=differs)
+        out = [replace(e, variant=marked(e.variant)) if ablatable(e) else e for e in out]
     return out, skipped
 
 

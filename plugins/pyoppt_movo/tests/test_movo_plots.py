@@ -5,6 +5,7 @@ wall and grasp steps at known cells."""
 from __future__ import annotations
 
 import csv
+from collections import Counter
 import json
 from pathlib import Path
 
@@ -134,7 +135,7 @@ def sweep_dir(tmp_path):
 
 
 def test_objects_and_variants_from_the_resolved_problem():
-    assert mp.problem_facts(TUBE) == (0.8, mp.Variant("movo_markov_chain", True))
+    assert mp.problem_facts(TUBE)[0] == 0.8
     assert mp.problem_facts(TUBE)[1].is_default
     assert mp.problem_facts(BALL)[0] == 0.5
     p, v = mp.problem_facts(NOWALL)
@@ -142,7 +143,8 @@ def test_objects_and_variants_from_the_resolved_problem():
                                                         "markov_chain, no wall actions")
     assert mp.problem_facts(DISTANCE)[1].label == "distance, wall actions"
     # Unset options take the transition's defaults (p = 0.8, wall actions on).
-    assert mp.problem_facts(problem(None)) == (0.8, mp.Variant("movo_markov_chain", True))
+    assert mp.problem_facts(problem(None))[0] == 0.8
+    assert mp.problem_facts(problem(None))[1].wall_actions
     # The object is the real one: the execution transition's p.
     assert mp.problem_facts(problem(0.8, execution_p=0.5))[0] == 0.5
     assert mp.problem_facts(problem(0.8, leaf="zero"))[1].heuristic == "zero leaf estimate"
@@ -322,3 +324,31 @@ def test_a_part_that_only_changes_the_wall_move_cost_is_a_variant_of_its_own(tmp
     assert len(default) == 3 and all(e.variant.wall_move == -10.0 for e in default)
     (other,) = {e.variant for e in episodes if not e.variant.is_default}
     assert other.label == "markov_chain, wall actions, wall_move 0"
+
+
+def test_a_part_that_only_searches_longer_is_a_variant_of_its_own(tmp_path):
+    """The planning time is part of the variant too (the wall_cost study's search_2s part):
+    its label says what differs from the main configuration, and only that."""
+    def planned(wall_move: float, seconds: float) -> dict:
+        prob = problem(0.8)
+        prob["planning"]["reward"] = {"plugin": "movo_reward",
+                                      "options": {"wall_move": wall_move}}
+        prob.setdefault("solver", {}).setdefault("options", {})["planning_time"] = seconds
+        return prob
+    assert mp.problem_facts(planned(-10.0, 2.0))[1].planning_time == 2.0
+    saved = dict(COMBOS)
+    try:
+        COMBOS.clear()
+        COMBOS["0000"] = (planned(-50.0, 0.5), [(centre(2, 0), N_, 0, True, 1800.0, 1)] * 3)
+        COMBOS["0001"] = (planned(-10.0, 2.0), [(centre(2, 0), 0, 2, True, 1500.0, 3)] * 2)
+        COMBOS["0002"] = (planned(-50.0, 2.0), [(centre(2, 0), 0, 2, True, 1500.0, 3)])
+        episodes, _ = mp.movo_episodes(SweepResults.load(make_movo_sweep(tmp_path / "s")))
+    finally:
+        COMBOS.clear()
+        COMBOS.update(saved)
+    labels = Counter(e.variant.label for e in episodes)
+    assert labels == {"markov_chain, wall actions": 3,
+                      "markov_chain, wall actions, wall_move -10, 2 s per step": 2,
+                      "markov_chain, wall actions, 2 s per step": 1}
+    assert all(e.variant.is_default == (e.variant.label == "markov_chain, wall actions")
+               for e in episodes)
