@@ -613,7 +613,7 @@ def _wait_and_filter(sensors, n_waits: int, seed: int):
 def test_the_joint_belief_of_a_waiting_arm_keeps_the_exact_posterior_spread(seed):
     """A waiting arm has no control noise, so only rejuvenation keeps the joint belief spread.
     Redrawing just the joints the encoders ruled out let resampling copy the rest down to one
-    value within about 13 waits, often not the truth (the truth left the belief's extent in 54
+    value within about 13 waits, often not the truth (the truth left the belief's extent in 53
     of 240 waits). Redrawing all of them keeps the truth inside and the spread near the exact
     posterior's, uniform on the intersection of the encoder boxes."""
     from pyoppt_movo.components import MovoSensors
