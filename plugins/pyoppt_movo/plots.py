@@ -581,7 +581,8 @@ def steps_figure(episodes: list[Episode], path: Path) -> Path | None:
 
 
 def ablation_figure(cells: list[dict], path: Path) -> Path | None:
-    """Figure 4: success rate and mean return per variant at each cell several variants share."""
+    """Figure 4: success rate, mean return and how often the wall came down before the first
+    grasp attempt, per variant at each cell several variants share."""
     keys = ablation_keys(cells)
     if not keys:
         return None
@@ -592,11 +593,13 @@ def ablation_figure(cells: list[dict], path: Path) -> Path | None:
     by = {(c["object_p"], c["row"], c["col"], c["variant"]): c for c in cells}
     width = 0.8 / len(variants)
     colors = ["#4C72B0", "#C44E52", "#55A868", "#8172B2", "#CCB974", "#64B5CD"]
-    fig = new_figure(min(40.0, max(8.0, 2.0 + 1.3 * len(keys))), 8.0)
-    axes = fig.subplots(2, 1)
+    fig = new_figure(min(40.0, max(8.0, 2.0 + 1.3 * len(keys))), 11.0)
+    axes = fig.subplots(3, 1)
     for ax, (est, lo, hi, name) in zip(axes, (
             ("success_rate", "success_ci_low", "success_ci_high", "success rate"),
-            ("mean_return", "return_ci_low", "return_ci_high", "mean discounted return"))):
+            ("mean_return", "return_ci_low", "return_ci_high", "mean discounted return"),
+            # what the ablations of the planner's wall cost and search change (claim 1)
+            ("wall_rate", "wall_ci_low", "wall_ci_high", "wall before the first CLOSE"))):
         for j, v in enumerate(variants):
             got = [by.get((p, r, col, v)) for p, r, col in keys]
             h, yerr = error_bars([g[est] if g else None for g in got],
@@ -614,8 +617,9 @@ def ablation_figure(cells: list[dict], path: Path) -> Path | None:
         ax.set_ylabel(name + " (95% CI)")
         ax.axhline(0, color="black", linewidth=0.5)
         ax.grid(axis="y", alpha=0.3)
-        if est == "success_rate":
+        if est != "mean_return":
             ax.set_ylim(0, 1.05)
+        if est == "success_rate":
             ax.legend(fontsize=7)
     fig.suptitle("MOVO ablations by start cell (row, col; col 4 at the edge), 95% intervals",
                  fontsize=10)
