@@ -76,6 +76,20 @@ def test_tree_below_action_and_observation_is_reused(tiger):
     assert stats["reused_subtree"] is True
 
 
+def test_without_tree_reuse_each_step_searches_from_a_fresh_root(tiger):
+    s = solver(tiger, reuse_tree=False)
+    s.plan(30)
+    child = s.root.entry(LISTEN)[3][(0,)]
+    stats = s.update(LISTEN, (0,))
+    assert s.root is not child and s.root.n == 0 and not s.root.entries
+    assert stats["reused_subtree"] is False
+    # only the tree differs: the belief update is the one a reusing solver makes
+    kept = solver(tiger)
+    kept.plan(30)
+    kept.update(LISTEN, (0,))
+    assert np.array_equal(s.belief(), kept.belief())
+
+
 def test_belief_update_is_bayes(tiger):
     # One "heard left" observation: P(tiger left) = 0.85.
     s = solver(tiger, min_particles=20000)

@@ -66,6 +66,11 @@ class ABTOptions(Options):
         0.0, ge=0, le=1, description="fraction of each new belief redrawn by the observation "
                                      "plugin's consistent_states (resample-move), so that state "
                                      "parts no transition noise moves keep their spread")
+    reuse_tree: bool = Field(
+        True, description="keep the executed branch's subtree as the next step's root (ABT); "
+                          "off: every step searches from a fresh root. A reused subtree keeps "
+                          "the values of earlier searches, so with an optimistic heuristic a "
+                          "branch searched for several steps looks worse than a fresh one")
     action_values_reported: int = Field(10, ge=1, description="root actions listed in the step "
                                                               "statistics")
 
@@ -307,8 +312,9 @@ class ABT(Solver):
             child.particles if child is not None else [],
             self.options.min_particles, self.options.replenish_rounds, self.rng,
             self.options.replenish_target, self.options.rejuvenation)
-        new_root = child if child is not None else self._new_node(result.particles[0])
+        reused = child is not None and self.options.reuse_tree
+        new_root = child if reused else self._new_node(result.particles[0])
         new_root.particles = result.particles
         self.root = new_root
-        self._tree_size = count_nodes(new_root) if child is not None else 1
-        return {"reused_subtree": child is not None, **result.stats}
+        self._tree_size = count_nodes(new_root) if reused else 1
+        return {"reused_subtree": reused, **result.stats}
