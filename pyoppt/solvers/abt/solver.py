@@ -68,9 +68,8 @@ class ABTOptions(Options):
                                      "parts no transition noise moves keep their spread")
     reuse_tree: bool = Field(
         True, description="keep the executed branch's subtree as the next step's root (ABT); "
-                          "off: every step searches from a fresh root. A reused subtree keeps "
-                          "the values of earlier searches, so with an optimistic heuristic a "
-                          "branch searched for several steps looks worse than a fresh one")
+                          "off: every step searches from a fresh root, so no action's value "
+                          "carries over from an earlier step's search")
     action_values_reported: int = Field(10, ge=1, description="root actions listed in the step "
                                                               "statistics")
 
