@@ -76,6 +76,15 @@ def test_tree_below_action_and_observation_is_reused(tiger):
     assert stats["reused_subtree"] is True
 
 
+def test_reset_can_start_from_a_given_belief(tiger):
+    s = solver(tiger)
+    s.reset(np.random.default_rng(1), [(1, 0)] * 50)
+    assert s.root.particles == [(1, 0)] * 50 and s.root.n == 0 and not s.root.entries
+    assert sorted(s.root.untried) == list(range(s.n_actions))
+    s.plan(30)
+    assert s.root.n == 2000
+
+
 def test_without_tree_reuse_each_step_searches_from_a_fresh_root(tiger):
     s = solver(tiger, reuse_tree=False)
     s.plan(30)

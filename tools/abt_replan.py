@@ -46,11 +46,7 @@ def replan(built, loaded, rec: dict, seed: int) -> dict[str, float]:
     """The root's action values after one search from the recorded belief."""
     solver, model = built.solver, built.planning
     particles = [tuple(p) for p in rec["particles"]]
-    solver.reset(np.random.default_rng(seed))
-    solver.root.particles = particles
-    legal = model.transition.legal_actions(particles[0])
-    if legal is not None:
-        solver.root.untried = list(legal)
+    solver.reset(np.random.default_rng(seed), particles)
     solver.plan(loaded.problem.steps - rec["step"])
     best = solver.root.best_entry()
     names = model.action_space.names

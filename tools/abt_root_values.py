@@ -52,11 +52,7 @@ def main() -> None:
                                f"solver.options.backup={backup}"])
         built = build(loaded)
         solver, model = built.solver, built.planning
-        solver.reset(np.random.default_rng(0))
-        solver.root.particles = particles
-        legal = model.transition.legal_actions(particles[0])
-        if legal is not None:
-            solver.root.untried = list(legal)
+        solver.reset(np.random.default_rng(0), particles)
         solver.plan(loaded.problem.steps - args.step)
         rand = random.Random(1)
         q, look = [], []

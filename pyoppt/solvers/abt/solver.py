@@ -95,11 +95,16 @@ class ABT(Solver):
             raise ValueError("leaf_estimate = 'heuristic' needs a [planning.heuristic] component")
 
     # Episode lifecycle ---------------------------------------------------------------------
-    def reset(self, rng: np.random.Generator) -> None:
+    def reset(self, rng: np.random.Generator, particles: list[tuple] | None = None) -> None:
+        """A fresh tree whose root holds ``particles``, or else the initial belief (tools that
+        replan from a recorded belief pass its particles)."""
         self.rng = rng
         self.rand = random.Random(int(rng.integers(2**63)))
-        states = self.model.initial_states(self.options.min_particles, rng)
-        particles = [self.model.state_space.to_single(s) for s in states]
+        if particles is None:
+            states = self.model.initial_states(self.options.min_particles, rng)
+            particles = [self.model.state_space.to_single(s) for s in states]
+        else:
+            particles = [tuple(p) for p in particles]
         self.root = self._new_node(particles[0])
         self.root.particles = particles
         self._tree_size = 1  # kept up to date by the search: counting the tree costs a walk
