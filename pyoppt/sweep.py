@@ -213,13 +213,17 @@ def run_parts(parts: Sequence[Part], out: str | Path, backend: Backend, spec: di
     combos = [c for part in parts for c in part.combinations()]
     out.mkdir(parents=True, exist_ok=True)
     spec_file = out / "sweep.json"
-    spec = json.loads(json.dumps(spec))
+    spec = portable(json.loads(json.dumps(spec)))
     if spec_file.exists():
         old = json.loads(spec_file.read_text())
-        if old.get("spec", old) != spec:  # a bare spec: a sweep.json of an earlier version
+        # a bare spec: a sweep.json of an earlier version, whose paths were absolute
+        if portable(old.get("spec", old)) != spec:
             raise ProblemFileError([Problem(str(spec_file), "", "this folder holds a different "
-                                            "sweep; use another --out or remove it")])
-    write_json_atomic(spec_file, describe(parts, spec, about))
+                                            "sweep (its files, grid, seeds or overrides differ; "
+                                            "paths are relative to the folder the sweep was "
+                                            f"started in, here {Path.cwd()}); use another --out "
+                                            "or remove it")])
+    write_json_atomic(spec_file, portable(describe(parts, spec, about)))
 
     counts = {"total": len(combos), "done": 0, "failed": 0, "running": 0, "skipped": 0}
     jobs = []
@@ -257,6 +261,19 @@ def run_parts(parts: Sequence[Part], out: str | Path, backend: Backend, spec: di
     report(dict(counts))
     write_results(out, combos, keys, part_column=any(part.name for part in parts))
     return counts
+
+
+def portable(obj, root: Path | None = None):
+    """``obj`` with the paths under ``root`` (the working folder) made relative to it, so that
+    a sweep started in one checkout resumes in another checkout of the same tree."""
+    prefix = str((root or Path.cwd()).resolve()) + os.sep
+    if isinstance(obj, str):
+        return obj.replace(prefix, "")
+    if isinstance(obj, dict):
+        return {k: portable(v, root) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [portable(v, root) for v in obj]
+    return obj
 
 
 def describe(parts: Sequence[Part], spec: dict, about: dict | None = None) -> dict:

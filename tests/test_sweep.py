@@ -248,6 +248,40 @@ extends = [{json.dumps(tag_from_exp)}]
     assert again["skipped"] == 6 and again["done"] == 6
 
 
+def test_a_sweep_resumes_from_another_checkout_of_the_same_tree(tmp_path, monkeypatch):
+    # sweep.json keeps paths relative to the folder the sweep started in, so that a sweep run
+    # from one checkout (a pinned worktree, say) resumes from another.
+    from pyoppt.experiments import run_experiment
+
+    parts = '[[part]]\nname = "one"\nfile = "../problems/fast_tag.toml"\nseeds = 2\n' \
+            '[part.grid]\n"solver.options.ucb_c" = [5]\n'
+    first, second = tmp_path / "first", tmp_path / "second"
+    for checkout in (first, second):
+        checkout.mkdir()
+        _experiment(checkout, parts)
+    out = tmp_path / "s"
+    monkeypatch.chdir(first)
+    run_experiment("exp/experiment.toml", out)
+    written = (out / "sweep.json").read_text()
+    assert str(first) not in written and '"problems/fast_tag.toml"' in written
+    (out / "runs" / "one" / "0001" / "status.json").unlink()  # as if killed mid-run
+    monkeypatch.chdir(second)
+    again = run_experiment("exp/experiment.toml", out)
+    assert again["skipped"] == 1 and again["done"] == 2
+    # A sweep.json of an earlier version, with absolute paths, resumes from its own checkout.
+    about = json.loads(written)
+    about["spec"] = json.loads(json.dumps(about["spec"]).replace(
+        '"problems/', json.dumps(str(second))[:-1] + '/problems/'))
+    assert str(second) in json.dumps(about["spec"])
+    (out / "sweep.json").write_text(json.dumps(about))
+    assert run_experiment("exp/experiment.toml", out)["skipped"] == 2
+    # From the first checkout, the old absolute paths name another tree: refused, saying why.
+    (out / "sweep.json").write_text(json.dumps(about))
+    monkeypatch.chdir(first)
+    with pytest.raises(ProblemFileError, match="relative to the folder the sweep was started"):
+        run_experiment("exp/experiment.toml", out)
+
+
 def test_a_bad_key_in_a_part_names_the_experiment_file_the_part_and_the_key(tmp_path, capsys):
     from pyoppt.cli import main
 
