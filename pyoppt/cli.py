@@ -136,6 +136,41 @@ def print_summary(console, title: str, s: dict) -> None:
 
 
 # sweep ----------------------------------------------------------------------------------------
+def _duration(seconds: float) -> str:
+    m = int(round(seconds / 60))
+    return "under a minute" if m < 1 else f"{m // 60} h {m % 60:02d} min" if m >= 60 else f"{m} min"
+
+
+class PlainProgress:
+    """One line per finished combination, for output that is not a terminal: the counts, the
+    time since this call started and an estimate of the time left from this call's pace."""
+
+    def __init__(self, console, clock=time.monotonic) -> None:
+        self.console, self.clock = console, clock
+        self.start = clock()
+        self.finished: int | None = None  # finished when this call began (skipped ones)
+
+    def update(self, c: dict) -> None:
+        finished = c["done"] + c["failed"]
+        if self.finished is None:
+            self.finished = self.first = finished
+            if finished:
+                self.console.print(f"combinations {finished}/{c['total']}: {c['skipped']} "
+                                   f"finished by an earlier call", soft_wrap=True)
+            return
+        if finished == self.finished:
+            return
+        self.finished = finished
+        elapsed = self.clock() - self.start
+        line = (f"combinations {finished}/{c['total']}: done {c['done']}, running "
+                f"{c['running']}, failed {c['failed']}; {_duration(elapsed)} elapsed")
+        if finished < c["total"]:
+            pace = elapsed / (finished - self.first)
+            left = _duration(pace * (c["total"] - finished))
+            line += f", {left} left" if left.startswith("under") else f", about {left} left"
+        self.console.print(line, soft_wrap=True)
+
+
 def cmd_sweep(args) -> int:
     from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn,
                                TimeElapsedColumn, TimeRemainingColumn)
@@ -156,10 +191,13 @@ def cmd_sweep(args) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     console = _console()
+    # A bar redraws in place on a terminal; into a log file (nohup, CI) it would print nothing
+    # until the end, so there each finished combination gets a line of its own instead.
+    plain = None if args.quiet or console.is_terminal else PlainProgress(console)
     progress = Progress(TextColumn("combinations"), BarColumn(), MofNCompleteColumn(),
                         TextColumn("{task.fields[info]}"), TimeElapsedColumn(),
                         TextColumn("left"), TimeRemainingColumn(), console=console,
-                        disable=args.quiet)
+                        disable=args.quiet or plain is not None)
     with progress:
         task = progress.add_task("sweep", total=None, info="")
 
@@ -167,6 +205,8 @@ def cmd_sweep(args) -> int:
             progress.update(task, total=c["total"], completed=c["done"] + c["failed"],
                             info=f"done {c['done']}, running {c['running']}, failed "
                                  f"{c['failed']}")
+            if plain is not None:
+                plain.update(c)
         try:
             if args.experiment:
                 from .experiments import run_experiment

@@ -144,6 +144,34 @@ def test_a_failing_combination_is_recorded_and_the_rest_go_on(tmp_path):
     assert len([t for t in table if t["status"] == "done"]) == 4  # 2 combinations x 2 episodes
 
 
+def test_progress_into_a_log_file_is_a_line_per_finished_combination(tmp_path, capsys):
+    from rich.console import Console
+
+    from pyoppt.cli import PlainProgress, main
+
+    # With a clock that ticks 10 minutes a combination: counts, elapsed and the time left.
+    lines, now = [], [0.0]
+    console = Console(file=None, force_terminal=False, width=200)
+    console.print = lambda text, **kw: lines.append(text)  # type: ignore[method-assign]
+    plain = PlainProgress(console, clock=lambda: now[0])
+    plain.update({"total": 10, "done": 4, "failed": 0, "running": 0, "skipped": 4})
+    for done, minutes in ((4, 1), (5, 10), (5, 15), (6, 20)):  # (5, 15): a running count
+        now[0] = minutes * 60.0
+        plain.update({"total": 10, "done": done, "failed": 0, "running": 2, "skipped": 4})
+    assert lines == ["combinations 4/10: 4 finished by an earlier call",
+                     "combinations 5/10: done 5, running 2, failed 0; 10 min elapsed, "
+                     "about 50 min left",
+                     "combinations 6/10: done 6, running 2, failed 0; 20 min elapsed, "
+                     "about 40 min left"]
+    # The command, its output captured (not a terminal), prints those lines as it goes.
+    assert main(["sweep", TAG, "--grid", "solver.options.ucb_c=5,10", "--out",
+                 str(tmp_path / "s")] + [x for s in FAST for x in ("--set", s)]) == 0
+    out = capsys.readouterr().out
+    assert "combinations 1/2: done 1, running " in out and "left" in out.split("\n")[0]
+    assert "combinations 2/2: done 2, running 0, failed 0" in out
+    assert "2 of 2 combinations done" in out
+
+
 def test_results_grow_as_the_sweep_goes(tmp_path):
     # `pyoppt plot` can draw a sweep in progress: results.csv is rewritten as each combination
     # finishes, with the combinations not finished yet as "running" or "missing" rows.
