@@ -8,8 +8,10 @@ line. User mistakes never show a traceback.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import re
+import signal
 import sys
 import time
 from pathlib import Path
@@ -171,6 +173,24 @@ class PlainProgress:
         self.console.print(line, soft_wrap=True)
 
 
+@contextlib.contextmanager
+def _sigterm_as_interrupt():
+    """SIGTERM (kill, a batch system's stop) raises KeyboardInterrupt here, so that a sweep
+    stops its workers and says where it got to, as for Ctrl-C."""
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    try:
+        old = signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread: leave the signal alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
 def cmd_sweep(args) -> int:
     from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn,
                                TimeElapsedColumn, TimeRemainingColumn)
@@ -198,10 +218,12 @@ def cmd_sweep(args) -> int:
                         TextColumn("{task.fields[info]}"), TimeElapsedColumn(),
                         TextColumn("left"), TimeRemainingColumn(), console=console,
                         disable=args.quiet or plain is not None)
-    with progress:
+    last: dict = {}
+    with progress, _sigterm_as_interrupt():
         task = progress.add_task("sweep", total=None, info="")
 
         def on_progress(c: dict) -> None:
+            last.update(c)
             progress.update(task, total=c["total"], completed=c["done"] + c["failed"],
                             info=f"done {c['done']}, running {c['running']}, failed "
                                  f"{c['failed']}")
@@ -221,6 +243,12 @@ def cmd_sweep(args) -> int:
             progress.stop()
             print(f"error: {err}", file=sys.stderr)
             return 1
+        except KeyboardInterrupt:
+            progress.stop()
+            done = f"{last['done']} of {last['total']} combinations" if last else "nothing"
+            print(f"interrupted: {done} finished and kept; the same command resumes the sweep "
+                  f"(records in {args.out})", file=sys.stderr)
+            return 130
         except BackendUnavailable as err:
             progress.stop()
             print(f"error: {err}", file=sys.stderr)

@@ -14,6 +14,10 @@ combinations, resuming, failures, ``results.csv`` — is the same for every back
 from __future__ import annotations
 
 import logging
+import os
+import signal
+import threading
+import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from multiprocessing import get_context
@@ -53,16 +57,49 @@ class LocalBackend(Backend):
         if not jobs:
             return
         ctx = get_context("spawn")
-        with ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx) as pool:
+        pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx,
+                                   initializer=_worker_start, initargs=(os.getpid(),))
+        try:
             running = {pool.submit(fn, *args) for args in jobs}
-            try:
-                while running:
-                    on_running(min(len(running), self.workers))
-                    finished, running = wait(running, return_when=FIRST_COMPLETED)
-                    for f in finished:
-                        on_finished(f.result())
-            except BrokenProcessPool:
-                raise WorkerLost("a worker process died") from None
+            while running:
+                on_running(min(len(running), self.workers))
+                finished, running = wait(running, return_when=FIRST_COMPLETED)
+                for f in finished:
+                    on_finished(f.result())
+        except BrokenProcessPool:
+            _stop(pool)
+            raise WorkerLost("a worker process died") from None
+        except BaseException:
+            # Ctrl-C, SIGTERM (the CLI turns it into KeyboardInterrupt), or a failing
+            # callback: the pool would otherwise run every queued combination before it let
+            # go. The workers' unfinished combinations stay "running" and a resume redoes them.
+            _stop(pool)
+            raise
+        pool.shutdown(wait=True)
+
+
+def _worker_start(parent: int) -> None:
+    """In each pool worker: leave Ctrl-C to the parent, which stops the workers itself, and
+    exit if the parent dies without doing so (SIGKILL), rather than run on as an orphan."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(1.0)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="pyoppt-parent-watch", daemon=True).start()
+
+
+def _stop(pool: ProcessPoolExecutor) -> None:
+    """Cancel what has not started and end the workers now, mid-combination if need be."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in processes:
+        if proc.is_alive():
+            proc.terminate()
+    for proc in processes:
+        proc.join(timeout=5)
 
 
 class RayBackend(Backend):

@@ -340,3 +340,43 @@ sedes = 3
     assert (f'{at(chr(34) + "solver.options.ucb" + chr(34))}: part "key_cells" grid '
             f'"solver.options.ucb": unknown option "ucb"; did you mean "ucb_c"?') in err
     assert "2 problems" in err and not out.exists()
+
+
+@pytest.mark.parametrize("how", ["SIGTERM to the sweep", "Ctrl-C"])
+def test_stopping_the_sweep_stops_its_workers_and_the_same_command_resumes_it(tmp_path, how):
+    # Before, SIGTERM left the workers running on as orphans, and Ctrl-C let the pool run
+    # every queued combination before the command returned.
+    env = dict(os.environ)
+    slow = ["problem.runs=3", "problem.steps=20", "solver.options.episodes=1500"]
+    args = lambda out: ["sweep", TAG, "--grid", "solver.options.ucb_c=5,10,15", "--seeds", "2",  # noqa: E731
+                        "--out", str(out), "--workers", "2"] + [
+        x for s in slow for x in ("--set", s)]
+    out = tmp_path / "stopped"
+    proc = subprocess.Popen([sys.executable, "-m", "pyoppt.cli", *args(out)], env=env, cwd=ROOT,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    busy = None
+    deadline = time.monotonic() + 120
+    while busy is None and time.monotonic() < deadline:
+        busy = busy_worker(out / "runs")
+        time.sleep(0.05)
+    assert busy is not None, "no worker got going"
+    if how == "Ctrl-C":
+        os.killpg(proc.pid, signal.SIGINT)  # a terminal sends it to the whole group
+    else:
+        proc.send_signal(signal.SIGTERM)  # to the sweep alone
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130
+    assert "interrupted:" in err and "the same command resumes the sweep" in err
+    assert "Traceback" not in err
+    # The queued combinations did not run, and no worker is left running.
+    states = [json.loads(f.read_text()) for f in (out / "runs").rglob("status.json")]
+    assert sum(st["state"] == "done" for st in states) < 6
+    time.sleep(0.5)
+    for st in states:
+        with pytest.raises(ProcessLookupError):
+            os.kill(st["pid"], 0)
+    reference = tmp_path / "ref"
+    assert cli(args(reference) + ["--quiet"], env).returncode == 0
+    assert cli(args(out) + ["--quiet"], env).returncode == 0
+    assert rows(out) == rows(reference)
