@@ -23,10 +23,13 @@ import itertools
 import json
 import os
 import time
+import tomllib
 import traceback
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Callable, Iterable, Sequence
+from typing import Any, Callable, Iterable, Sequence
+
+import tomli_w
 
 from .errors import PluginError, Problem, ProblemFileError
 from .recording import read_jsonl, write_json_atomic
@@ -225,9 +228,13 @@ def run_parts(parts: Sequence[Part], out: str | Path, backend: Backend, spec: di
                                             "or remove it")])
     write_json_atomic(spec_file, portable(describe(parts, spec, about)))
 
+    by_name = {part.name: part for part in parts}
+    changed = changed_problems(parts, out)
+    if changed:
+        raise ProblemFileError(changed)
+
     counts = {"total": len(combos), "done": 0, "failed": 0, "running": 0, "skipped": 0}
     jobs = []
-    by_name = {part.name: part for part in parts}
     for c in combos:
         st = _status(out / c.folder)
         if st is not None and st.get("state") == "done":
@@ -261,6 +268,57 @@ def run_parts(parts: Sequence[Part], out: str | Path, backend: Backend, spec: di
     report(dict(counts))
     write_results(out, combos, keys, part_column=any(part.name for part in parts))
     return counts
+
+
+def _first_difference(old: Any, new: Any, key: str = "") -> str | None:
+    """The dotted key where two problem tables first differ, with both values, or None."""
+    if isinstance(old, dict) and isinstance(new, dict):
+        for k in list(old) + [k for k in new if k not in old]:
+            if k not in old or k not in new:
+                return f"{key}{k}: " + ("not in the finished run" if k not in old else
+                                        "not in the file now")
+            found = _first_difference(old[k], new[k], f"{key}{k}.")
+            if found:
+                return found
+        return None
+    if old != new:
+        return f"{key.rstrip('.')}: {json.dumps(old)} in the finished run, {json.dumps(new)} now"
+    return None
+
+
+def changed_problems(parts: Sequence[Part], out: Path) -> list[Problem]:
+    """Finished combinations whose resolved problem (their ``problem.toml``) differs from what
+    their part's file gives now: a problem file edited between two calls of one sweep. Resuming
+    would mix two problems in one table, so the sweep refuses, naming the first key that
+    differs."""
+    from .config import load_problem
+
+    problems: list[Problem] = []
+    now: dict[tuple, dict] = {}
+    for part in parts:
+        for c in part.combinations():
+            folder = out / c.folder
+            st = _status(folder)
+            if st is None or st.get("state") != "done" or not (folder / "problem.toml").is_file():
+                continue
+            key = (part.name, c.values)
+            if key not in now:
+                loaded = load_problem(part.file, list(part.sets) + c.overrides())
+                now[key] = tomllib.loads(tomli_w.dumps(loaded.data))
+            try:
+                old = tomllib.loads((folder / "problem.toml").read_text(encoding="utf-8"))
+            except (OSError, tomllib.TOMLDecodeError):
+                continue  # unreadable: not ours to judge; the combination stays finished
+            diff = _first_difference(old, now[key])
+            if diff:
+                problems.append(Problem(
+                    str(folder / "problem.toml"), "",
+                    f"this finished combination was run with another problem than "
+                    f"{part.file} gives now ({diff}); resuming would mix the two in one "
+                    f"results table. Restore the file, or use another --out"))
+                if len(problems) == 3:
+                    return problems
+    return problems
 
 
 def portable(obj, root: Path | None = None):

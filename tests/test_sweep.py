@@ -310,6 +310,26 @@ def test_a_sweep_resumes_from_another_checkout_of_the_same_tree(tmp_path, monkey
         run_experiment("exp/experiment.toml", out)
 
 
+def test_a_problem_file_edited_between_two_calls_is_refused_naming_the_key(tmp_path, capsys):
+    from pyoppt.cli import main
+
+    exp = _experiment(tmp_path, '[[part]]\nname = "one"\nfile = "../problems/fast_tag.toml"\n'
+                                '[part.grid]\n"solver.options.ucb_c" = [5, 6]\n')
+    out = tmp_path / "s"
+    assert main(["sweep", "--experiment", str(exp), "--out", str(out), "--quiet"]) == 0
+    problem = tmp_path / "problems" / "fast_tag.toml"
+    text = problem.read_text()
+    problem.write_text(text.replace("episodes = 150", "episodes = 151"))
+    (out / "runs" / "one" / "0001" / "status.json").unlink()  # one left to resume
+    assert main(["sweep", "--experiment", str(exp), "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "runs/one/0000/problem.toml" in err
+    assert "solver.options.episodes: 150 in the finished run, 151 now" in err
+    assert "Traceback" not in err and not (out / "runs" / "one" / "0001" / "status.json").exists()
+    problem.write_text(text)  # restored: the sweep resumes
+    assert main(["sweep", "--experiment", str(exp), "--out", str(out), "--quiet"]) == 0
+
+
 def test_a_bad_key_in_a_part_names_the_experiment_file_the_part_and_the_key(tmp_path, capsys):
     from pyoppt.cli import main
 
