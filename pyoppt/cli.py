@@ -245,9 +245,13 @@ def cmd_sweep(args) -> int:
             return 1
         except KeyboardInterrupt:
             progress.stop()
-            done = f"{last['done']} of {last['total']} combinations" if last else "nothing"
-            print(f"interrupted: {done} finished and kept; the same command resumes the sweep "
-                  f"(records in {args.out})", file=sys.stderr)
+            if last:
+                print(f"interrupted: {last['done']} of {last['total']} combinations finished "
+                      f"and kept; the same command resumes the sweep (records in {args.out})",
+                      file=sys.stderr)
+            else:
+                print(f"interrupted before the sweep started; combinations finished earlier in "
+                      f"{args.out} are kept", file=sys.stderr)
             return 130
         except BackendUnavailable as err:
             progress.stop()

@@ -230,10 +230,14 @@ def _resume_hint(folder: Path, spec: dict | None) -> str:
     """The command that resumes the sweep, from sweep.json: ``--experiment FILE`` for an
     experiment, or FILE with its grid, seeds and overrides (both sweep.json layouts)."""
     spec = spec if isinstance(spec, dict) else {}
+    started = spec.get("started_in")
+    # paths in sweep.json are relative to the folder the sweep was started in
+    where = f" (from {started})" if isinstance(started, str) else ""
+    lead = "; run or resume the sweep (finished combinations are kept)" + where + ": "
     about = spec.get("experiment")
     if isinstance(about, dict) and isinstance(about.get("file"), str):
         cmd = ["pyoppt", "sweep", "--experiment", about["file"], "--out", str(folder)]
-        return "; run or resume the sweep (finished combinations are kept): " + shlex.join(cmd)
+        return lead + shlex.join(cmd)
     one = spec.get("spec", spec)
     if isinstance(one, dict) and isinstance(one.get("file"), str) and isinstance(
             one.get("grid"), list):
@@ -245,7 +249,7 @@ def _resume_hint(folder: Path, spec: dict | None) -> str:
             for s in one.get("sets") or []:
                 cmd += ["--set", s]
             cmd += ["--out", str(folder)]
-            return "; run or resume the sweep (finished combinations are kept): " + shlex.join(cmd)
+            return lead + shlex.join(cmd)
         except (TypeError, ValueError):
             pass
     return (f"; run or resume the sweep with the same `pyoppt sweep` command and --out {folder} "

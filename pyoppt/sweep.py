@@ -21,7 +21,9 @@ from __future__ import annotations
 import csv
 import itertools
 import json
+import math
 import os
+import re
 import time
 import tomllib
 import traceback
@@ -216,17 +218,25 @@ def run_parts(parts: Sequence[Part], out: str | Path, backend: Backend, spec: di
     combos = [c for part in parts for c in part.combinations()]
     out.mkdir(parents=True, exist_ok=True)
     spec_file = out / "sweep.json"
-    spec = portable(json.loads(json.dumps(spec)))
+    raw = json.loads(json.dumps(spec))
+    here = Path.cwd().resolve()
+    spec = portable(raw, here)
     if spec_file.exists():
         old = json.loads(spec_file.read_text())
-        # a bare spec: a sweep.json of an earlier version, whose paths were absolute
-        if portable(old.get("spec", old)) != spec:
+        old_spec = old.get("spec", old)  # a bare spec: a sweep.json of an earlier version
+        started = old.get("started_in") if isinstance(old, dict) else None
+        same = (old_spec == spec  # the same tree, maybe another checkout of it
+                or (started and old_spec == portable(raw, Path(started)))  # the same files
+                or portable(old_spec, here) == spec)  # an earlier version's absolute paths
+        if not same:
             raise ProblemFileError([Problem(str(spec_file), "", "this folder holds a different "
                                             "sweep (its files, grid, seeds or overrides differ; "
                                             "paths are relative to the folder the sweep was "
-                                            f"started in, here {Path.cwd()}); use another --out "
-                                            "or remove it")])
-    write_json_atomic(spec_file, portable(describe(parts, spec, about)))
+                                            f"started in, {started or 'not recorded'}; here "
+                                            f"{here}); use another --out or remove it")])
+    about_sweep = describe(parts, spec, about)
+    write_json_atomic(spec_file, {**portable(about_sweep, here), "spec": spec,
+                                  "started_in": str(here)})
 
     by_name = {part.name: part for part in parts}
     changed = changed_problems(parts, out)
@@ -254,6 +264,8 @@ def run_parts(parts: Sequence[Part], out: str | Path, backend: Backend, spec: di
 
     def on_finished(st: dict) -> None:
         counts["done" if st["state"] == "done" else "failed"] += 1
+        counts["running"] = max(0, counts["running"] - 1)
+        report(dict(counts))
         # results.csv grows as the sweep goes, so `pyoppt plot` can draw a sweep in progress;
         # combinations not run yet are rows with status "missing"
         write_results(out, combos, keys, part_column=any(part.name for part in parts))
@@ -281,8 +293,10 @@ def _first_difference(old: Any, new: Any, key: str = "") -> str | None:
             if found:
                 return found
         return None
-    if old != new:
-        return f"{key.rstrip('.')}: {json.dumps(old)} in the finished run, {json.dumps(new)} now"
+    nan = isinstance(old, float) and isinstance(new, float) and math.isnan(old) and math.isnan(new)
+    if old != new and not nan:
+        return (f"{key.rstrip('.')}: {json.dumps(old, default=str)} in the finished run, "
+                f"{json.dumps(new, default=str)} now")
     return None
 
 
@@ -315,7 +329,9 @@ def changed_problems(parts: Sequence[Part], out: Path) -> list[Problem]:
                     str(folder / "problem.toml"), "",
                     f"this finished combination was run with another problem than "
                     f"{part.file} gives now ({diff}); resuming would mix the two in one "
-                    f"results table. Restore the file, or use another --out"))
+                    f"results table. Restore the file (or, if you did not change it, the "
+                    f"pyoppt or plugin version that filled in its defaults), or use another "
+                    f"--out"))
                 if len(problems) == 3:
                     return problems
     return problems
@@ -324,9 +340,10 @@ def changed_problems(parts: Sequence[Part], out: Path) -> list[Problem]:
 def portable(obj, root: Path | None = None):
     """``obj`` with the paths under ``root`` (the working folder) made relative to it, so that
     a sweep started in one checkout resumes in another checkout of the same tree."""
-    prefix = str((root or Path.cwd()).resolve()) + os.sep
     if isinstance(obj, str):
-        return obj.replace(prefix, "")
+        # a path at the start of the string, or as a value: "extends=/path", '["/path"]'
+        prefix = re.escape(str((root or Path.cwd()).resolve()) + os.sep)
+        return re.sub(r'(^|=|["\'\[,]\s*)' + prefix, r"\1", obj)
     if isinstance(obj, dict):
         return {k: portable(v, root) for k, v in obj.items()}
     if isinstance(obj, list):

@@ -92,14 +92,24 @@ def _worker_start(parent: int) -> None:
 
 
 def _stop(pool: ProcessPoolExecutor) -> None:
-    """Cancel what has not started and end the workers now, mid-combination if need be."""
-    processes = list((getattr(pool, "_processes", None) or {}).values())
-    pool.shutdown(wait=False, cancel_futures=True)
-    for proc in processes:
-        if proc.is_alive():
-            proc.terminate()
-    for proc in processes:
-        proc.join(timeout=5)
+    """Cancel what has not started and end the workers now, mid-combination if need be. A
+    second Ctrl-C or SIGTERM while this runs waits until it is done: an interrupted stop would
+    leave workers running, and the interpreter's exit would wait for their combinations."""
+    stop_signals = {signal.SIGINT, signal.SIGTERM}
+    blocked = signal.pthread_sigmask(signal.SIG_BLOCK, stop_signals)
+    try:
+        processes = list((getattr(pool, "_processes", None) or {}).values())
+        for proc in processes:
+            if proc.is_alive():
+                proc.terminate()
+        pool.shutdown(wait=False, cancel_futures=True)
+        for proc in processes:
+            proc.join(timeout=5)
+            if proc.is_alive():
+                proc.kill()
+                proc.join(timeout=5)
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
 
 
 class RayBackend(Backend):
@@ -124,6 +134,9 @@ class RayBackend(Backend):
         if not jobs:
             return
         started = not ray.is_initialized()
+        # ray.init puts in a SIGTERM handler of its own (sys.exit); the caller's, such as the
+        # CLI's (stop the sweep and say how far it got), comes back once Ray is up
+        on_term = signal.getsignal(signal.SIGTERM)
         if started:
             quiet = dict(logging_level=logging.ERROR, log_to_driver=False)
             if self.address:
@@ -134,6 +147,8 @@ class RayBackend(Backend):
                                              f"{self.address!r}: {err}") from None
             else:
                 ray.init(num_cpus=max(1, self.workers or 1), include_dashboard=False, **quiet)
+            if on_term is not None and threading.current_thread() is threading.main_thread():
+                signal.signal(signal.SIGTERM, on_term)
         # max_calls=1: every call gets a fresh worker process, as a single `pyoppt run` would.
         # A process keeps its pybullet client and the worlds it built (World.shared caches
         # them per process), and Ray reuses workers between tasks; without this, one

@@ -29,6 +29,17 @@ def rows(path: Path) -> list[dict]:
         return [{k: v for k, v in r.items() if k not in TIMING} for r in csv.DictReader(f)]
 
 
+def test_portable_paths_change_only_paths_under_the_folder(tmp_path):
+    from pyoppt.sweep import portable
+
+    root = str(tmp_path.resolve())
+    assert portable([f"{root}/p/a.toml", f"extends={root}/b.toml", f'["{root}/c.toml"]'],
+                    tmp_path) == ["p/a.toml", "extends=b.toml", '["c.toml"]']
+    # Elsewhere the same letters are left alone: /mnt/<root>/x is another file.
+    assert portable({"f": f"/mnt{root}/x.toml", "n": 3}, tmp_path) == {
+        "f": f"/mnt{root}/x.toml", "n": 3}
+
+
 def test_grid_values_split_outside_brackets():
     assert split_values("[0.9,0.06],[1.0,-0.1]") == ["[0.9,0.06]", "[1.0,-0.1]"]
     assert split_values('"a,b",c') == ['"a,b"', "c"]
@@ -291,13 +302,22 @@ def test_a_sweep_resumes_from_another_checkout_of_the_same_tree(tmp_path, monkey
     monkeypatch.chdir(first)
     run_experiment("exp/experiment.toml", out)
     written = (out / "sweep.json").read_text()
-    assert str(first) not in written and '"problems/fast_tag.toml"' in written
+    kept = json.loads(written)
+    assert kept.pop("started_in") == str(first.resolve())
+    assert str(first) not in json.dumps(kept) and '"problems/fast_tag.toml"' in written
+    # From another folder of the same checkout: the same files, so the same sweep.
+    monkeypatch.chdir(first / "exp")
+    assert run_experiment("experiment.toml", out)["skipped"] == 2
+    monkeypatch.chdir(first)
+    assert run_experiment("exp/experiment.toml", out)["skipped"] == 2
+    written = (out / "sweep.json").read_text()
     (out / "runs" / "one" / "0001" / "status.json").unlink()  # as if killed mid-run
     monkeypatch.chdir(second)
     again = run_experiment("exp/experiment.toml", out)
     assert again["skipped"] == 1 and again["done"] == 2
     # A sweep.json of an earlier version, with absolute paths, resumes from its own checkout.
     about = json.loads(written)
+    del about["started_in"]
     about["spec"] = json.loads(json.dumps(about["spec"]).replace(
         '"problems/', json.dumps(str(second))[:-1] + '/problems/'))
     assert str(second) in json.dumps(about["spec"])
@@ -362,17 +382,22 @@ sedes = 3
     assert "2 problems" in err and not out.exists()
 
 
-@pytest.mark.parametrize("how", ["SIGTERM to the sweep", "Ctrl-C"])
+@pytest.mark.parametrize("how", ["SIGTERM to the sweep", "Ctrl-C", "SIGTERM to a Ray sweep"])
 def test_stopping_the_sweep_stops_its_workers_and_the_same_command_resumes_it(tmp_path, how):
     # Before, SIGTERM left the workers running on as orphans, and Ctrl-C let the pool run
-    # every queued combination before the command returned.
+    # every queued combination before the command returned; on Ray, SIGTERM met Ray's own
+    # handler (sys.exit) and the command said nothing.
+    if "Ray" in how:
+        pytest.importorskip("ray")
     env = dict(os.environ)
     slow = ["problem.runs=3", "problem.steps=20", "solver.options.episodes=1500"]
     args = lambda out: ["sweep", TAG, "--grid", "solver.options.ucb_c=5,10,15", "--seeds", "2",  # noqa: E731
                         "--out", str(out), "--workers", "2"] + [
         x for s in slow for x in ("--set", s)]
     out = tmp_path / "stopped"
-    proc = subprocess.Popen([sys.executable, "-m", "pyoppt.cli", *args(out)], env=env, cwd=ROOT,
+    backend = ["--backend", "ray"] if "Ray" in how else []
+    proc = subprocess.Popen([sys.executable, "-m", "pyoppt.cli", *args(out), *backend], env=env,
+                            cwd=ROOT,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
     busy = None
@@ -392,7 +417,7 @@ def test_stopping_the_sweep_stops_its_workers_and_the_same_command_resumes_it(tm
     # The queued combinations did not run, and no worker is left running.
     states = [json.loads(f.read_text()) for f in (out / "runs").rglob("status.json")]
     assert sum(st["state"] == "done" for st in states) < 6
-    time.sleep(0.5)
+    time.sleep(0.5 if not backend else 5.0)  # Ray's forced cancel takes a moment
     for st in states:
         with pytest.raises(ProcessLookupError):
             os.kill(st["pid"], 0)
