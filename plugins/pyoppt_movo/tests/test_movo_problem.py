@@ -101,3 +101,34 @@ def test_heuristic_table_command_prints_the_chain(capsys):
                  "json"]) == 0
     rows = json.loads(capsys.readouterr().out)
     assert np.allclose(rows, value_table(0.5, True)) and len(rows) == 5
+
+
+def test_the_wall_study_covers_every_cell_as_the_issue_asks():
+    # Issue 4: every start cell, both objects, at least 10 episodes; the three key cells at
+    # least 30 per object; the two ablations at the key cells with the tube, 30 each.
+    from pyoppt.experiments import load_experiment
+    from pyoppt_movo import markov_chain as mc
+
+    study = load_experiment(ROOT / "problems" / "experiments" / "wall_behaviour.toml")
+    episodes: dict[tuple, int] = {}
+    for part in study.parts:
+        runs = int(next(s.split("=")[1] for s in part.sets if s.startswith("problem.runs=")))
+        for c in part.combinations():
+            values = dict(c.values)
+            x, y = json.loads(values["planning.initial_belief.options.object_xy"])
+            p = float(values.get("model.grasp_probability", 0.8))
+            key = (part.file.rsplit("/", 1)[-1], tuple(s for s in part.sets
+                                                       if not s.startswith("problem.runs")),
+                   p, mc.cell_of(x, y))
+            episodes[key] = episodes.get(key, 0) + runs
+    main = {k[2:]: n for k, n in episodes.items() if k[:2] == ("movo_2arm.toml", ())}
+    cells = {(r, c) for r in range(mc.N) for c in range(mc.N)}
+    for p in (0.8, 0.5):
+        assert {cell for q, cell in main if q == p} == cells
+        assert min(n for (q, _), n in main.items() if q == p) >= 10
+    key_cells = {mc.cell_of(0.90, y) for y in (0.06, -0.10, -0.26)}
+    assert key_cells == {(2, 4), (2, 2), (2, 0)}
+    assert all(main[(p, cell)] >= 30 for p in (0.8, 0.5) for cell in key_cells)
+    for ablation in ("movo_2arm_nowall.toml", "movo_2arm_distance.toml"):
+        assert {k[3]: n for k, n in episodes.items() if k[0] == ablation and k[2] == 0.8} == {
+            cell: 30 for cell in key_cells}
