@@ -225,10 +225,9 @@ def run_parts(parts: Sequence[Part], out: str | Path, backend: Backend, spec: di
         old = json.loads(spec_file.read_text())
         old_spec = old.get("spec", old)  # a bare spec: a sweep.json of an earlier version
         started = old.get("started_in") if isinstance(old, dict) else None
-        same = (old_spec == spec  # the same tree, maybe another checkout of it
-                or (started and old_spec == portable(raw, Path(started)))  # the same files
-                or portable(old_spec, here) == spec)  # an earlier version's absolute paths
-        if not same:
+        olds = [old_spec, portable(old_spec, here)]  # an earlier version's absolute paths
+        news = [spec] + ([portable(raw, Path(started))] if started else [])  # the same files
+        if not any(_continues(o, n) for o in olds for n in news):
             raise ProblemFileError([Problem(str(spec_file), "", "this folder holds a different "
                                             "sweep (its files, grid, seeds or overrides differ; "
                                             "paths are relative to the folder the sweep was "
@@ -349,6 +348,18 @@ def portable(obj, root: Path | None = None):
     if isinstance(obj, list):
         return [portable(v, root) for v in obj]
     return obj
+
+
+def _continues(old: Any, new: Any) -> bool:
+    """Whether spec ``new`` resumes the sweep of spec ``old``: the same spec, or an experiment
+    with every part of the old one unchanged and new parts added (a study that grows)."""
+    if old == new:
+        return True
+    if not (isinstance(old, dict) and isinstance(new, dict) and set(old) == set(new) == {"parts"}
+            and isinstance(old["parts"], list) and isinstance(new["parts"], list)):
+        return False
+    by_name = {p.get("name"): p for p in new["parts"] if isinstance(p, dict)}
+    return all(isinstance(p, dict) and by_name.get(p.get("name")) == p for p in old["parts"])
 
 
 def describe(parts: Sequence[Part], spec: dict, about: dict | None = None) -> dict:

@@ -330,6 +330,27 @@ def test_a_sweep_resumes_from_another_checkout_of_the_same_tree(tmp_path, monkey
         run_experiment("exp/experiment.toml", out)
 
 
+def test_an_experiment_grows_by_new_parts_and_keeps_what_it_ran(tmp_path):
+    from pyoppt.experiments import run_experiment
+
+    one = ('[[part]]\nname = "one"\nfile = "../problems/fast_tag.toml"\n'
+           '[part.grid]\n"solver.options.ucb_c" = [5]\n')
+    two = one.replace('"one"', '"two"').replace("[5]", "[6]")
+    exp = _experiment(tmp_path, one)
+    out = tmp_path / "s"
+    run_experiment(exp, out)
+    kept = (out / "runs" / "one" / "0000" / "episodes.jsonl").stat().st_mtime_ns
+    exp.write_text(exp.read_text() + two)  # a part added: the sweep goes on
+    counts = run_experiment(exp, out)
+    assert counts == {"total": 2, "done": 2, "failed": 0, "running": 0, "skipped": 1}
+    assert (out / "runs" / "one" / "0000" / "episodes.jsonl").stat().st_mtime_ns == kept
+    assert {r["part"] for r in rows(out)} == {"one", "two"}
+    # A part that changed is another sweep.
+    exp.write_text(exp.read_text().replace("[6]", "[7]").replace("[5]", "[4]"))
+    with pytest.raises(ProblemFileError, match="holds a different sweep"):
+        run_experiment(exp, out)
+
+
 def test_a_problem_file_edited_between_two_calls_is_refused_naming_the_key(tmp_path, capsys):
     from pyoppt.cli import main
 

@@ -130,5 +130,6 @@ def test_the_wall_study_covers_every_cell_as_the_issue_asks():
     assert key_cells == {(2, 4), (2, 2), (2, 0)}
     assert all(main[(p, cell)] >= 30 for p in (0.8, 0.5) for cell in key_cells)
     for ablation in ("movo_2arm_nowall.toml", "movo_2arm_distance.toml"):
-        assert {k[3]: n for k, n in episodes.items() if k[0] == ablation and k[2] == 0.8} == {
-            cell: 30 for cell in key_cells}
+        counts = {k[3]: n for k, n in episodes.items() if k[0] == ablation and k[2] == 0.8}
+        assert set(counts) == key_cells and min(counts.values()) >= 30
+        assert counts[(2, 4)] == main[(0.8, (2, 4))] == 90  # claim 5: the edge, 90 each
