@@ -263,7 +263,9 @@ def run_parts(parts: Sequence[Part], out: str | Path, backend: Backend, spec: di
 
     def on_finished(st: dict) -> None:
         counts["done" if st["state"] == "done" else "failed"] += 1
-        counts["running"] = max(0, counts["running"] - 1)
+        # the pool starts a queued combination in its place: fewer run only at the end
+        counts["running"] = min(counts["running"], counts["total"] - counts["done"]
+                                - counts["failed"])
         # results.csv grows as the sweep goes, so `pyoppt plot` can draw a sweep in progress;
         # combinations not run yet are rows with status "missing"
         write_results(out, combos, keys, part_column=any(part.name for part in parts))
