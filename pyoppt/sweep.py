@@ -233,14 +233,14 @@ def run_parts(parts: Sequence[Part], out: str | Path, backend: Backend, spec: di
                                             "paths are relative to the folder the sweep was "
                                             f"started in, {started or 'not recorded'}; here "
                                             f"{here}); use another --out or remove it")])
+    changed = changed_problems(parts, out)  # before sweep.json is rewritten: refuse first
+    if changed:
+        raise ProblemFileError(changed)
     about_sweep = describe(parts, spec, about)
     write_json_atomic(spec_file, {**portable(about_sweep, here), "spec": spec,
                                   "started_in": str(here)})
 
     by_name = {part.name: part for part in parts}
-    changed = changed_problems(parts, out)
-    if changed:
-        raise ProblemFileError(changed)
 
     counts = {"total": len(combos), "done": 0, "failed": 0, "running": 0, "skipped": 0}
     jobs = []
