@@ -1,0 +1,110 @@
+"""Archiving a sweep for the repository, and rebuilding one from its table alone."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from test_sweep import _experiment, rows
+
+ROOT = Path(__file__).resolve().parents[1]
+PARTS = ('[[part]]\nname = "ucb"\nfile = "../problems/fast_tag.toml"\nseeds = 2\n'
+         '[part.grid]\n"solver.options.ucb_c" = [5, 10]\n'
+         '[[part]]\nname = "depth"\nfile = "../problems/fast_tag.toml"\nseed = 3\n'
+         'set = ["problem.runs=1"]\n[part.grid]\nsolver.options.max_depth = [4]\n')
+
+
+def _tool(name: str):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "tools" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    """A finished two-part experiment: (its folder, the experiment file)."""
+    from pyoppt.experiments import run_experiment
+
+    tmp = tmp_path_factory.mktemp("sweep")
+    exp = _experiment(tmp, PARTS)
+    out = tmp / "s"
+    assert run_experiment(exp, out, workers=2)["done"] == 5
+    return out, exp
+
+
+def test_an_archive_keeps_each_combinations_small_files_and_git_keeps_them(finished, tmp_path):
+    out, _ = finished
+    dst = tmp_path / "archive"
+    assert _tool("archive_sweep").archive(out, dst) == 5
+    kept = dst / "runs" / "ucb" / "0003"
+    assert sorted(p.name for p in kept.iterdir()) == [
+        "episodes.jsonl", "problem.toml", "status.json", "summary.json", "versions.json"]
+    assert not (kept / "steps.jsonl").exists()
+    # The repository's archives live under docs/results/data/; a .gitignore that drops their
+    # runs/ folders (as one did until December 2026) leaves archives that cannot resume.
+    if shutil.which("git") and (ROOT / ".git").exists():
+        probe = "docs/results/data/some_sweep/runs/part/0000/status.json"
+        ignored = subprocess.run(["git", "-C", str(ROOT), "check-ignore", "-q", probe])
+        assert ignored.returncode == 1, f".gitignore drops {probe}"
+        assert subprocess.run(["git", "-C", str(ROOT), "check-ignore", "-q",
+                               "runs/some_sweep/sweep.json"]).returncode == 0
+
+
+def test_cells_of_the_table_are_typed_back_as_the_episode_records_held_them():
+    typed = _tool("restore_sweep").typed
+    assert [typed(t) for t in ("", "True", "False", "27", "-4750.0")] == [
+        None, True, False, 27, -4750.0]
+    assert isinstance(typed("27"), int) and math.isnan(typed("nan"))
+    assert typed("movo-s1") == "movo-s1" and typed("[0.9, -0.1]") == [0.9, -0.1]
+    assert typed('{"a": 1}') == {"a": 1} and typed("[not json") == "[not json"
+
+
+def test_a_sweep_rebuilt_from_its_table_gives_the_same_table_and_resumes(finished, tmp_path):
+    from pyoppt.experiments import run_experiment
+
+    out, exp = finished
+    table = tmp_path / "table_only"
+    table.mkdir()
+    for name in ("sweep.json", "results.csv"):
+        shutil.copy2(out / name, table / name)
+    # Lose one finished combination from the table: it must be run again, not invented.
+    lines = (table / "results.csv").read_text().splitlines(keepends=True)
+    (table / "results.csv").write_text(
+        "".join(line for line in lines if not line.startswith("ucb,0002,")))
+    tool = _tool("restore_sweep")
+    rebuilt = tmp_path / "rebuilt"
+    assert tool.restore(table, rebuilt) == (4, 1)
+    status = json.loads((rebuilt / "runs" / "ucb" / "0001" / "status.json").read_text())
+    assert status["state"] == "done" and status["restored_from"].endswith("results.csv")
+    assert status["summary"]["n_episodes"] == 2
+    assert not (rebuilt / "runs" / "ucb" / "0001" / "problem.toml").exists()
+    assert not (rebuilt / "runs" / "ucb" / "0002").exists()
+    # The same command resumes it: the restored four are kept, the lost one is rerun, and the
+    # table is the uninterrupted sweep's.
+    counts = run_experiment(exp, rebuilt)
+    assert counts["skipped"] == 4 and counts["done"] == 5
+    assert rows(rebuilt) == rows(out)
+
+
+def test_the_check_rewrites_the_table_from_the_rebuilt_folders(finished, tmp_path, capsys):
+    import sys
+
+    out, _ = finished
+    tool = _tool("restore_sweep")
+    argv = sys.argv
+    sys.argv = ["restore_sweep", str(out), str(tmp_path / "r"), "--check"]
+    try:
+        with pytest.raises(SystemExit) as done:
+            tool.main()
+    finally:
+        sys.argv = argv
+    assert done.value.code == 0
+    assert "5 finished combinations restored" in capsys.readouterr().out
+    assert rows(tmp_path / "r") == rows(out)

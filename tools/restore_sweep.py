@@ -1,0 +1,138 @@
+"""Rebuild a sweep's per-combination folders from its ``sweep.json`` and ``results.csv`` alone,
+so that the same ``pyoppt sweep`` command resumes it and keeps what it had finished.
+
+``tools/archive_sweep.py`` keeps each combination's small files, but an archive that lost them
+(until December 2026 the repository's ``.gitignore`` dropped every ``runs/`` folder, the
+archives' included) still has its table. For each combination whose rows in ``results.csv`` are
+``done`` this writes ``episodes.jsonl`` (one line per row, its values typed again),
+``summary.json`` and a ``status.json`` that says ``done`` and ``restored_from``. Failed and
+missing combinations are left out, so the sweep runs them again. No ``problem.toml`` is written:
+the resolved problem of the finished run is not in the table, and one made now would make the
+sweep's "the problem file changed" check pass by construction.
+
+    python tools/restore_sweep.py docs/results/data/wall_behaviour/fourth_sweep runs/wall_v5
+    pyoppt sweep --experiment problems/experiments/wall_behaviour.toml --out runs/wall_v5
+
+The rebuilt folder gives back the same ``results.csv``, row for row: ``--check`` verifies that.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import shutil
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+from pyoppt.recording import summarise, write_json_atomic
+
+BASE = ("part", "combination", "seed", "status")
+
+
+def typed(text: str):
+    """A ``results.csv`` cell as the value the episode record held: the sweep writes lists and
+    tables as JSON and scalars with ``str``, so this inverts both."""
+    if text == "":
+        return None
+    if text in ("True", "False"):
+        return text == "True"
+    if text[0] in "[{":
+        try:
+            return json.loads(text)
+        except json.JSONDecodeError:
+            return text
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def grid_keys(about: dict) -> list[str]:
+    """The grid columns of ``results.csv``, in the order the sweep writes them."""
+    parts = about["spec"].get("parts") or [about["spec"]]
+    return list(dict.fromkeys(k for part in parts for k, _ in part["grid"]))
+
+
+def restore(src: Path, dst: Path) -> tuple[int, int]:
+    """Write ``dst`` from ``src``'s ``sweep.json`` and ``results.csv``; returns (combinations
+    restored, combinations left to run)."""
+    about = json.loads((src / "sweep.json").read_text(encoding="utf-8"))
+    with open(src / about.get("results", "results.csv"), newline="", encoding="utf-8") as f:
+        reader = csv.DictReader(f)
+        header = list(reader.fieldnames or [])
+        rows = list(reader)
+    keys = grid_keys(about)
+    episode_fields = [h for h in header if h not in BASE and h not in keys and h != "error"]
+    by_combo: dict[tuple[str, str], list[dict]] = defaultdict(list)
+    for row in rows:
+        by_combo[(row.get("part", ""), row["combination"])].append(row)
+
+    dst.mkdir(parents=True, exist_ok=True)
+    shutil.copy2(src / "sweep.json", dst / "sweep.json")
+    restored = left = 0
+    for combo in about["combinations"]:
+        got = by_combo.get((combo.get("part", ""), combo["id"]), [])
+        if not got or any(r["status"] != "done" for r in got):
+            left += 1
+            continue
+        episodes = [{k: typed(r[k]) for k in episode_fields if k in r} for r in got]
+        folder = dst / combo["folder"]
+        folder.mkdir(parents=True, exist_ok=True)
+        with open(folder / "episodes.jsonl", "w", encoding="utf-8") as f:
+            for ep in episodes:
+                f.write(json.dumps(ep) + "\n")
+        summary = summarise(episodes)
+        write_json_atomic(folder / "summary.json", summary)
+        status = {"id": combo["id"], "values": combo["values"], "seed": combo["seed"],
+                  "state": "done", "summary": summary,
+                  "restored_from": str(src / "results.csv")}
+        if combo.get("part"):
+            status["part"] = combo["part"]
+        write_json_atomic(folder / "status.json", status)
+        restored += 1
+    return restored, left
+
+
+def same_done_rows(a: Path, b: Path) -> bool:
+    """Whether two ``results.csv`` files have the same ``done`` rows, cell for cell."""
+    def done(path: Path) -> list[dict]:
+        with open(path, newline="", encoding="utf-8") as f:
+            return [{k: v for k, v in r.items() if k != "error"}
+                    for r in csv.DictReader(f) if r["status"] == "done"]
+    return done(a) == done(b)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("src", type=Path, help="a sweep folder or archive with sweep.json and results.csv")
+    ap.add_argument("dst", type=Path, help="the sweep folder to rebuild")
+    ap.add_argument("--check", action="store_true",
+                    help="rewrite dst's results.csv from the rebuilt folders and compare")
+    args = ap.parse_args()
+    if not (args.src / "sweep.json").is_file() or not (args.src / "results.csv").is_file():
+        sys.exit(f"{args.src}: needs sweep.json and results.csv")
+    if (args.dst / "runs").exists():
+        sys.exit(f"{args.dst}: already has combination folders; restore into an empty folder")
+    restored, left = restore(args.src, args.dst)
+    print(f"{restored} finished combinations restored to {args.dst}; {left} left to run")
+    if args.check:
+        from pyoppt.sweep import write_results, Combination
+
+        about = json.loads((args.dst / "sweep.json").read_text(encoding="utf-8"))
+        combos = [Combination(int(c["id"]), tuple(c["values"].items()), c["seed"],
+                              c.get("part", "")) for c in about["combinations"]]
+        shutil.copy2(args.src / "results.csv", args.dst / "results.archived.csv")
+        write_results(args.dst, combos, grid_keys(about),
+                      part_column=any(c.get("part") for c in about["combinations"]))
+        ok = same_done_rows(args.dst / "results.archived.csv", args.dst / "results.csv")
+        (args.dst / "results.archived.csv").unlink()
+        print("results.csv rebuilt: " + ("the same done rows" if ok else "DIFFERENT rows"))
+        sys.exit(0 if ok else 1)
+
+
+if __name__ == "__main__":
+    main()
