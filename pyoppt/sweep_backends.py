@@ -60,7 +60,15 @@ class LocalBackend(Backend):
         pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx,
                                    initializer=_worker_start, initargs=(os.getpid(),))
         try:
-            running = {pool.submit(fn, *args) for args in jobs}
+            # The workers start while the jobs are submitted. A Ctrl-C from the terminal
+            # reaches the whole process group, so a worker that has not yet run its initializer
+            # would die of it with a traceback. The mask is inherited through fork and exec:
+            # blocked here, the signal waits in the parent and is never delivered in a worker.
+            blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+            try:
+                running = {pool.submit(fn, *args) for args in jobs}
+            finally:
+                signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
             while running:
                 on_running(min(len(running), self.workers))
                 finished, running = wait(running, return_when=FIRST_COMPLETED)

@@ -20,3 +20,10 @@ def busy_worker(runs: Path) -> dict | None:
         if st.get("state") == "running" and steps.exists() and len(read_jsonl(steps)) > 3:
             return st
     return None
+
+
+def sigint_blocked(_: int) -> bool:
+    """In a pool worker: whether SIGINT is in the signal mask it started with."""
+    import signal
+
+    return signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, [])

@@ -16,7 +16,7 @@ import pytest
 from pyoppt.errors import ProblemFileError
 from pyoppt.recording import read_jsonl
 from pyoppt.sweep import combinations, parse_grid, split_values, sweep
-from sweep_helpers import busy_worker
+from sweep_helpers import busy_worker, sigint_blocked
 
 ROOT = Path(__file__).resolve().parents[1]
 TAG = str(ROOT / "problems" / "tag.toml")
@@ -446,3 +446,15 @@ def test_stopping_the_sweep_stops_its_workers_and_the_same_command_resumes_it(tm
     assert cli(args(reference) + ["--quiet"], env).returncode == 0
     assert cli(args(out) + ["--quiet"], env).returncode == 0
     assert rows(out) == rows(reference)
+
+
+def test_local_workers_start_with_ctrl_c_held_back_for_the_parent():
+    # A Ctrl-C reaches the whole process group: a worker still starting up (before its
+    # initializer ignores SIGINT) would die of it with a traceback. Workers start with SIGINT
+    # blocked, and the parent's mask is as it was.
+    from pyoppt.sweep_backends import LocalBackend
+
+    seen: list[bool] = []
+    LocalBackend(2).run(sigint_blocked, [(0,), (1,), (2,)], lambda n: None, seen.append)
+    assert seen == [True, True, True]
+    assert signal.SIGINT not in signal.pthread_sigmask(signal.SIG_BLOCK, [])
