@@ -108,3 +108,22 @@ def test_the_check_rewrites_the_table_from_the_rebuilt_folders(finished, tmp_pat
     assert done.value.code == 0
     assert "5 finished combinations restored" in capsys.readouterr().out
     assert rows(tmp_path / "r") == rows(out)
+
+
+def test_every_committed_archive_tells_each_finished_combinations_problem():
+    # `pyoppt plot` tells a combination's variant (object, heuristic, wall actions, planning
+    # time) from its problem.toml: without them an archive draws no MOVO figure at all.
+    import csv
+
+    archives = sorted((ROOT / "docs" / "results" / "data").rglob("sweep.json"))
+    assert archives, "no sweep archives under docs/results/data"
+    for about_file in archives:
+        archive = about_file.parent
+        about = json.loads(about_file.read_text())
+        with open(archive / "results.csv", newline="") as f:
+            done = {(r.get("part") or "", r["combination"]) for r in csv.DictReader(f)
+                    if r["status"] == "done"}
+        folders = {(c.get("part") or "", c["id"]): c["folder"] for c in about["combinations"]}
+        missing = [folders[k] for k in sorted(done)
+                   if not (archive / folders[k] / "problem.toml").is_file()]
+        assert not missing, f"{archive}: no problem.toml in {missing[:3]} ({len(missing)} in all)"
