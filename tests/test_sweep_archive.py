@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pytest
 
+from pyoppt.recording import read_jsonl
+
 from test_sweep import _experiment, rows
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -42,11 +44,18 @@ def finished(tmp_path_factory):
 def test_an_archive_keeps_each_combinations_small_files_and_git_keeps_them(finished, tmp_path):
     out, _ = finished
     dst = tmp_path / "archive"
-    assert _tool("archive_sweep").archive(out, dst) == 5
+    assert _tool("archive_sweep").archive(out, dst, steps={"ucb/0001": {1}}) == 5
     kept = dst / "runs" / "ucb" / "0003"
     assert sorted(p.name for p in kept.iterdir()) == [
         "episodes.jsonl", "problem.toml", "status.json", "summary.json", "versions.json"]
     assert not (kept / "steps.jsonl").exists()
+    # One episode's step records kept for a playback figure: that episode's, all of them.
+    from pyoppt.playback import load_run
+
+    whole = read_jsonl(out / "runs" / "ucb" / "0001" / "steps.jsonl")
+    run = load_run(dst / "runs" / "ucb" / "0001")
+    assert run.episodes == [1] and run.episode(1) == [s for s in whole if s["episode"] == 1]
+    assert len({s["episode"] for s in whole}) == 2
     # The repository's archives live under docs/results/data/; a .gitignore that drops their
     # runs/ folders (as one did until December 2026) leaves archives that cannot resume.
     if shutil.which("git") and (ROOT / ".git").exists():
