@@ -19,9 +19,10 @@ import signal
 import threading
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from contextlib import contextmanager
 from concurrent.futures.process import BrokenProcessPool
 from multiprocessing import get_context
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Iterator, Sequence
 
 BACKENDS = ("local", "ray")
 
@@ -61,14 +62,12 @@ class LocalBackend(Backend):
                                    initializer=_worker_start, initargs=(os.getpid(),))
         try:
             # The workers start while the jobs are submitted. A Ctrl-C from the terminal
-            # reaches the whole process group, so a worker that has not yet run its initializer
-            # would die of it with a traceback. The mask is inherited through fork and exec:
-            # blocked here, the signal waits in the parent and is never delivered in a worker.
-            blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-            try:
+            # reaches every process of the group, so a worker that has not yet run its
+            # initializer would die of it with a traceback. The signal mask is inherited through
+            # fork and exec: workers start with SIGINT blocked and keep it so (the parent stops
+            # them), and the parent's own Ctrl-C is delivered as soon as it unblocks here.
+            with _sigint_blocked():
                 running = {pool.submit(fn, *args) for args in jobs}
-            finally:
-                signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
             while running:
                 on_running(min(len(running), self.workers))
                 finished, running = wait(running, return_when=FIRST_COMPLETED)
@@ -99,12 +98,27 @@ def _worker_start(parent: int) -> None:
     threading.Thread(target=watch, name="pyoppt-parent-watch", daemon=True).start()
 
 
+@contextmanager
+def _sigint_blocked() -> Iterator[None]:
+    if not hasattr(signal, "pthread_sigmask"):  # Windows: no signal masks
+        yield
+        return
+    blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
+
+
 def _stop(pool: ProcessPoolExecutor) -> None:
     """Cancel what has not started and end the workers now, mid-combination if need be. A
-    second Ctrl-C or SIGTERM while this runs waits until it is done: an interrupted stop would
-    leave workers running, and the interpreter's exit would wait for their combinations."""
-    stop_signals = {signal.SIGINT, signal.SIGTERM}
-    blocked = signal.pthread_sigmask(signal.SIG_BLOCK, stop_signals)
+    second Ctrl-C or SIGTERM while this runs is held off until it is done: an interrupted stop
+    would leave workers running, and the interpreter's exit would wait for their combinations.
+    (A signal mask would not do: the kernel may hand the signal to the pool's own threads, and
+    Python still runs its handler in the main thread.)"""
+    stop_signals = (signal.SIGINT, signal.SIGTERM)
+    in_main = threading.current_thread() is threading.main_thread()
+    saved = {sig: signal.signal(sig, lambda *_: None) for sig in stop_signals} if in_main else {}
     try:
         processes = list((getattr(pool, "_processes", None) or {}).values())
         for proc in processes:
@@ -117,7 +131,9 @@ def _stop(pool: ProcessPoolExecutor) -> None:
                 proc.kill()
                 proc.join(timeout=5)
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
+        for sig, handler in saved.items():
+            if handler is not None:  # None: installed outside Python, cannot be put back
+                signal.signal(sig, handler)
 
 
 class RayBackend(Backend):

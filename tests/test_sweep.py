@@ -458,3 +458,37 @@ def test_local_workers_start_with_ctrl_c_held_back_for_the_parent():
     LocalBackend(2).run(sigint_blocked, [(0,), (1,), (2,)], lambda n: None, seen.append)
     assert seen == [True, True, True]
     assert signal.SIGINT not in signal.pthread_sigmask(signal.SIG_BLOCK, [])
+
+
+def test_a_second_ctrl_c_during_the_stop_does_not_cut_it_short():
+    # The stop ends the workers; a Ctrl-C in the middle of it must not leave one running.
+    from concurrent.futures import ProcessPoolExecutor
+    from multiprocessing import get_context
+
+    from pyoppt.sweep_backends import _stop, _worker_start
+
+    pool = ProcessPoolExecutor(1, mp_context=get_context("spawn"), initializer=_worker_start,
+                               initargs=(os.getpid(),))
+    pool.submit(time.sleep, 60)
+    deadline = time.monotonic() + 60
+    while not pool._processes and time.monotonic() < deadline:
+        time.sleep(0.05)
+    procs = list(pool._processes.values())
+    assert procs
+    sent: list[int] = []
+    for proc in procs:
+        terminate = proc.terminate
+
+        def ctrl_c_then(terminate=terminate):
+            if not sent:  # once, from the stop (the pool's own thread terminates again later)
+                sent.append(1)
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(0.05)  # the handler runs at the next bytecode of the main thread
+            terminate()
+        proc.terminate = ctrl_c_then
+    try:
+        _stop(pool)
+    except KeyboardInterrupt:
+        pytest.fail("the second Ctrl-C cut the stop short")
+    assert sent and not any(proc.is_alive() for proc in procs)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

@@ -56,14 +56,18 @@ def test_an_archive_keeps_each_combinations_small_files_and_git_keeps_them(finis
     run = load_run(dst / "runs" / "ucb" / "0001")
     assert run.episodes == [1] and run.episode(1) == [s for s in whole if s["episode"] == 1]
     assert len({s["episode"] for s in whole}) == 2
+    with pytest.raises(SystemExit, match="no step records of episode"):
+        _tool("archive_sweep").archive(out, tmp_path / "other", steps={"ucb/0001": {7}})
     # The repository's archives live under docs/results/data/; a .gitignore that drops their
     # runs/ folders (as one did until December 2026) leaves archives that cannot resume.
     if shutil.which("git") and (ROOT / ".git").exists():
-        probe = "docs/results/data/some_sweep/runs/part/0000/status.json"
-        ignored = subprocess.run(["git", "-C", str(ROOT), "check-ignore", "-q", probe])
-        assert ignored.returncode == 1, f".gitignore drops {probe}"
-        assert subprocess.run(["git", "-C", str(ROOT), "check-ignore", "-q",
-                               "runs/some_sweep/sweep.json"]).returncode == 0
+        def ignored(path: str) -> bool:
+            probe = subprocess.run(["git", "-C", str(ROOT), "check-ignore", "-q", path])
+            if probe.returncode not in (0, 1):  # not a usable repository (ownership, ...)
+                pytest.skip(f"git check-ignore failed with {probe.returncode}")
+            return probe.returncode == 0
+        assert not ignored("docs/results/data/some_sweep/runs/part/0000/status.json")
+        assert ignored("runs/some_sweep/sweep.json") and ignored("problems/runs/x/steps.jsonl")
 
 
 def test_cells_of_the_table_are_typed_back_as_the_episode_records_held_them():
@@ -73,6 +77,11 @@ def test_cells_of_the_table_are_typed_back_as_the_episode_records_held_them():
     assert isinstance(typed("27"), int) and math.isnan(typed("nan"))
     assert typed("movo-s1") == "movo-s1" and typed("[0.9, -0.1]") == [0.9, -0.1]
     assert typed('{"a": 1}') == {"a": 1} and typed("[not json") == "[not json"
+    # Text that only looks like a number stays text: typed back, it would be written otherwise.
+    assert [typed(t) for t in ("007", "-0", "1e3", " 5", "1.50")] == [
+        "007", "-0", "1e3", " 5", "1.50"]
+    assert typed("-0.0") == 0.0 and str(typed("-0.0")) == "-0.0"
+    assert typed("12", "run") == "12"
 
 
 def test_a_sweep_rebuilt_from_its_table_gives_the_same_table_and_resumes(finished, tmp_path):
@@ -117,6 +126,12 @@ def test_the_check_rewrites_the_table_from_the_rebuilt_folders(finished, tmp_pat
     assert done.value.code == 0
     assert "5 finished combinations restored" in capsys.readouterr().out
     assert rows(tmp_path / "r") == rows(out)
+    # What the archive has beside the table comes along; the summary is the run's own.
+    for combo in ("ucb/0000", "depth/0000"):
+        old, new = out / "runs" / combo, tmp_path / "r" / "runs" / combo
+        assert (new / "problem.toml").read_text() == (old / "problem.toml").read_text()
+        summary = json.loads((new / "summary.json").read_text())
+        assert summary == json.loads((old / "summary.json").read_text())
 
 
 def test_every_committed_archive_tells_each_finished_combinations_problem():
@@ -125,6 +140,12 @@ def test_every_committed_archive_tells_each_finished_combinations_problem():
     import csv
 
     archives = sorted((ROOT / "docs" / "results" / "data").rglob("sweep.json"))
+    tracked = None
+    if shutil.which("git") and (ROOT / ".git").exists():
+        listed = subprocess.run(["git", "-C", str(ROOT), "ls-files", "docs/results/data"],
+                                capture_output=True, text=True)
+        if listed.returncode == 0:
+            tracked = set(listed.stdout.splitlines())
     assert archives, "no sweep archives under docs/results/data"
     for about_file in archives:
         archive = about_file.parent
@@ -136,3 +157,8 @@ def test_every_committed_archive_tells_each_finished_combinations_problem():
         missing = [folders[k] for k in sorted(done)
                    if not (archive / folders[k] / "problem.toml").is_file()]
         assert not missing, f"{archive}: no problem.toml in {missing[:3]} ({len(missing)} in all)"
+        if tracked is not None:  # on disk is not enough: a fresh clone has what git keeps
+            rel = archive.relative_to(ROOT).as_posix()
+            untracked = [folders[k] for k in sorted(done)
+                         if f"{rel}/{folders[k]}/problem.toml" not in tracked]
+            assert not untracked, f"{archive}: problem.toml not in git for {untracked[:3]}"

@@ -47,9 +47,15 @@ def archive(src: Path, dst: Path, steps: dict[str, set[int]] | None = None) -> i
                 shutil.copy2(folder / name, out / name)
         keep = steps.get(folder.relative_to(src / "runs").as_posix())
         if keep:
-            with open(folder / "steps.jsonl", encoding="utf-8") as f, \
-                    open(out / "steps.jsonl", "w", encoding="utf-8") as g:
-                g.writelines(line for line in f if json.loads(line).get("episode") in keep)
+            # read_jsonl skips a last line cut short by a kill; whole lines are copied as written
+            lines = (folder / "steps.jsonl").read_text(encoding="utf-8").splitlines(keepends=True)
+            kept = [line for line in lines if line.endswith("\n")
+                    and json.loads(line).get("episode") in keep]
+            found = {json.loads(line)["episode"] for line in kept}
+            if found != keep:
+                raise SystemExit(f"{folder / 'steps.jsonl'}: no step records of episode(s) "
+                                 f"{', '.join(map(str, sorted(keep - found)))}")
+            (out / "steps.jsonl").write_text("".join(kept), encoding="utf-8")
         n += 1
     return n
 

@@ -1,19 +1,23 @@
-"""Rebuild a sweep's per-combination folders from its ``sweep.json`` and ``results.csv`` alone,
-so that the same ``pyoppt sweep`` command resumes it and keeps what it had finished.
+"""Rebuild a sweep's per-combination folders from its ``sweep.json`` and ``results.csv``, so
+that the same ``pyoppt sweep`` command resumes it and keeps what it had finished.
 
-``tools/archive_sweep.py`` keeps each combination's small files, but an archive that lost them
-(until December 2026 the repository's ``.gitignore`` dropped every ``runs/`` folder, the
-archives' included) still has its table. For each combination whose rows in ``results.csv`` are
-``done`` this writes ``episodes.jsonl`` (one line per row, its values typed again),
-``summary.json`` and a ``status.json`` that says ``done`` and ``restored_from``. Failed and
-missing combinations are left out, so the sweep runs them again. No ``problem.toml`` is written:
-the resolved problem of the finished run is not in the table, and one made now would make the
-sweep's "the problem file changed" check pass by construction.
+``tools/archive_sweep.py`` keeps each combination's small files, and an archive that has them
+resumes from a plain copy. The repository's archives made before December 2026 lost theirs (its
+``.gitignore`` dropped every ``runs/`` folder) and have only the table and, added since, each
+combination's ``problem.toml`` (``tools/archive_problem_files.py``). For each combination whose
+rows in ``results.csv`` are all ``done`` this writes ``episodes.jsonl`` (one line per row, its
+cells typed again), ``summary.json`` and a ``status.json`` that says ``done`` and
+``restored_from``, and copies the archive's ``problem.toml`` and ``versions.json`` where it has
+them. Failed and missing combinations are left out, so the sweep runs them again. A
+``problem.toml`` is never made up: one resolved now would pass the sweep's "the problem file
+changed" check by construction, and ``pyoppt plot`` leaves out MOVO rows without one.
 
-    python tools/restore_sweep.py docs/results/data/wall_behaviour/fourth_sweep runs/wall_v5
-    pyoppt sweep --experiment problems/experiments/wall_behaviour.toml --out runs/wall_v5
+    python tools/restore_sweep.py docs/results/data/wall_behaviour/third_sweep runs/third --check
+    pyoppt sweep --experiment problems/experiments/wall_behaviour.toml --out runs/third
 
-The rebuilt folder gives back the same ``results.csv``, row for row: ``--check`` verifies that.
+The rebuilt folders give back the table's ``done`` rows cell for cell; ``--check`` rewrites
+``results.csv`` from them and compares. (Column order can differ when a failed combination came
+first, and an episode that lacked a field gets it as null.)
 """
 
 from __future__ import annotations
@@ -31,23 +35,40 @@ from pyoppt.recording import summarise, write_json_atomic
 BASE = ("part", "combination", "seed", "status")
 
 
-def typed(text: str):
-    """A ``results.csv`` cell as the value the episode record held: the sweep writes lists and
-    tables as JSON and scalars with ``str``, so this inverts both."""
+#: Episode fields that are text whatever they look like (``plots.TEXT_COLUMNS`` too).
+TEXT_FIELDS = {"run"}
+
+
+def _as_written(value) -> str:
+    if value is None:
+        return ""
+    return json.dumps(value) if isinstance(value, (list, dict)) else str(value)
+
+
+def typed(text: str, field: str = ""):
+    """A ``results.csv`` cell as the value the episode record held. The sweep writes lists and
+    tables as JSON and scalars with ``str``; a cell is typed only when writing the typed value
+    back gives the same text, so a string that merely looks like a number ("007") stays text."""
+    if field in TEXT_FIELDS:
+        return text
     if text == "":
         return None
+    candidates: list = []
     if text in ("True", "False"):
-        return text == "True"
+        candidates.append(text == "True")
     if text[0] in "[{":
         try:
-            return json.loads(text)
+            candidates.append(json.loads(text))
         except json.JSONDecodeError:
-            return text
+            pass
     for kind in (int, float):
         try:
-            return kind(text)
+            candidates.append(kind(text))
         except ValueError:
             pass
+    for value in candidates:
+        if _as_written(value) == text:
+            return value
     return text
 
 
@@ -79,14 +100,18 @@ def restore(src: Path, dst: Path) -> tuple[int, int]:
         if not got or any(r["status"] != "done" for r in got):
             left += 1
             continue
-        episodes = [{k: typed(r[k]) for k in episode_fields if k in r} for r in got]
+        episodes = [{k: typed(r[k], k) for k in episode_fields if k in r} for r in got]
         folder = dst / combo["folder"]
         folder.mkdir(parents=True, exist_ok=True)
         with open(folder / "episodes.jsonl", "w", encoding="utf-8") as f:
             for ep in episodes:
                 f.write(json.dumps(ep) + "\n")
         summary = summarise(episodes)
+        summary.update(run_id=episodes[0].get("run"), seed=combo["seed"])  # as runner.run adds
         write_json_atomic(folder / "summary.json", summary)
+        for name in ("problem.toml", "versions.json"):
+            if (src / combo["folder"] / name).is_file():
+                shutil.copy2(src / combo["folder"] / name, folder / name)
         status = {"id": combo["id"], "values": combo["values"], "seed": combo["seed"],
                   "state": "done", "summary": summary,
                   "restored_from": str(src / "results.csv")}
