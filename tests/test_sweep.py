@@ -490,5 +490,9 @@ def test_a_second_ctrl_c_during_the_stop_does_not_cut_it_short():
         _stop(pool)
     except KeyboardInterrupt:
         pytest.fail("the second Ctrl-C cut the stop short")
+    # The pool's own thread may reap a worker at the same time, so is_alive() can lag a moment.
+    deadline = time.monotonic() + 10
+    while any(proc.is_alive() for proc in procs) and time.monotonic() < deadline:
+        time.sleep(0.05)
     assert sent and not any(proc.is_alive() for proc in procs)
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
