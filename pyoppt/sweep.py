@@ -390,6 +390,14 @@ class SweepInterrupted(Exception):
                          f"finished ones are kept, the others rerun (records in {out})")
 
 
+def cell_text(value: Any) -> str:
+    """How ``results.csv`` writes an episode field: lists and tables as JSON, None empty, other
+    values with ``str`` (``tools/restore_sweep.py`` inverts it)."""
+    if value is None:
+        return ""
+    return json.dumps(value) if isinstance(value, (list, dict)) else str(value)
+
+
 def write_results(out: Path, combos: Iterable[Combination], keys: list[str],
                   part_column: bool = False) -> Path:
     """``results.csv``: one row per episode of every finished combination, with its grid
@@ -409,7 +417,7 @@ def write_results(out: Path, combos: Iterable[Combination], keys: list[str],
                 for k, v in ep.items():
                     if k not in fields:
                         fields.append(k)
-                    row[k] = json.dumps(v) if isinstance(v, (list, dict)) else v
+                    row[k] = cell_text(v)
                 rows.append(row)
         else:
             base["error"] = st.get("error", "")

@@ -31,18 +31,13 @@ from collections import defaultdict
 from pathlib import Path
 
 from pyoppt.recording import summarise, write_json_atomic
+from pyoppt.sweep import Combination, cell_text, write_results
 
 BASE = ("part", "combination", "seed", "status")
 
 
 #: Episode fields that are text whatever they look like (``plots.TEXT_COLUMNS`` too).
 TEXT_FIELDS = {"run"}
-
-
-def _as_written(value) -> str:
-    if value is None:
-        return ""
-    return json.dumps(value) if isinstance(value, (list, dict)) else str(value)
 
 
 def typed(text: str, field: str = ""):
@@ -67,7 +62,7 @@ def typed(text: str, field: str = ""):
         except ValueError:
             pass
     for value in candidates:
-        if _as_written(value) == text:
+        if cell_text(value) == text:
             return value
     return text
 
@@ -140,21 +135,19 @@ def main() -> None:
     args = ap.parse_args()
     if not (args.src / "sweep.json").is_file() or not (args.src / "results.csv").is_file():
         sys.exit(f"{args.src}: needs sweep.json and results.csv")
+    if args.src.resolve() == args.dst.resolve():
+        sys.exit(f"{args.dst}: restore into another folder than the archive")
     if (args.dst / "runs").exists():
         sys.exit(f"{args.dst}: already has combination folders; restore into an empty folder")
     restored, left = restore(args.src, args.dst)
     print(f"{restored} finished combinations restored to {args.dst}; {left} left to run")
     if args.check:
-        from pyoppt.sweep import write_results, Combination
-
         about = json.loads((args.dst / "sweep.json").read_text(encoding="utf-8"))
         combos = [Combination(int(c["id"]), tuple(c["values"].items()), c["seed"],
                               c.get("part", "")) for c in about["combinations"]]
-        shutil.copy2(args.src / "results.csv", args.dst / "results.archived.csv")
         write_results(args.dst, combos, grid_keys(about),
                       part_column=any(c.get("part") for c in about["combinations"]))
-        ok = same_done_rows(args.dst / "results.archived.csv", args.dst / "results.csv")
-        (args.dst / "results.archived.csv").unlink()
+        ok = same_done_rows(args.src / "results.csv", args.dst / "results.csv")
         print("results.csv rebuilt: " + ("the same done rows" if ok else "DIFFERENT rows"))
         sys.exit(0 if ok else 1)
 
