@@ -104,7 +104,9 @@ class Component:
         """Problem-specific metrics added to the episode record (execution components only).
 
         ``trajectory`` is the list of step records of the episode, each a dict with ``state``,
-        ``action``, ``next_state``, ``observation``, ``reward`` and ``info``.
+        ``action``, ``next_state``, ``observation``, ``reward``, ``info`` and ``belief_mean``
+        (the mean of the belief particles the action was planned from, a tuple; None when the
+        solver does not implement ``belief``).
         """
         return {}
 

@@ -145,10 +145,11 @@ def mean_interval(values: Sequence[float], confidence: float = 0.95
     return mean, mean - half, mean + half
 
 
-def rate_summary(flags: Iterable[bool]) -> dict:
+def rate_summary(flags: Iterable[bool | None]) -> dict:
     """``n``, ``count`` (of true flags), ``rate`` and its Wilson 95% ``ci_low`` / ``ci_high``;
-    rate and interval are ``None`` when ``n`` is 0."""
-    flags = [bool(f) for f in flags]
+    rate and interval are ``None`` when ``n`` is 0. A ``None`` flag (the measure does not apply
+    to that episode) is left out of ``n``."""
+    flags = [bool(f) for f in flags if f is not None]
     n, k = len(flags), sum(flags)
     if n == 0:
         return {"n": 0, "count": 0, "rate": None, "ci_low": None, "ci_high": None}

@@ -19,7 +19,7 @@ from typing import Any, Callable
 import numpy as np
 
 from .build import Built, build
-from .components import Component
+from .components import Component, overrides
 from .errors import PluginError
 from .recording import RunRecorder
 
@@ -138,8 +138,12 @@ def _episode(ctx: RunContext, episode: int, recorder: RunRecorder, call, on_step
         searched = 0
         trajectory: list[dict] = []
         start_state = state
+        # components' episode_metrics may read the belief each action was planned from
+        has_belief = overrides(solver, "belief")
         for step_i in range(p.steps):
-            particles = solver.belief() if output.save_particles else None
+            particles = solver.belief() if has_belief or output.save_particles else None
+            belief_mean = (tuple(float(v) for v in np.mean(particles, axis=0))
+                           if particles is not None and len(particles) else None)
             t0 = time.process_time()
             action, stats = solver.plan(p.steps - step_i)
             cpu += time.process_time() - t0
@@ -156,11 +160,12 @@ def _episode(ctx: RunContext, episode: int, recorder: RunRecorder, call, on_step
                 "action": names[action], "action_index": action,
                 "state": state, "next_state": next_state, "observation": obs,
                 "reward": reward, "discounted_reward": weight * reward, "terminal": term,
-                "solver": stats,
+                "solver": stats, "belief_mean": belief_mean,
             }
             weight *= p.discount
             trajectory.append({"state": state, "action": action, "next_state": next_state,
-                               "observation": obs, "reward": reward, "info": info})
+                               "observation": obs, "reward": reward, "info": info,
+                               "belief_mean": belief_mean})
             if term:
                 terminated = True
                 success = bool(world.terminal.is_success(next_state, info))

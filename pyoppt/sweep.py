@@ -398,6 +398,23 @@ def cell_text(value: Any) -> str:
     return json.dumps(value) if isinstance(value, (list, dict)) else str(value)
 
 
+def grid_keys(about: dict) -> list[str]:
+    """The grid columns of ``results.csv``, in the order the sweep writes them, from the
+    contents of its ``sweep.json``."""
+    parts = about["spec"].get("parts") or [about["spec"]]
+    return list(dict.fromkeys(k for part in parts for k, _ in part["grid"]))
+
+
+def rewrite_results(out: Path) -> Path:
+    """Rewrite ``out``'s ``results.csv`` from its ``sweep.json`` and combination folders, as the
+    sweep itself writes it (for tools that restore or amend a sweep's episode records)."""
+    about = json.loads((out / "sweep.json").read_text(encoding="utf-8"))
+    combos = [Combination(int(c["id"]), tuple(c["values"].items()), c["seed"], c.get("part", ""))
+              for c in about["combinations"]]
+    return write_results(out, combos, grid_keys(about),
+                         part_column=any(c.get("part") for c in about["combinations"]))
+
+
 def write_results(out: Path, combos: Iterable[Combination], keys: list[str],
                   part_column: bool = False) -> Path:
     """``results.csv``: one row per episode of every finished combination, with its grid

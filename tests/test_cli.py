@@ -62,6 +62,20 @@ def test_run_writes_every_record(tmp_path):
     assert "pyoppt" in json.loads((out / "versions.json").read_text())
 
 
+def test_each_step_records_the_mean_of_the_belief_it_was_planned_from(tmp_path):
+    out = tmp_path / "run"
+    assert main(["run", RS, "--runs", "1", "--out", str(out), *FAST, "--set",
+                 "output.save_particles=true", "--set", "output.max_saved_particles=100000"]) == 0
+    steps = read_jsonl(out / "steps.jsonl")
+    # every particle is saved, so the mean of the saved ones is the belief's mean; RockSample's
+    # rock flags make it move as the robot senses
+    means = [s["belief_mean"] for s in steps]
+    for s, mean in zip(steps, means):
+        assert mean == pytest.approx([sum(col) / len(s["particles"]) for col in
+                                      zip(*s["particles"])])
+    assert len({tuple(m) for m in means}) > 1
+
+
 def test_same_seed_and_budget_give_the_same_run(tmp_path):
     for name in ("a", "b"):
         assert main(["run", TAG, "--runs", "2", "--seed", "5", "--out", str(tmp_path / name),

@@ -59,6 +59,7 @@ def test_mean_interval_by_hand():
     assert mean_summary([7.0]) == {"n": 1, "mean": 7.0, "ci_low": None, "ci_high": None}
     assert mean_summary([]) == {"n": 0, "mean": None, "ci_low": None, "ci_high": None}
     assert rate_summary([])["rate"] is None
+    assert rate_summary([True, None, False])["n"] == 2  # None: the measure does not apply
     s = rate_summary([True, False, True, True])
     assert (s["n"], s["count"], s["rate"]) == (4, 3, 0.75)
 

@@ -31,7 +31,7 @@ from collections import defaultdict
 from pathlib import Path
 
 from pyoppt.recording import summarise, write_json_atomic
-from pyoppt.sweep import Combination, cell_text, write_results
+from pyoppt.sweep import cell_text, grid_keys, rewrite_results
 
 BASE = ("part", "combination", "seed", "status")
 
@@ -65,12 +65,6 @@ def typed(text: str, field: str = ""):
         if cell_text(value) == text:
             return value
     return text
-
-
-def grid_keys(about: dict) -> list[str]:
-    """The grid columns of ``results.csv``, in the order the sweep writes them."""
-    parts = about["spec"].get("parts") or [about["spec"]]
-    return list(dict.fromkeys(k for part in parts for k, _ in part["grid"]))
 
 
 def restore(src: Path, dst: Path) -> tuple[int, int]:
@@ -142,11 +136,7 @@ def main() -> None:
     restored, left = restore(args.src, args.dst)
     print(f"{restored} finished combinations restored to {args.dst}; {left} left to run")
     if args.check:
-        about = json.loads((args.dst / "sweep.json").read_text(encoding="utf-8"))
-        combos = [Combination(int(c["id"]), tuple(c["values"].items()), c["seed"],
-                              c.get("part", "")) for c in about["combinations"]]
-        write_results(args.dst, combos, grid_keys(about),
-                      part_column=any(c.get("part") for c in about["combinations"]))
+        rewrite_results(args.dst)
         ok = same_done_rows(args.src / "results.csv", args.dst / "results.csv")
         print("results.csv rebuilt: " + ("the same done rows" if ok else "DIFFERENT rows"))
         sys.exit(0 if ok else 1)

@@ -19,6 +19,7 @@ from .robot.kinematics import EE, arm
 from .scene import (CLOSE, GRASP, GRIPPER, HOME, OPEN, OX, OY, OZ, RIGHT_START, STATE_SIZE,
                     WALL, WALL_CONFIG, WALL_DOWN, WALL_UP, SceneOptions, WindowOptions)
 from .transition import StepInfo, single_info
+from .wall_context import wall_context
 
 
 # Observation ---------------------------------------------------------------------------------
@@ -211,6 +212,9 @@ class MovoTerminal(Terminal):
                                   for t in trajectory)),
             "object_start_xy": [trajectory[0]["state"][OX], trajectory[0]["state"][OY]]
             if trajectory else None,
+            **wall_context([t["state"] for t in trajectory], [t["action"] for t in trajectory],
+                           [t["next_state"] for t in trajectory],
+                           [t.get("belief_mean") for t in trajectory]),
         }
 
 

@@ -97,6 +97,12 @@ class Episode:
     discounted_return: float | None
     wall_at_first_close: bool | None = None  # None: never closed, or not recorded
     wall_actions: int | None = None  # WALL-DOWN and WALL-UP actions executed
+    # claim 3's fields (pyoppt_movo.wall_context); None where not recorded or not applicable
+    object_column_at_wall: int | None = None
+    belief_column_at_wall: int | None = None
+    push_column: int | None = None
+    wall_after_push: bool | None = None
+    context_recorded: bool = False  # the record has the wall_context fields at all
 
 
 def _options(problem: dict, role: str, kind: str) -> dict:
@@ -175,7 +181,13 @@ def movo_episodes(results: SweepResults) -> tuple[list[Episode], int]:
             and not isinstance(ret, bool) else None,
             wall_at_first_close=row.get("wall_at_first_close")
             if isinstance(row.get("wall_at_first_close"), bool) else None,
-            wall_actions=_int(row.get("wall_actions"))))
+            wall_actions=_int(row.get("wall_actions")),
+            object_column_at_wall=_int(row.get("object_column_at_wall")),
+            belief_column_at_wall=_int(row.get("belief_column_at_wall")),
+            push_column=_int(row.get("push_column")),
+            wall_after_push=row.get("wall_after_push")
+            if isinstance(row.get("wall_after_push"), bool) else None,
+            context_recorded="push_column" in row))
     # The main (wall-move cost, planning time): the pair most default-heuristic episodes with
     # wall actions used; ties go to the smaller cost and the shorter search.
     def ablatable(e: Episode) -> bool:
@@ -237,6 +249,29 @@ def wall_after_grasp_attempt(e: Episode) -> bool:
             and e.first_close_step < e.wall_down_step)
 
 
+def late_wall_nearer_edge(e: Episode) -> bool | None:
+    """Approached first (``late_wall``), and when the first WALL-DOWN was chosen the object, or
+    the mean of the belief, was in a column nearer the edge than the start: the wall came after
+    the object was pushed, or was believed to be, nearer the edge. Left out (None) where the
+    episode records predate these fields (``tools/movo_wall_context.py`` adds them from step
+    records)."""
+    if not e.context_recorded:
+        return None
+    return late_wall(e) and e.object_column_at_wall is not None and (
+        e.object_column_at_wall > e.cell[1]
+        or (e.belief_column_at_wall is not None and e.belief_column_at_wall > e.cell[1]))
+
+
+def wall_after_push_near_edge(e: Episode) -> bool | None:
+    """Of the episodes whose object was pushed, with the wall up, into one of the two columns
+    nearest the edge, and that went on after the push: a WALL-DOWN came before the next CLOSE
+    (``wall_after_push``). Left out (None) for every other episode, so its ``n`` counts those
+    pushes."""
+    if e.push_column is None or e.push_column < EDGE_COLUMN - 1 or e.wall_after_push is None:
+        return None
+    return e.wall_after_push
+
+
 def closed_wall_down(e: Episode) -> bool:
     """The wall was down when the hand first closed. Unlike ``wall_before_grasp``, a WALL-DOWN
     taken back by a WALL-UP before the grasp (the planner's way of waiting a step to look
@@ -266,12 +301,14 @@ def succeeded(e: Episode) -> bool:
 
 
 #: Every measure: name -> function of an episode (its docstring is the definition).
-MEASURES: dict[str, Callable[[Episode], bool]] = {
+MEASURES: dict[str, Callable[[Episode], bool | None]] = {
     "wall_before_grasp": wall_before_grasp, "direct_grasp": direct_grasp,
     "early_wall": early_wall, "late_wall": late_wall,
     "wall_after_grasp_attempt": wall_after_grasp_attempt, "any_wall": any_wall,
     "closed_wall_down": closed_wall_down, "closed_wall_up": closed_wall_up,
     "wall_toggled": wall_toggled,
+    "late_wall_nearer_edge": late_wall_nearer_edge,
+    "wall_after_push_near_edge": wall_after_push_near_edge,
     "success": succeeded,
 }
 
@@ -297,7 +334,9 @@ CLAIMS: tuple[Claim, ...] = (
     Claim(2, "early_wall", "started in the edge column, the robot lowers the wall within its "
           "first few steps in most episodes", (EDGE_COLUMN,), ("early_wall",)),
     Claim(3, "late_wall", "started in the centre column, the robot sometimes approaches first "
-          "and lowers the wall later", MIDDLE_COLUMNS, ("late_wall", "wall_after_grasp_attempt")),
+          "and lowers the wall after the object has been pushed, or is believed to be, near the "
+          "edge", MIDDLE_COLUMNS, ("late_wall", "wall_after_grasp_attempt",
+                                   "late_wall_nearer_edge", "wall_after_push_near_edge")),
     Claim(4, "slippery_object", "with p = 0.5 the wall is used from columns farther from the "
           "edge than with p = 0.8", tuple(range(N)),
           ("wall_before_grasp", "any_wall", "closed_wall_down"),

@@ -235,6 +235,9 @@ def test_claims(sweep_dir, tmp_path):
     _check(_result(claims, 3, object_p=0.8, measure="late_wall"), 2, 4)
     _check(_result(claims, 3, object_p=0.8, measure="wall_after_grasp_attempt"), 1, 4)
     _check(_result(claims, 3, object_p=0.5, measure="late_wall"), 0, 0)
+    # these records predate the wall-context fields: left out, not counted as "no"
+    _check(_result(claims, 3, object_p=0.8, measure="late_wall_nearer_edge"), 0, 0)
+    _check(_result(claims, 3, object_p=0.8, measure="wall_after_push_near_edge"), 0, 0)
     # 4: per column, default variant.
     for p, col, before, anyw, n in ((0.8, 0, 1, 2, 4), (0.8, 1, 0, 0, 2), (0.8, 2, 2, 3, 4),
                                     (0.8, 3, 0, 0, 0), (0.8, 4, 4, 4, 5), (0.5, 0, 0, 0, 0),
@@ -303,6 +306,36 @@ def test_wall_at_the_first_close_is_read_from_the_records():
                         steps=10, success=True, discounted_return=900.0, wall_at_first_close=True,
                         wall_actions=5)
     assert mp.MEASURES["wall_toggled"](waited) and not mp.MEASURES["wall_toggled"](ep)
+
+
+def test_claim_3_reads_where_the_object_and_the_belief_were_and_the_answer_to_a_push():
+    variant = mp.Variant(mp.DEFAULT_HEURISTIC, True)
+
+    def ep(wall, close, obj=None, belief=None, push=None, answered=None, recorded=True):
+        return mp.Episode(p=0.8, variant=variant, cell=(2, 2), wall_down_step=wall,
+                          first_close_step=close, steps=20, success=True,
+                          discounted_return=0.0, object_column_at_wall=obj,
+                          belief_column_at_wall=belief, push_column=push,
+                          wall_after_push=answered, context_recorded=recorded)
+
+    episodes = [
+        ep(5, 3, obj=3, belief=3, push=3, answered=True),   # pushed by a CLOSE, then the wall
+        ep(4, 9, obj=2, belief=3),                           # believed nearer the edge
+        ep(6, 9, obj=2, belief=2),                           # a late wall with neither
+        ep(0, 4, obj=2, belief=3),                           # at step 0: not late
+        ep(None, 2, push=3, answered=False),                 # pushed, grasped with the wall up
+        ep(None, 2, push=4, answered=None),                  # the push ended the episode
+        ep(None, 2, push=2, answered=False),                 # pushed, but not near the edge
+        ep(7, 9, recorded=False),                            # older record: left out
+    ]
+    nearer = [mp.MEASURES["late_wall_nearer_edge"](e) for e in episodes]
+    assert nearer == [True, True, False, False, False, False, False, None]
+    answered = [mp.MEASURES["wall_after_push_near_edge"](e) for e in episodes]
+    assert answered == [True, None, None, None, False, None, None, None]
+    claims = mp.claim_numbers(episodes)
+    _check(_result(claims, 3, object_p=0.8, measure="late_wall"), 4, 8)
+    _check(_result(claims, 3, object_p=0.8, measure="late_wall_nearer_edge"), 2, 7)
+    _check(_result(claims, 3, object_p=0.8, measure="wall_after_push_near_edge"), 1, 2)
 
 
 def test_a_part_that_only_changes_the_wall_move_cost_is_a_variant_of_its_own(tmp_path):

@@ -14,6 +14,7 @@ from pyoppt.cli import main
 from pyoppt.config import load_problem
 from pyoppt.recording import read_jsonl
 from pyoppt_movo.scene import CLOSE, OPEN, WALL_DOWN
+from pyoppt_movo.wall_context import FIELDS
 
 ROOT = Path(__file__).resolve().parents[3]
 MOVO = ROOT / "problems" / "movo_2arm.toml"
@@ -37,6 +38,9 @@ def test_episode_metrics_number_steps_from_zero():
     assert m["wall_down_step"] == 2 and m["first_close_step"] == 4
     assert m["grasped"] is False and m["out_of_bounds"] is False
     assert m["object_start_xy"] == [0.9, -0.1] and m["collisions"] == 3
+    # claim 3's fields come along; no belief_mean in these steps, so no belief column
+    assert set(FIELDS) <= set(m) and m["object_column_at_wall"] == 2
+    assert m["belief_column_at_wall"] is None
     empty = te.episode_metrics([{"state": state(), "action": 0, "next_state": state(),
                                  "observation": None, "reward": 0.0,
                                  "info": tr.step(state(), 0, rand)[1]}])

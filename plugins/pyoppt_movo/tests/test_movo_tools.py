@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import csv
 import importlib.util
 import json
 from pathlib import Path
 
-from pyoppt_movo.scene import OX, OY
+import pytest
+
+from pyoppt.recording import read_jsonl
+from pyoppt_movo.scene import CLOSE, OX, OY, WALL_DOWN
 
 ROOT = Path(__file__).resolve().parents[3]
 
@@ -24,28 +28,58 @@ def _state(x: float, y: float) -> list[float]:
     return s
 
 
-def test_late_walls_are_told_apart_by_what_came_before(tmp_path):
-    tool = _tool("movo_late_walls")
+def _old_sweep(root: Path) -> Path:
+    """A sweep of one combination recorded before episode records had the claim-3 fields:
+    episode 0 pushes the object into column 3 with a CLOSE and then lowers the wall; the
+    belief of episode 1 is a column nearer the edge than the object when its wall comes down."""
     centre, edgeward = (0.90, -0.10), (0.90, -0.02)  # columns 2 and 3; column 4 is the edge
-    episodes = {
-        0: [("wall_down", centre, centre)],  # at step 0: not late
-        1: [("arm_+-----", centre, centre), ("close", edgeward, edgeward),  # the CLOSE pushed
-            ("wall_down", edgeward, edgeward)],
-        2: [("arm_+-----", centre, centre), ("open", centre, edgeward),  # belief off, edgeward
-            ("wall_down", centre, edgeward)],
-        3: [("arm_+-----", centre, centre), ("wall_down", centre, centre), ("close", centre,
-                                                                           centre)],
-        4: [("arm_+-----", centre, centre), ("close", centre, centre)],  # no wall at all
-    }
-    with open(tmp_path / "steps.jsonl", "w") as f:
+    folder = root / "runs" / "0000"
+    folder.mkdir(parents=True)
+    key = "planning.initial_belief.options.object_xy"
+    (root / "sweep.json").write_text(json.dumps({
+        "spec": {"grid": [[key, ["[0.9, -0.1]"]]]},
+        "combinations": [{"id": "0000", "values": {key: "[0.9, -0.1]"}, "seed": 1,
+                          "folder": "runs/0000"}]}))
+    (folder / "status.json").write_text(json.dumps({"id": "0000", "state": "done"}))
+    episodes = {0: [(0, centre, centre, centre), (CLOSE, centre, edgeward, centre),
+                    (WALL_DOWN, edgeward, edgeward, edgeward)],
+                1: [(0, centre, centre, centre), (WALL_DOWN, centre, centre, edgeward)]}
+    with open(folder / "steps.jsonl", "w") as f, open(folder / "episodes.jsonl", "w") as e:
         for ep, steps in episodes.items():
-            for i, (action, obj, belief) in enumerate(steps):
-                f.write(json.dumps({"episode": ep, "step": i, "action": action,
-                                    "state": _state(*obj),
+            for i, (action, before, after, belief) in enumerate(steps):
+                # older records: no belief_mean, only the saved particles
+                f.write(json.dumps({"run": "r", "episode": ep, "step": i, "action_index": action,
+                                    "state": _state(*before), "next_state": _state(*after),
                                     "particles": [_state(*belief)] * 3}) + "\n")
-    found = {r["episode"]: r for r in tool.late_walls(tmp_path)}
-    assert sorted(found) == [1, 2, 3]
-    assert found[1]["why"] == "pushed towards the edge" and found[1]["first_close"] == 1
-    assert abs(found[1]["moved_m"] - 0.08) < 1e-9
-    assert found[2]["why"] == "believed nearer the edge" and found[2]["first_close"] is None
-    assert found[3]["why"].startswith("neither") and found[3]["wall_step"] == 1
+            e.write(json.dumps({"run": "r", "episode": ep, "steps": len(steps),
+                                "wall_down_step": len(steps) - 1}) + "\n")
+    return root
+
+
+def test_wall_context_is_added_to_old_records_and_results_csv(tmp_path):
+    tool = _tool("movo_wall_context")
+    sweep = _old_sweep(tmp_path / "sweep")
+    assert tool.write(sweep) == (1, 2)
+    eps = {e["episode"]: e for e in read_jsonl(sweep / "runs" / "0000" / "episodes.jsonl")}
+    assert (eps[0]["push_step"], eps[0]["push_column"], eps[0]["wall_after_push"]) == (1, 3, True)
+    assert (eps[0]["object_column_at_wall"], eps[0]["belief_column_at_wall"]) == (3, 3)
+    assert (eps[1]["object_column_at_wall"], eps[1]["belief_column_at_wall"]) == (2, 3)
+    assert eps[1]["push_step"] is None and eps[0]["wall_down_step"] == 2  # the rest kept
+    with open(sweep / "results.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [(r["episode"], r["push_column"], r["wall_after_push"]) for r in rows] == [
+        ("0", "3", "True"), ("1", "", "")]
+    assert tool.write(sweep) == (1, 0)  # a second pass finds them and agrees
+
+
+def test_wall_context_refuses_a_record_that_disagrees(tmp_path, capsys):
+    tool = _tool("movo_wall_context")
+    sweep = _old_sweep(tmp_path / "sweep")
+    path = sweep / "runs" / "0000" / "episodes.jsonl"
+    lines = path.read_text().splitlines()
+    path.write_text("\n".join([json.dumps({**json.loads(lines[0]), "push_column": 4}),
+                               lines[1]]) + "\n")
+    before = path.read_text()
+    with pytest.raises(SystemExit, match="push_column is 4 in episodes.jsonl but 3"):
+        tool.write(sweep)
+    assert path.read_text() == before and not (sweep / "results.csv").exists()

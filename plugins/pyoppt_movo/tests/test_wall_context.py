@@ -1,0 +1,69 @@
+"""Claim 3's episode fields: where the object and the belief were when the wall came down, and
+what the robot did after a push towards the edge."""
+
+from __future__ import annotations
+
+from pyoppt_movo.scene import CLOSE, OPEN, OX, OY, WALL, WALL_DOWN
+from pyoppt_movo.wall_context import FIELDS, wall_context
+
+ARM = 0
+CENTRE, EDGEWARD, EDGE = (0.90, -0.10), (0.90, -0.02), (0.90, 0.06)  # columns 2, 3 and 4
+
+
+def s(xy, wall=0) -> list[float]:
+    out = [0.0] * 21
+    out[OX], out[OY] = xy
+    out[WALL] = wall
+    return out
+
+
+def episode(*steps):
+    """steps: (action, object before, object after, belief mean before); the wall is up until
+    a WALL-DOWN and down after it."""
+    states, actions, nexts, beliefs = [], [], [], []
+    wall = 0
+    for action, before, after, belief in steps:
+        states.append(s(before, wall))
+        wall = 1 if action == WALL_DOWN else wall
+        nexts.append(s(after, wall))
+        actions.append(action)
+        beliefs.append(None if belief is None else s(belief))
+    return wall_context(states, actions, nexts, beliefs)
+
+
+def test_no_wall_and_no_push_leave_every_field_empty():
+    f = episode((ARM, CENTRE, CENTRE, CENTRE), (CLOSE, CENTRE, CENTRE, CENTRE))
+    assert set(f) == set(FIELDS) and all(v is None for v in f.values())
+
+
+def test_a_push_into_the_next_column_then_the_wall_before_the_next_close():
+    f = episode((ARM, CENTRE, CENTRE, CENTRE), (CLOSE, CENTRE, EDGEWARD, CENTRE),
+                (OPEN, EDGEWARD, EDGEWARD, EDGEWARD), (WALL_DOWN, EDGEWARD, EDGEWARD, EDGEWARD),
+                (CLOSE, EDGEWARD, EDGEWARD, EDGEWARD))
+    assert (f["push_step"], f["push_column"], f["wall_after_push"]) == (1, 3, True)
+    assert (f["object_column_at_wall"], f["belief_column_at_wall"]) == (3, 3)
+
+
+def test_a_close_after_the_push_with_the_wall_still_up_is_no_answer_to_it():
+    f = episode((CLOSE, CENTRE, EDGEWARD, CENTRE), (OPEN, EDGEWARD, EDGEWARD, EDGEWARD),
+                (CLOSE, EDGEWARD, EDGEWARD, EDGEWARD), (WALL_DOWN, EDGEWARD, EDGEWARD, EDGEWARD))
+    assert (f["push_step"], f["wall_after_push"]) == (0, False)
+    assert f["object_column_at_wall"] == 3
+
+
+def test_a_push_that_ends_the_episode_leaves_no_step_to_answer():
+    f = episode((ARM, CENTRE, CENTRE, CENTRE), (CLOSE, EDGEWARD, EDGE, EDGEWARD))
+    assert (f["push_step"], f["push_column"], f["wall_after_push"]) == (1, 4, None)
+
+
+def test_only_pushes_with_the_wall_up_and_towards_the_edge_count():
+    # away from the edge (column 3 to 2), then along the lowered wall: neither is a push
+    f = episode((ARM, EDGEWARD, CENTRE, EDGEWARD), (WALL_DOWN, CENTRE, CENTRE, CENTRE),
+                (CLOSE, CENTRE, EDGEWARD, CENTRE), (CLOSE, EDGEWARD, EDGEWARD, EDGEWARD))
+    assert f["push_step"] is None and f["wall_after_push"] is None
+
+
+def test_the_belief_can_be_nearer_the_edge_than_the_object():
+    f = episode((ARM, CENTRE, CENTRE, CENTRE), (WALL_DOWN, CENTRE, CENTRE, EDGEWARD))
+    assert (f["object_column_at_wall"], f["belief_column_at_wall"]) == (2, 3)
+    assert episode((WALL_DOWN, CENTRE, CENTRE, None))["belief_column_at_wall"] is None

@@ -1,0 +1,62 @@
+"""What came before the wall: the episode fields behind claim 3 of the wall study.
+
+Claim 3 (``shared/spec/movo_2arm.md``, "What must be shown"): started near the middle, the
+robot sometimes approaches first and lowers the wall *after the object has been pushed, or is
+believed to be, near the edge*. ``wall_down_step`` alone says when the wall came down, not why.
+These fields say where the object and the belief were at that moment, and what the robot did
+after a push. Columns are those of the Markov-chain grid (:func:`.markov_chain.cell_of`,
+column 4 the edge).
+
+One function serves both the live episode record (``MovoTerminal.episode_metrics``) and records
+read back from ``steps.jsonl`` (``tools/movo_wall_context.py``), so the two can not drift.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+from .markov_chain import cell_of
+from .scene import CLOSE, OX, OY, WALL, WALL_DOWN
+
+#: The fields :func:`wall_context` adds to an episode record.
+FIELDS = ("object_column_at_wall", "belief_column_at_wall", "push_step", "push_column",
+          "wall_after_push")
+
+
+def _column(x: float, y: float) -> int:
+    return cell_of(x, y)[1]
+
+
+def wall_context(states: Sequence[Sequence[float]], actions: Sequence[int],
+                 next_states: Sequence[Sequence[float]],
+                 belief_means: Sequence[Sequence[float] | None]) -> dict[str, Any]:
+    """The claim-3 fields of one episode, from its steps (numbered from 0):
+
+    - ``object_column_at_wall``: the column the object was in when the first WALL-DOWN was
+      chosen (None: no WALL-DOWN);
+    - ``belief_column_at_wall``: the column of the mean of the belief it was chosen from (None:
+      no WALL-DOWN, or no belief recorded);
+    - ``push_step``: the first step whose action, with the wall up, moved the object into a
+      column nearer the edge (a failed CLOSE or an arm sweeping into it); None if none did;
+    - ``push_column``: the column that push reached;
+    - ``wall_after_push``: after that push, did a WALL-DOWN come before the next CLOSE (or the
+      end)? None when there was no push, or the push ended the episode (out of bounds, say),
+      leaving the robot no step to answer it.
+    """
+    wall_step = next((i for i, a in enumerate(actions) if a == WALL_DOWN), None)
+    out: dict[str, Any] = dict.fromkeys(FIELDS)
+    if wall_step is not None:
+        s = states[wall_step]
+        out["object_column_at_wall"] = _column(s[OX], s[OY])
+        b = belief_means[wall_step] if wall_step < len(belief_means) else None
+        if b is not None:
+            out["belief_column_at_wall"] = _column(b[OX], b[OY])
+    for i, (s, n) in enumerate(zip(states, next_states)):
+        if s[WALL] == 0 and _column(n[OX], n[OY]) > _column(s[OX], s[OY]):
+            out["push_step"], out["push_column"] = i, _column(n[OX], n[OY])
+            later = list(actions[i + 1:])
+            if later:
+                until = later.index(CLOSE) if CLOSE in later else len(later)
+                out["wall_after_push"] = WALL_DOWN in later[:until]
+            break
+    return out
