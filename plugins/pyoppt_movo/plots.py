@@ -9,6 +9,9 @@ transition, and writes into the figures folder:
 - ``movo_steps_to_grasp.png``: the steps of successful episodes, with and without the wall;
 - ``movo_ablation.png``: success rate and mean return per variant, at every (object, start
   cell) that more than one variant started from (only when there is one);
+- ``movo_push_response.png``: after a push towards the edge with the wall up, how often the
+  wall came down before the next CLOSE, by the column reached (:func:`push_numbers`; only
+  when the records have the wall-context fields);
 - ``wall_behaviour.csv`` / ``wall_behaviour.md``: the numbers behind them, with 95% intervals;
 - ``claims.json``: the numbers of the spec's five claims ("What must be shown").
 
@@ -386,7 +389,23 @@ def claim_numbers(episodes: list[Episode]) -> dict:
     return {"grid": {"area": list(AREA), "cells": N, "layout": mc.LAYOUT,
                      "edge_column": EDGE_COLUMN},
             "default_variant": Variant(DEFAULT_HEURISTIC, True).label,
-            "interval": "Wilson score, 95%", "claims": out}
+            "interval": "Wilson score, 95%", "claims": out,
+            "pushes": push_numbers(episodes),
+            "pushes_definition": " ".join(push_numbers.__doc__.split())}
+
+
+def push_numbers(episodes: list[Episode]) -> list[dict]:
+    """How the default variant answered a push: per object and the column a push towards the
+    edge reached (with the wall up, the episode going on), ``n`` such episodes and how often a
+    WALL-DOWN came before the next CLOSE (count, rate, Wilson 95%). Claim 3 expects the wall
+    after pushes near the edge, and no more than a direct grasp would use after pushes that
+    leave the object far from it."""
+    groups: dict[tuple[float, int], list[bool]] = {}
+    for e in episodes:
+        if e.variant.is_default and e.push_column is not None and e.wall_after_push is not None:
+            groups.setdefault((e.p, e.push_column), []).append(e.wall_after_push)
+    return [{"object_p": p, "push_column": col, **rate_summary(flags)}
+            for (p, col), flags in sorted(groups.items(), key=lambda kv: (-kv[0][0], kv[0][1]))]
 
 
 # Tables --------------------------------------------------------------------------------------
@@ -496,6 +515,14 @@ def write_tables(cells: list[dict], claims: dict, out_dir: Path, skipped: int) -
                                  + _rate_text(c["success_rate"], c["success_ci_low"],
                                               c["success_ci_high"])
                                  + f" | {ret} | {c['wall_before_grasp']}/{c['n']} |")
+    if claims.get("pushes"):
+        lines += ["", "## After a push towards the edge with the wall up (default variant)", "",
+                  "WALL-DOWN before the next CLOSE, by the column the push reached (column "
+                  f"{EDGE_COLUMN} the edge); episodes whose push ended them are left out.", "",
+                  "| p | column reached | count/n | rate [95% CI] |", "|---|---:|---:|---:|"]
+        for r in claims["pushes"]:
+            lines.append(f"| {r['object_p']:g} | {r['push_column']} | {r['count']}/{r['n']} | "
+                         f"{_rate_text(r['rate'], r['ci_low'], r['ci_high'])} |")
     lines += ["", "## The five claims", "",
               "| claim | p | split | measure | count/n | rate [95% CI] |",
               "|---|---|---|---|---:|---:|"]
@@ -666,6 +693,42 @@ def ablation_figure(cells: list[dict], path: Path) -> Path | None:
     return path
 
 
+def push_figure(pushes: list[dict], path: Path) -> Path | None:
+    """Figure 5: after a push towards the edge with the wall up, how often the wall came down
+    before the next CLOSE, by the column the push reached, per object."""
+    if not pushes:
+        return None
+    objects = sorted({r["object_p"] for r in pushes}, reverse=True)
+    columns = sorted({r["push_column"] for r in pushes})
+    by = {(r["object_p"], r["push_column"]): r for r in pushes}
+    width = 0.8 / len(objects)
+    fig = new_figure(max(5.0, 1.6 * len(columns) + 2.0), 4.0)
+    ax = fig.subplots()
+    for j, (p, color) in enumerate(zip(objects, ("#4C72B0", "#C44E52", "#55A868"))):
+        got = [by.get((p, col)) for col in columns]
+        h, yerr = error_bars([g["rate"] if g else None for g in got],
+                             [g["ci_low"] if g else None for g in got],
+                             [g["ci_high"] if g else None for g in got])
+        xs = [i - 0.4 + width * (j + 0.5) for i in range(len(columns))]
+        ax.bar(xs, h, width=width, yerr=yerr, capsize=3, color=color, edgecolor="black",
+               linewidth=0.5, label=f"p = {p:g}")
+        for x, g in zip(xs, got):
+            if g:
+                ax.text(x, 0.01, f"{g['count']}/{g['n']}", transform=ax.get_xaxis_transform(),
+                        ha="center", va="bottom", fontsize=7)
+    ax.set_xticks(range(len(columns)), [f"column {c}" + (" (edge)" if c == EDGE_COLUMN else "")
+                                        for c in columns])
+    ax.set_xlabel("column the push reached")
+    ax.set_ylabel("WALL-DOWN before the next CLOSE (95% CI)")
+    ax.set_ylim(0, 1.05)
+    ax.grid(axis="y", alpha=0.3)
+    ax.legend(fontsize=7)
+    ax.set_title("MOVO, default variant: the answer to a push towards the edge, wall up",
+                 fontsize=9)
+    fig.savefig(path, dpi=110)
+    return path
+
+
 # The hook ------------------------------------------------------------------------------------
 def write_figures(results: SweepResults, out_dir: Path) -> list[Path]:
     """Every MOVO figure and table of a sweep into ``out_dir``; ``[]`` when it has no MOVO
@@ -686,9 +749,10 @@ def write_figures(results: SweepResults, out_dir: Path) -> list[Path]:
         path = draw(cells, out_dir / name)
         if path:
             written.append(path)
-    path = steps_figure(episodes, out_dir / "movo_steps_to_grasp.png")
-    if path:
-        written.append(path)
+    for path in (steps_figure(episodes, out_dir / "movo_steps_to_grasp.png"),
+                 push_figure(claims["pushes"], out_dir / "movo_push_response.png")):
+        if path:
+            written.append(path)
     return written
 
 

@@ -308,7 +308,7 @@ def test_wall_at_the_first_close_is_read_from_the_records():
     assert mp.MEASURES["wall_toggled"](waited) and not mp.MEASURES["wall_toggled"](ep)
 
 
-def test_claim_3_reads_where_the_object_and_the_belief_were_and_the_answer_to_a_push():
+def test_claim_3_reads_where_the_object_and_the_belief_were_and_the_answer_to_a_push(tmp_path):
     variant = mp.Variant(mp.DEFAULT_HEURISTIC, True)
 
     def ep(wall, close, obj=None, belief=None, push=None, answered=None, recorded=True):
@@ -336,6 +336,15 @@ def test_claim_3_reads_where_the_object_and_the_belief_were_and_the_answer_to_a_
     _check(_result(claims, 3, object_p=0.8, measure="late_wall"), 4, 8)
     _check(_result(claims, 3, object_p=0.8, measure="late_wall_nearer_edge"), 2, 7)
     _check(_result(claims, 3, object_p=0.8, measure="wall_after_push_near_edge"), 1, 2)
+    # the answer to a push by the column reached; the push that ended its episode is left out
+    assert [(r["push_column"], r["count"], r["n"]) for r in claims["pushes"]] == [(2, 0, 1),
+                                                                                 (3, 1, 2)]
+    out = tmp_path / "fig"
+    out.mkdir()
+    assert mp.push_figure(claims["pushes"], out / "push.png").read_bytes()[:8] == PNG
+    mp.write_tables(mp.cell_numbers(episodes), claims, out, 0)
+    assert "| 0.8 | 3 | 1/2 |" in (out / "wall_behaviour.md").read_text()
+    assert mp.push_figure([], out / "none.png") is None
 
 
 def test_a_part_that_only_changes_the_wall_move_cost_is_a_variant_of_its_own(tmp_path):

@@ -115,6 +115,7 @@ def test_the_wall_study_covers_every_cell_as_the_issue_asks():
 
     study = load_experiment(ROOT / "problems" / "experiments" / "wall_behaviour.toml")
     episodes: dict[tuple, int] = {}
+    seeds: dict[tuple, list[int]] = {}
     for part in study.parts:
         runs = int(next(s.split("=")[1] for s in part.sets if s.startswith("problem.runs=")))
         for c in part.combinations():
@@ -125,6 +126,9 @@ def test_the_wall_study_covers_every_cell_as_the_issue_asks():
                                                        if not s.startswith("problem.runs")),
                    p, mc.cell_of(x, y))
             episodes[key] = episodes.get(key, 0) + runs
+            seeds.setdefault(key, []).append(c.seed)
+    # no two parts run the same seed at the same start cell: the episodes would repeat
+    assert all(len(set(v)) == len(v) for v in seeds.values())
     main = {k[2:]: n for k, n in episodes.items() if k[:2] == ("movo_2arm.toml", ())}
     cells = {(r, c) for r in range(mc.N) for c in range(mc.N)}
     for p in (0.8, 0.5):
@@ -137,3 +141,5 @@ def test_the_wall_study_covers_every_cell_as_the_issue_asks():
         counts = {k[3]: n for k, n in episodes.items() if k[0] == ablation and k[2] == 0.8}
         assert set(counts) == key_cells and min(counts.values()) >= 30
         assert counts[(2, 4)] == main[(0.8, (2, 4))] == 90  # claim 5: the edge, 90 each
+    # claim 3: the centre column with the tube, 170 episodes for the pushes into column 3
+    assert sum(n for (q, (_, col)), n in main.items() if q == 0.8 and col == 2) == 170
