@@ -495,9 +495,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
     try:
+        # plugin discovery takes most of a second: a Ctrl-C during it ends as quietly as one
+        # during a run
+        args = build_parser().parse_args(argv)
         return int(args.func(args) or 0)
     except ProblemFileError as err:
         print(err.render(), file=sys.stderr)  # plain text: messages must not be re-wrapped

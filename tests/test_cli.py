@@ -160,3 +160,25 @@ def test_schema_describes_the_problem_file():
     r = pyoppt("plugins", "--schema", "abt")
     opts = json.loads(r.stdout)["properties"]
     assert "ucb_c" in opts and opts["ucb_c"]["description"]
+
+
+def test_a_ctrl_c_before_the_command_starts_ends_with_a_line(monkeypatch, capsys):
+    # during plugin discovery (most of a second) ...
+    import pyoppt.cli
+
+    def interrupted():
+        raise KeyboardInterrupt
+    monkeypatch.setattr(pyoppt.cli, "build_parser", interrupted)
+    assert main(["plugins"]) == 130
+    assert "interrupted" in capsys.readouterr().err
+    # ... and while the command line itself is still importing
+    import types
+
+    from pyoppt import console
+
+    class Importing(types.ModuleType):
+        def __getattr__(self, name):
+            raise KeyboardInterrupt
+    monkeypatch.setitem(sys.modules, "pyoppt.cli", Importing("pyoppt.cli"))
+    assert console.main() == 130
+    assert capsys.readouterr().err == "interrupted\n"
