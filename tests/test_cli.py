@@ -44,6 +44,8 @@ def test_run_writes_every_record(tmp_path):
     first = steps[0]
     for key in ("run", "episode", "step", "action", "observation", "reward", "discounted_reward"):
         assert key in first
+    # the belief's mean always; its particles only with output.save_particles
+    assert len(first["belief_mean"]) == len(first["state"]) and "particles" not in first
     stats = first["solver"]
     assert stats["episodes"] == 200 and stats["tree_size"] > 1 and stats["depth"] >= 1
     assert stats["planning_cpu_s"] > 0
