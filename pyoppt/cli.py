@@ -495,6 +495,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    args = None
     try:
         # plugin discovery takes most of a second: a Ctrl-C during it ends as quietly as one
         # during a run
@@ -507,7 +508,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("interrupted; records so far are kept", file=sys.stderr)
+        print("interrupted" + ("; records so far are kept" if args is not None else ""),
+              file=sys.stderr)
         return 130
 
 

@@ -11,6 +11,7 @@ import time
 import tomllib
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from pyoppt.cli import main
@@ -76,6 +77,16 @@ def test_each_step_records_the_mean_of_the_belief_it_was_planned_from(tmp_path):
         assert mean == pytest.approx([sum(col) / len(s["particles"]) for col in
                                       zip(*s["particles"])])
     assert len({tuple(m) for m in means}) > 1
+    # step 0's is the initial belief's, drawn as the run draws it: the mean is read before the
+    # step's update, not after
+    from pyoppt.build import build
+    from pyoppt.config import load_problem
+    from pyoppt.runner import episode_streams
+
+    loaded = load_problem(RS, ["solver.options.episodes=200"])
+    solver = build(loaded).solver
+    solver.reset(episode_streams(loaded.problem.seed, 0)[1])
+    assert means[0] == pytest.approx(list(np.mean(solver.belief(), axis=0)))
 
 
 def test_same_seed_and_budget_give_the_same_run(tmp_path):
@@ -172,7 +183,7 @@ def test_a_ctrl_c_before_the_command_starts_ends_with_a_line(monkeypatch, capsys
         raise KeyboardInterrupt
     monkeypatch.setattr(pyoppt.cli, "build_parser", interrupted)
     assert main(["plugins"]) == 130
-    assert "interrupted" in capsys.readouterr().err
+    assert capsys.readouterr().err == "interrupted\n"  # no command had started: no records
     # ... and while the command line itself is still importing
     import types
 

@@ -14,7 +14,10 @@ the step's ``belief_mean`` or, in older records, the mean of its saved particles
 ``--write`` adds the fields to each combination's ``episodes.jsonl`` and rewrites the sweep's
 ``results.csv``, so that ``pyoppt plot`` counts them and an archive (``tools/archive_sweep.py``)
 keeps them. A field an episode record already has is compared with the recomputed value, and a
-difference stops the tool before anything is written.
+difference stops the tool before anything is written; ``--write --replace`` keeps the
+recomputed values instead, for records written under an earlier definition of a field.
+Without ``--write`` the tool only checks; on an archive, which keeps step records for a few
+episodes only, it checks those and leaves the rest as they are.
 """
 
 from __future__ import annotations
@@ -41,9 +44,11 @@ def _belief_mean(step: dict) -> list[float] | None:
 
 
 def folder_fields(folder: Path) -> dict[tuple[str, int], dict]:
-    """``(run, episode) -> fields`` for every episode in ``folder/steps.jsonl``."""
+    """``(run, episode) -> fields`` for every episode in ``folder/steps.jsonl`` (none when the
+    folder has no step records, as in an archive)."""
     episodes: dict[tuple[str, int], list[dict]] = defaultdict(list)
-    for rec in read_jsonl(folder / "steps.jsonl"):
+    steps_file = folder / "steps.jsonl"
+    for rec in read_jsonl(steps_file) if steps_file.is_file() else []:
         episodes[(rec.get("run"), rec["episode"])].append(rec)
     out = {}
     for key, steps in episodes.items():
@@ -54,46 +59,53 @@ def folder_fields(folder: Path) -> dict[tuple[str, int], dict]:
     return out
 
 
-def amended(folder: Path) -> tuple[list[dict], int]:
-    """The episode records of ``folder`` with the fields added, and how many gained any. Raises
-    SystemExit when a record has a field that differs from the one recomputed."""
+def amended(folder: Path, replace: bool = False) -> tuple[list[dict], int, int]:
+    """The episode records of ``folder`` with the fields added, how many gained any, and how
+    many were checked against their step records. A record without step records is left as
+    it is if it has the fields already. Raises SystemExit when a record has a field that
+    differs from the one recomputed (unless ``replace``: then the recomputed one is kept and
+    the record counts as gained), or lacks the fields and has no step records."""
     records = read_jsonl(folder / "episodes.jsonl")
     fields = folder_fields(folder)
-    gained = 0
+    gained = checked = 0
     for rec in records:
         got = fields.get((rec.get("run"), rec["episode"]))
         if got is None:
-            raise SystemExit(f"{folder}: episode {rec['episode']} of {rec.get('run')} has no "
-                             "step records")
+            if all(k in rec for k in FIELDS):
+                continue
+            raise SystemExit(f"{folder}: episode {rec['episode']} of {rec.get('run')} has "
+                             "neither the fields nor step records to compute them from")
+        checked += 1
         for k, v in got.items():
-            if k in rec and rec[k] != v:
+            if k in rec and rec[k] != v and not replace:
                 raise SystemExit(f"{folder}: episode {rec['episode']}: {k} is {rec[k]!r} in "
-                                 f"episodes.jsonl but {v!r} from steps.jsonl")
-        gained += any(k not in rec for k in got)
+                                 f"episodes.jsonl but {v!r} from steps.jsonl (--replace "
+                                 "keeps the recomputed fields, after a change of definition)")
+        gained += any(k not in rec or rec[k] != v for k, v in got.items())
         rec.update(got)
-    return records, gained
+    return records, gained, checked
 
 
 def combination_folders(sweep: Path) -> list[Path]:
+    """The folders of the sweep's combinations that recorded episodes."""
     about = json.loads((sweep / "sweep.json").read_text(encoding="utf-8"))
     return [sweep / c["folder"] for c in about["combinations"]
-            if (sweep / c["folder"] / "steps.jsonl").is_file()
-            and (sweep / c["folder"] / "episodes.jsonl").is_file()]
+            if (sweep / c["folder"] / "episodes.jsonl").is_file()]
 
 
-def write(sweep: Path) -> tuple[int, int]:
-    """Add the fields to every combination of ``sweep`` with step records and rewrite its
-    ``results.csv``; returns (combinations, episodes amended). Every folder is checked before
-    any is written."""
-    todo = [(f, *amended(f)) for f in combination_folders(sweep)]
-    for folder, records, _ in todo:
+def write(sweep: Path, replace: bool = False) -> tuple[int, int]:
+    """Add the fields to every combination of ``sweep`` and rewrite its ``results.csv``;
+    returns (combinations, episodes amended). Every folder is checked before any is
+    written."""
+    todo = [(f, *amended(f, replace)) for f in combination_folders(sweep)]
+    for folder, records, _, _ in todo:
         tmp = folder / "episodes.jsonl.tmp"
         with open(tmp, "w", encoding="utf-8") as f:
             for rec in records:
                 f.write(json.dumps(rec) + "\n")
         os.replace(tmp, folder / "episodes.jsonl")
     rewrite_results(sweep)
-    return len(todo), sum(g for *_, g in todo)
+    return len(todo), sum(g for _, _, g, _ in todo)
 
 
 def main() -> None:
@@ -101,17 +113,25 @@ def main() -> None:
     ap.add_argument("sweep", type=Path, help="a sweep folder whose combinations kept steps.jsonl")
     ap.add_argument("--write", action="store_true",
                     help="add the fields to episodes.jsonl and rewrite results.csv")
+    ap.add_argument("--replace", action="store_true",
+                    help="with --write: overwrite fields that differ from the recomputed ones")
     args = ap.parse_args()
+    if args.replace and not args.write:
+        ap.error("--replace goes with --write")
     if not (args.sweep / "sweep.json").is_file():
         sys.exit(f"{args.sweep}: not a sweep folder (no sweep.json)")
     if args.write:
-        n, eps = write(args.sweep)
-        print(f"{n} combinations with step records; {eps} episode records gained "
+        n, eps = write(args.sweep, args.replace)
+        print(f"{n} combinations; {eps} episode records gained or changed "
               f"{', '.join(FIELDS)}; results.csv rewritten")
     else:
         todo = [amended(f) for f in combination_folders(args.sweep)]
-        print(f"{len(todo)} combinations with step records; {sum(g for _, g in todo)} episode "
-              "records would gain the fields, and those that have them agree (--write adds them)")
+        episodes = sum(len(r) for r, _, _ in todo)
+        print(f"{len(todo)} combinations, {episodes} episodes: "
+              f"{sum(c for _, _, c in todo)} checked against their step records"
+              f"{' (the others have none)' if sum(c for _, _, c in todo) < episodes else ''}, "
+              f"{sum(g for _, g, _ in todo)} would gain the fields (--write adds them); every "
+              "field recorded agrees with its steps")
 
 
 if __name__ == "__main__":

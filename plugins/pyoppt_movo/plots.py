@@ -10,7 +10,7 @@ transition, and writes into the figures folder:
 - ``movo_ablation.png``: success rate and mean return per variant, at every (object, start
   cell) that more than one variant started from (only when there is one);
 - ``movo_push_response.png``: after a push towards the edge with the wall up, how often the
-  wall came down before the next CLOSE, by the column reached (:func:`push_numbers`; only
+  wall was down at the next CLOSE, by the column reached (:func:`push_numbers`; only
   when the records have the wall-context fields);
 - ``wall_behaviour.csv`` / ``wall_behaviour.md``: the numbers behind them, with 95% intervals;
 - ``claims.json``: the numbers of the spec's five claims ("What must be shown").
@@ -105,7 +105,6 @@ class Episode:
     belief_column_at_wall: int | None = None
     push_column: int | None = None
     wall_after_push: bool | None = None
-    context_recorded: bool = False  # the record has the wall_context fields at all
 
 
 def _options(problem: dict, role: str, kind: str) -> dict:
@@ -189,8 +188,7 @@ def movo_episodes(results: SweepResults) -> tuple[list[Episode], int]:
             belief_column_at_wall=_int(row.get("belief_column_at_wall")),
             push_column=_int(row.get("push_column")),
             wall_after_push=row.get("wall_after_push")
-            if isinstance(row.get("wall_after_push"), bool) else None,
-            context_recorded="push_column" in row))
+            if isinstance(row.get("wall_after_push"), bool) else None))
     # The main (wall-move cost, planning time): the pair most default-heuristic episodes with
     # wall actions used; ties go to the smaller cost and the shorter search.
     def ablatable(e: Episode) -> bool:
@@ -255,20 +253,21 @@ def wall_after_grasp_attempt(e: Episode) -> bool:
 def late_wall_nearer_edge(e: Episode) -> bool | None:
     """Approached first (``late_wall``), and when the first WALL-DOWN was chosen the object, or
     the mean of the belief, was in a column nearer the edge than the start: the wall came after
-    the object was pushed, or was believed to be, nearer the edge. Left out (None) where the
-    episode records predate these fields (``tools/movo_wall_context.py`` adds them from step
-    records)."""
-    if not e.context_recorded:
+    the object was pushed, or was believed to be, nearer the edge. A late wall whose record
+    has no ``object_column_at_wall`` (records older than the field; ``tools/movo_wall_context.py``
+    adds it from step records) is left out (None)."""
+    if not late_wall(e):
+        return False
+    if e.object_column_at_wall is None:
         return None
-    return late_wall(e) and e.object_column_at_wall is not None and (
-        e.object_column_at_wall > e.cell[1]
-        or (e.belief_column_at_wall is not None and e.belief_column_at_wall > e.cell[1]))
+    return e.object_column_at_wall > e.cell[1] or (
+        e.belief_column_at_wall is not None and e.belief_column_at_wall > e.cell[1])
 
 
 def wall_after_push_near_edge(e: Episode) -> bool | None:
     """Of the episodes whose object was pushed, with the wall up, into one of the two columns
-    nearest the edge, and that went on after the push: a WALL-DOWN came before the next CLOSE
-    (``wall_after_push``). Left out (None) for every other episode, so its ``n`` counts those
+    nearest the edge, and that went on after the push: the wall was down when the hand next
+    closed (``wall_after_push``). Left out (None) for every other episode, so its ``n`` counts those
     pushes."""
     if e.push_column is None or e.push_column < EDGE_COLUMN - 1 or e.wall_after_push is None:
         return None
@@ -396,8 +395,8 @@ def claim_numbers(episodes: list[Episode]) -> dict:
 
 def push_numbers(episodes: list[Episode]) -> list[dict]:
     """How the default variant answered a push: per object and the column a push towards the
-    edge reached (with the wall up, the episode going on), ``n`` such episodes and how often a
-    WALL-DOWN came before the next CLOSE (count, rate, Wilson 95%). Claim 3 expects the wall
+    edge reached (with the wall up, the episode going on), ``n`` such episodes and how often the
+    wall was down when the hand next closed (count, rate, Wilson 95%). Claim 3 expects the wall
     after pushes near the edge, and no more than a direct grasp would use after pushes that
     leave the object far from it."""
     groups: dict[tuple[float, int], list[bool]] = {}
@@ -517,7 +516,7 @@ def write_tables(cells: list[dict], claims: dict, out_dir: Path, skipped: int) -
                                  + f" | {ret} | {c['wall_before_grasp']}/{c['n']} |")
     if claims.get("pushes"):
         lines += ["", "## After a push towards the edge with the wall up (default variant)", "",
-                  "WALL-DOWN before the next CLOSE, by the column the push reached (column "
+                  "The wall down at the next CLOSE, by the column the push reached (column "
                   f"{EDGE_COLUMN} the edge); episodes whose push ended them are left out.", "",
                   "| p | column reached | count/n | rate [95% CI] |", "|---|---:|---:|---:|"]
         for r in claims["pushes"]:
@@ -695,7 +694,7 @@ def ablation_figure(cells: list[dict], path: Path) -> Path | None:
 
 def push_figure(pushes: list[dict], path: Path) -> Path | None:
     """Figure 5: after a push towards the edge with the wall up, how often the wall came down
-    before the next CLOSE, by the column the push reached, per object."""
+    by the next CLOSE, by the column the push reached, per object."""
     if not pushes:
         return None
     objects = sorted({r["object_p"] for r in pushes}, reverse=True)
@@ -704,7 +703,9 @@ def push_figure(pushes: list[dict], path: Path) -> Path | None:
     width = 0.8 / len(objects)
     fig = new_figure(max(5.0, 1.6 * len(columns) + 2.0), 4.0)
     ax = fig.subplots()
-    for j, (p, color) in enumerate(zip(objects, ("#4C72B0", "#C44E52", "#55A868"))):
+    colors = ("#4C72B0", "#C44E52", "#55A868", "#8172B2")
+    for j, p in enumerate(objects):
+        color = colors[j % len(colors)]
         got = [by.get((p, col)) for col in columns]
         h, yerr = error_bars([g["rate"] if g else None for g in got],
                              [g["ci_low"] if g else None for g in got],
@@ -719,7 +720,7 @@ def push_figure(pushes: list[dict], path: Path) -> Path | None:
     ax.set_xticks(range(len(columns)), [f"column {c}" + (" (edge)" if c == EDGE_COLUMN else "")
                                         for c in columns])
     ax.set_xlabel("column the push reached")
-    ax.set_ylabel("WALL-DOWN before the next CLOSE (95% CI)")
+    ax.set_ylabel("wall down at the next CLOSE (95% CI)")
     ax.set_ylim(0, 1.05)
     ax.grid(axis="y", alpha=0.3)
     ax.legend(fontsize=7)

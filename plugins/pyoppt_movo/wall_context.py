@@ -39,9 +39,13 @@ def wall_context(states: Sequence[Sequence[float]], actions: Sequence[int],
     - ``push_step``: the first step whose action, with the wall up, moved the object into a
       column nearer the edge (a failed CLOSE or an arm sweeping into it); None if none did;
     - ``push_column``: the column that push reached;
-    - ``wall_after_push``: after that push, did a WALL-DOWN come before the next CLOSE (or the
-      end)? None when there was no push, or the push ended the episode (out of bounds, say),
-      leaving the robot no step to answer it.
+    - ``wall_after_push``: was the wall down when the hand next closed after that push (or,
+      with no CLOSE after it, at the end)? A WALL-DOWN taken back by a WALL-UP before the grasp
+      does not count. None when there was no push, or the push was the episode's last step
+      (it left the working area, say, or the step limit came), leaving no step to answer it.
+
+    Only the first push counts: an object pushed into column 1 and later into column 3 has
+    ``push_column`` 1.
     """
     wall_step = next((i for i, a in enumerate(actions) if a == WALL_DOWN), None)
     out: dict[str, Any] = dict.fromkeys(FIELDS)
@@ -54,9 +58,9 @@ def wall_context(states: Sequence[Sequence[float]], actions: Sequence[int],
     for i, (s, n) in enumerate(zip(states, next_states)):
         if s[WALL] == 0 and _column(n[OX], n[OY]) > _column(s[OX], s[OY]):
             out["push_step"], out["push_column"] = i, _column(n[OX], n[OY])
-            later = list(actions[i + 1:])
-            if later:
-                until = later.index(CLOSE) if CLOSE in later else len(later)
-                out["wall_after_push"] = WALL_DOWN in later[:until]
+            if i + 1 < len(actions):
+                close = next((k for k in range(i + 1, len(actions)) if actions[k] == CLOSE), None)
+                wall = states[close][WALL] if close is not None else next_states[-1][WALL]
+                out["wall_after_push"] = bool(wall)
             break
     return out

@@ -235,8 +235,9 @@ def test_claims(sweep_dir, tmp_path):
     _check(_result(claims, 3, object_p=0.8, measure="late_wall"), 2, 4)
     _check(_result(claims, 3, object_p=0.8, measure="wall_after_grasp_attempt"), 1, 4)
     _check(_result(claims, 3, object_p=0.5, measure="late_wall"), 0, 0)
-    # these records predate the wall-context fields: left out, not counted as "no"
-    _check(_result(claims, 3, object_p=0.8, measure="late_wall_nearer_edge"), 0, 0)
+    # these records predate the wall-context fields: their two late walls are left out, not
+    # counted as "no"; the two episodes without a late wall are a "no" all the same
+    _check(_result(claims, 3, object_p=0.8, measure="late_wall_nearer_edge"), 0, 2)
     _check(_result(claims, 3, object_p=0.8, measure="wall_after_push_near_edge"), 0, 0)
     # 4: per column, default variant.
     for p, col, before, anyw, n in ((0.8, 0, 1, 2, 4), (0.8, 1, 0, 0, 2), (0.8, 2, 2, 3, 4),
@@ -311,12 +312,12 @@ def test_wall_at_the_first_close_is_read_from_the_records():
 def test_claim_3_reads_where_the_object_and_the_belief_were_and_the_answer_to_a_push(tmp_path):
     variant = mp.Variant(mp.DEFAULT_HEURISTIC, True)
 
-    def ep(wall, close, obj=None, belief=None, push=None, answered=None, recorded=True):
+    def ep(wall, close, obj=None, belief=None, push=None, answered=None):
         return mp.Episode(p=0.8, variant=variant, cell=(2, 2), wall_down_step=wall,
                           first_close_step=close, steps=20, success=True,
                           discounted_return=0.0, object_column_at_wall=obj,
                           belief_column_at_wall=belief, push_column=push,
-                          wall_after_push=answered, context_recorded=recorded)
+                          wall_after_push=answered)
 
     episodes = [
         ep(5, 3, obj=3, belief=3, push=3, answered=True),   # pushed by a CLOSE, then the wall
@@ -326,15 +327,16 @@ def test_claim_3_reads_where_the_object_and_the_belief_were_and_the_answer_to_a_
         ep(None, 2, push=3, answered=False),                 # pushed, grasped with the wall up
         ep(None, 2, push=4, answered=None),                  # the push ended the episode
         ep(None, 2, push=2, answered=False),                 # pushed, but not near the edge
-        ep(7, 9, recorded=False),                            # older record: left out
+        ep(7, 9),                          # a late wall in an older record: left out
+        ep(None, 3),                       # no wall in an older record: known to be no
     ]
     nearer = [mp.MEASURES["late_wall_nearer_edge"](e) for e in episodes]
-    assert nearer == [True, True, False, False, False, False, False, None]
+    assert nearer == [True, True, False, False, False, False, False, None, False]
     answered = [mp.MEASURES["wall_after_push_near_edge"](e) for e in episodes]
-    assert answered == [True, None, None, None, False, None, None, None]
+    assert answered == [True, None, None, None, False, None, None, None, None]
     claims = mp.claim_numbers(episodes)
-    _check(_result(claims, 3, object_p=0.8, measure="late_wall"), 4, 8)
-    _check(_result(claims, 3, object_p=0.8, measure="late_wall_nearer_edge"), 2, 7)
+    _check(_result(claims, 3, object_p=0.8, measure="late_wall"), 4, 9)
+    _check(_result(claims, 3, object_p=0.8, measure="late_wall_nearer_edge"), 2, 8)
     _check(_result(claims, 3, object_p=0.8, measure="wall_after_push_near_edge"), 1, 2)
     # the answer to a push by the column reached; the push that ended its episode is left out
     assert [(r["push_column"], r["count"], r["n"]) for r in claims["pushes"]] == [(2, 0, 1),

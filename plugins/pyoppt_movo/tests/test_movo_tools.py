@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from pyoppt.recording import read_jsonl
-from pyoppt_movo.scene import CLOSE, OX, OY, WALL_DOWN
+from pyoppt_movo.scene import CLOSE, OX, OY, WALL, WALL_DOWN
 
 ROOT = Path(__file__).resolve().parents[3]
 
@@ -22,9 +22,9 @@ def _tool(name: str):
     return module
 
 
-def _state(x: float, y: float) -> list[float]:
+def _state(x: float, y: float, wall: int = 0) -> list[float]:
     s = [0.0] * 21
-    s[OX], s[OY] = x, y
+    s[OX], s[OY], s[WALL] = x, y, wall
     return s
 
 
@@ -46,10 +46,13 @@ def _old_sweep(root: Path) -> Path:
                 1: [(0, centre, centre, centre), (WALL_DOWN, centre, centre, edgeward)]}
     with open(folder / "steps.jsonl", "w") as f, open(folder / "episodes.jsonl", "w") as e:
         for ep, steps in episodes.items():
+            wall = 0
             for i, (action, before, after, belief) in enumerate(steps):
+                state = _state(*before, wall)
+                wall = 1 if action == WALL_DOWN else wall
                 # older records: no belief_mean, only the saved particles
                 f.write(json.dumps({"run": "r", "episode": ep, "step": i, "action_index": action,
-                                    "state": _state(*before), "next_state": _state(*after),
+                                    "state": state, "next_state": _state(*after, wall),
                                     "particles": [_state(*belief)] * 3}) + "\n")
             e.write(json.dumps({"run": "r", "episode": ep, "steps": len(steps),
                                 "wall_down_step": len(steps) - 1}) + "\n")
@@ -83,3 +86,23 @@ def test_wall_context_refuses_a_record_that_disagrees(tmp_path, capsys):
     with pytest.raises(SystemExit, match="push_column is 4 in episodes.jsonl but 3"):
         tool.write(sweep)
     assert path.read_text() == before and not (sweep / "results.csv").exists()
+    # after a change of definition, --replace keeps the recomputed fields
+    assert tool.write(sweep, replace=True) == (1, 2)
+    assert read_jsonl(path)[0]["push_column"] == 3
+
+
+def test_wall_context_checks_what_an_archive_keeps_steps_for(tmp_path):
+    tool = _tool("movo_wall_context")
+    sweep = _old_sweep(tmp_path / "sweep")
+    tool.write(sweep)
+    folder = sweep / "runs" / "0000"
+    steps = [line for line in (folder / "steps.jsonl").read_text().splitlines()
+             if json.loads(line)["episode"] == 1]
+    (folder / "steps.jsonl").write_text("\n".join(steps) + "\n")  # as archive_sweep --steps 0000:1
+    records, gained, checked = tool.amended(folder)
+    assert (len(records), gained, checked) == (2, 0, 1)
+    lines = (folder / "episodes.jsonl").read_text().splitlines()
+    bare = {k: v for k, v in json.loads(lines[0]).items() if k not in tool.FIELDS}
+    (folder / "episodes.jsonl").write_text(json.dumps(bare) + "\n" + lines[1] + "\n")
+    with pytest.raises(SystemExit, match="neither the fields nor step records"):
+        tool.amended(folder)

@@ -3,10 +3,11 @@ what the robot did after a push towards the edge."""
 
 from __future__ import annotations
 
-from pyoppt_movo.scene import CLOSE, OPEN, OX, OY, WALL, WALL_DOWN
+from pyoppt_movo.scene import CLOSE, OPEN, OX, OY, WALL, WALL_DOWN, WALL_UP
 from pyoppt_movo.wall_context import FIELDS, wall_context
 
 ARM = 0
+FAR, NEARER = (0.90, -0.26), (0.90, -0.18)  # columns 0 and 1
 CENTRE, EDGEWARD, EDGE = (0.90, -0.10), (0.90, -0.02), (0.90, 0.06)  # columns 2, 3 and 4
 
 
@@ -18,13 +19,13 @@ def s(xy, wall=0) -> list[float]:
 
 
 def episode(*steps):
-    """steps: (action, object before, object after, belief mean before); the wall is up until
-    a WALL-DOWN and down after it."""
+    """steps: (action, object before, object after, belief mean before); the wall starts up, and
+    WALL-DOWN and WALL-UP move it."""
     states, actions, nexts, beliefs = [], [], [], []
     wall = 0
     for action, before, after, belief in steps:
         states.append(s(before, wall))
-        wall = 1 if action == WALL_DOWN else wall
+        wall = 1 if action == WALL_DOWN else 0 if action == WALL_UP else wall
         nexts.append(s(after, wall))
         actions.append(action)
         beliefs.append(None if belief is None else s(belief))
@@ -67,3 +68,31 @@ def test_the_belief_can_be_nearer_the_edge_than_the_object():
     f = episode((ARM, CENTRE, CENTRE, CENTRE), (WALL_DOWN, CENTRE, CENTRE, EDGEWARD))
     assert (f["object_column_at_wall"], f["belief_column_at_wall"]) == (2, 3)
     assert episode((WALL_DOWN, CENTRE, CENTRE, None))["belief_column_at_wall"] is None
+
+
+def test_a_wall_taken_back_before_the_grasp_is_no_answer_to_the_push():
+    f = episode((CLOSE, CENTRE, EDGEWARD, CENTRE), (OPEN, EDGEWARD, EDGEWARD, EDGEWARD),
+                (WALL_DOWN, EDGEWARD, EDGEWARD, EDGEWARD), (WALL_UP, EDGEWARD, EDGEWARD, EDGEWARD),
+                (CLOSE, EDGEWARD, EDGEWARD, EDGEWARD))
+    assert (f["push_step"], f["wall_after_push"]) == (0, False)
+
+
+def test_a_wall_lowered_and_raised_before_the_push_leaves_it_to_count():
+    f = episode((WALL_DOWN, CENTRE, CENTRE, CENTRE), (WALL_UP, CENTRE, CENTRE, CENTRE),
+                (CLOSE, CENTRE, EDGEWARD, CENTRE), (OPEN, EDGEWARD, EDGEWARD, EDGEWARD),
+                (WALL_DOWN, EDGEWARD, EDGEWARD, EDGEWARD))
+    # no CLOSE after the push: the wall at the end answers it
+    assert (f["push_step"], f["push_column"], f["wall_after_push"]) == (2, 3, True)
+    assert f["object_column_at_wall"] == 2  # the first WALL-DOWN, before the push
+
+
+def test_a_push_at_the_last_step_of_the_horizon_is_not_answered_either_way():
+    f = episode((ARM, CENTRE, CENTRE, CENTRE), (ARM, CENTRE, EDGEWARD, CENTRE))
+    assert (f["push_step"], f["push_column"], f["wall_after_push"]) == (1, 3, None)
+
+
+def test_only_the_first_push_counts():
+    f = episode((CLOSE, FAR, NEARER, FAR), (OPEN, NEARER, NEARER, NEARER),
+                (CLOSE, NEARER, CENTRE, NEARER), (OPEN, CENTRE, CENTRE, CENTRE),
+                (WALL_DOWN, CENTRE, CENTRE, CENTRE))
+    assert (f["push_step"], f["push_column"], f["wall_after_push"]) == (0, 1, False)
