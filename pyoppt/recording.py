@@ -55,6 +55,16 @@ def write_json_atomic(path: Path, data: Any) -> None:
     os.replace(tmp, path)
 
 
+def write_jsonl_atomic(path: Path, records: Iterable[dict]) -> None:
+    """Replace a JSON-lines file whole (tools that rewrite records), in the format the runner
+    appends them in; a kill leaves the old file or the new one, never a mix."""
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    with open(tmp, "w", encoding="utf-8") as f:
+        for rec in records:
+            f.write(dumps(rec) + "\n")
+    os.replace(tmp, path)
+
+
 def read_jsonl(path: str | Path) -> list[dict]:
     """Every complete line of a JSON-lines file; a line cut short by a kill is skipped."""
     out = []

@@ -24,12 +24,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 from collections import defaultdict
 from pathlib import Path
 
-from pyoppt.recording import read_jsonl
+from pyoppt.recording import read_jsonl, write_jsonl_atomic
 from pyoppt.sweep import rewrite_results
 from pyoppt_movo.wall_context import FIELDS, wall_context
 
@@ -99,11 +98,7 @@ def write(sweep: Path, replace: bool = False) -> tuple[int, int]:
     written."""
     todo = [(f, *amended(f, replace)) for f in combination_folders(sweep)]
     for folder, records, _, _ in todo:
-        tmp = folder / "episodes.jsonl.tmp"
-        with open(tmp, "w", encoding="utf-8") as f:
-            for rec in records:
-                f.write(json.dumps(rec) + "\n")
-        os.replace(tmp, folder / "episodes.jsonl")
+        write_jsonl_atomic(folder / "episodes.jsonl", records)
     rewrite_results(sweep)
     return len(todo), sum(g for _, _, g, _ in todo)
 

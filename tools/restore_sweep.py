@@ -30,7 +30,7 @@ import sys
 from collections import defaultdict
 from pathlib import Path
 
-from pyoppt.recording import summarise, write_json_atomic
+from pyoppt.recording import summarise, write_json_atomic, write_jsonl_atomic
 from pyoppt.sweep import cell_text, grid_keys, rewrite_results
 
 BASE = ("part", "combination", "seed", "status")
@@ -92,9 +92,7 @@ def restore(src: Path, dst: Path) -> tuple[int, int]:
         episodes = [{k: typed(r[k], k) for k in episode_fields if k in r} for r in got]
         folder = dst / combo["folder"]
         folder.mkdir(parents=True, exist_ok=True)
-        with open(folder / "episodes.jsonl", "w", encoding="utf-8") as f:
-            for ep in episodes:
-                f.write(json.dumps(ep) + "\n")
+        write_jsonl_atomic(folder / "episodes.jsonl", episodes)
         summary = summarise(episodes)
         summary.update(run_id=episodes[0].get("run"), seed=combo["seed"])  # as runner.run adds
         write_json_atomic(folder / "summary.json", summary)
