@@ -110,6 +110,76 @@ def test_belief_update_is_bayes(tiger):
     assert np.mean(s.belief()[:, 0] == 0) == pytest.approx(0.9698, abs=0.01)
 
 
+def _left(s) -> float:
+    return float(np.mean(s.belief()[:, 0] == 0))
+
+
+def _heard_left(p: float, accuracy: float = 0.85) -> float:
+    """Bayes: P(left) after hearing left, from P(left) = p."""
+    return p * accuracy / (p * accuracy + (1 - p) * (1 - accuracy))
+
+
+@pytest.mark.parametrize("min_particles", [500, 50])
+def test_belief_update_is_bayes_at_the_shipped_tiger_settings(tiger, min_particles):
+    # plugins/example_plugin/problems/tiger.toml: 2,000 episodes, 500 particles. Most of the
+    # candidates are then the search's own states at the child, which already passed the
+    # observation; weighting them by p(o | s') again gave 0.94 after one listen (0.97 is two
+    # listens' worth). Each update is held against the exact posterior of the belief it
+    # started from, so only resampling noise remains; over 20 seeds its mean is within 0.01.
+    errors = {1: [], 2: [], "back": []}
+    for seed in range(20):
+        s = ABT(ABT.Options(episodes=2000, ucb_c=100.0, min_particles=min_particles), tiger)
+        s.reset(np.random.default_rng(seed))
+        for t, (key, heard) in enumerate([(1, 0), (2, 0)] if seed % 2 else [(1, 0), ("back", 1)]):
+            before = _left(s)
+            s.plan(30 - t)
+            stats = s.update(LISTEN, (heard,))
+            assert stats["belief_search_states"] > 100  # the search's states count
+            exact = _heard_left(before) if heard == 0 else 1 - _heard_left(1 - before)
+            errors[key].append(_left(s) - exact)
+    for key, errs in errors.items():
+        assert abs(np.mean(errs)) < 0.012, (key, np.mean(errs))
+    # and in absolute terms, from the uniform prior
+    s = ABT(ABT.Options(episodes=2000, ucb_c=100.0, min_particles=20000), tiger)
+    s.reset(np.random.default_rng(1))
+    s.plan(30)
+    s.update(LISTEN, (0,))
+    assert _left(s) == pytest.approx(0.85, abs=0.01)
+    s.plan(29)
+    s.update(LISTEN, (0,))
+    assert _left(s) == pytest.approx(0.9698, abs=0.005)
+
+
+def test_belief_update_is_bayes_for_a_continuous_observation():
+    # x ~ N(0, 1) at rest, o = x + N(0, 1). With observations grouped by distance, a child
+    # holds states whose observation was only near o: samples of pi(x) P(near | x), not of the
+    # posterior, so the update must not take them as such (before, it weighted them by
+    # p(o | x): the mean came out 0.065 too far towards o here). Each update is held against
+    # the exact posterior of the particles it started from; over 20 seeds the mean error's
+    # spread is about 0.01.
+    from gaussian_model import build_gaussian
+
+    model = build_gaussian(noise=1.0)
+    mean_err, var_ratio = [], []
+    for seed in range(20):
+        s = ABT(ABT.Options(episodes=4000, max_observation_distance=0.3, min_particles=200,
+                            leaf_estimate="zero"), model)
+        s.reset(np.random.default_rng(seed))
+        x0 = s.belief()[:, 0]
+        w = np.exp(-0.5 * (x0 - 1.0) ** 2)
+        exact_mean = np.sum(w * x0) / w.sum()
+        exact_var = np.sum(w * (x0 - exact_mean) ** 2) / w.sum()
+        s.plan(10)
+        child = s.grouping.find_child(s.root.entry(0)[3], (1.0,))
+        assert child is not None and len(child.particles) > 50
+        s.update(0, (1.0,))
+        x = s.belief()[:, 0]
+        mean_err.append(x.mean() - exact_mean)
+        var_ratio.append(x.var() / exact_var)
+    assert abs(np.mean(mean_err)) < 0.03
+    assert np.mean(var_ratio) == pytest.approx(1.0, abs=0.08)
+
+
 def test_depletion_falls_back_and_ends(tiger):
     # "heard 2" after listening is impossible: no particle agrees, the update still ends.
     s = solver(tiger, replenish_rounds=3)

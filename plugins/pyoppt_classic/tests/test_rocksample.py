@@ -273,3 +273,31 @@ def test_legal_actions_exclude_edges_and_empty_samples():
     assert "sample" in corner and "north" not in corner
     edge = {names[a] for a in tr.legal_actions((6, 3, 0))}  # east edge: east exits, legal
     assert "east" in edge
+
+
+def test_belief_after_a_check_is_the_bayes_posterior(p: Parts) -> None:
+    # At the shipped settings (1,000 particles, ucb_c 5) and 20,000 episodes, a fifth of what
+    # the shipped 1 s per step gives, the search has brought about as many states through
+    # "check rock i, good" as the update propagates. They passed that observation once;
+    # weighting them by its likelihood again made the posterior 0.982 where 0.949 is right.
+    # Held against the exact posterior of the belief the update started from, over 8 seeds.
+    from pyoppt.model import Model
+    from pyoppt.solvers.abt import ABT
+
+    model = Model(p.ctx, p.tr, p.ob, p.rw, p.te, p.ib, p.h)
+    errors, used = [], []
+    for seed in range(8):
+        solver = ABT(ABT.Options(episodes=20000, ucb_c=5.0, min_particles=1000), model)
+        solver.reset(np.random.default_rng(seed))
+        before = solver.belief()
+        x, y = int(before[0, 0]), int(before[0, 1])
+        i = seed % p.t.k
+        acc = p.ob._acc[i][y][x]
+        prior = np.mean((before[:, 2] >> i) & 1)
+        exact = prior * acc / (prior * acc + (1 - prior) * (1 - acc))
+        solver.plan(90)
+        stats = solver.update(CHECK0 + i, rs.OBS_GOOD)
+        used.append(stats["belief_search_states"])
+        errors.append(np.mean((solver.belief()[:, 2] >> i) & 1) - exact)
+    assert np.mean(used) > 500  # the search's own states took part
+    assert abs(np.mean(errors)) < 0.01

@@ -1,8 +1,22 @@
 """The belief update after an executed step: a particle filter with resampling.
 
-Candidates are the previous root's particles propagated through the action (batched), plus the
-states the search already brought to the chosen child. Each is weighted by the observation
-likelihood p(o | s', a) and ``min_particles`` are resampled in proportion.
+The new belief must be the Bayes posterior b'(s') ∝ p(o | s', a) Σ_s T(s' | s, a) b(s). Two
+kinds of candidates estimate it:
+
+- the previous root's particles propagated through the action (batched), each weighted by the
+  observation likelihood p(o | s', a): importance sampling with the transition as proposal;
+- the states the search already brought to the chosen child, when the caller passes them. Each
+  was propagated from a uniformly drawn root particle, and kept because its simulated
+  observation fell in the child. Under an exact grouping that test *is* the observation, so
+  these states are already samples of the posterior and carry equal weight. Weighting them by
+  p(o | s') again, as pyoppt did before, counted the observation twice (Tiger: 0.97 after one
+  listen instead of 0.85). Under a grouping by distance, or one that ignores some dimensions,
+  the child holds states whose observation was merely close to ``o``, samples of
+  π(s') P(õ in the child | s'), which no weight available here corrects; the solver then
+  passes none (:meth:`.grouping.Grouping.posterior_samples`).
+
+The two estimates are normalised separately and mixed in proportion to their effective sample
+sizes (Kish's), which keeps the mixture independent of the scale a plugin gives its likelihood.
 
 Depletion. Uniform or exact sensors give zero weight to most candidates, and sometimes to all.
 While fewer than ``replenish_target * min_particles`` candidates have weight, more batches are propagated from the
@@ -61,30 +75,46 @@ def _systematic(weights: np.ndarray, n: int, rng: np.random.Generator) -> np.nda
     return np.minimum(np.searchsorted(cum, positions), len(weights) - 1)
 
 
+def _ess(w: np.ndarray) -> float:
+    """Kish's effective sample size of importance weights ``w``."""
+    total = float(w.sum())
+    return total * total / float(np.dot(w, w)) if total > 0 else 0.0
+
+
 def particle_filter(model: Model, previous: list[tuple], action: int, observation: tuple,
-                    tree_particles: list[tuple], n: int, max_rounds: int,
+                    posterior_samples: list[tuple], n: int, max_rounds: int,
                     rng: np.random.Generator, target: float = 1.0,
                     rejuvenation: float = 0.0) -> BeliefUpdate:
+    """Resample ``n`` particles of the posterior after ``action`` and ``observation``.
+
+    ``posterior_samples`` are states already distributed as the posterior (the search's states
+    at an exactly grouped child), or empty; the rest come from propagating ``previous``.
+    """
     space = model.state_space
     prev = space.to_batch(previous)
-    pool: list[np.ndarray] = []
-    weights: list[np.ndarray] = []
     # The search brings one state to a node many times over, and deterministic actions copy
     # particles: with continuous states, copies count once when judging whether the posterior
     # is rich enough. (Discrete states repeat legitimately.)
     distinct = space.dtype.kind == "f"
 
-    def count(pool, weights) -> int:
+    def count(pool: list[np.ndarray], weights: list[np.ndarray]) -> int:
         if not pool:
             return 0
         agree = np.concatenate([p[w > 0] for p, w in zip(pool, weights)])
         return len(np.unique(agree, axis=0)) if distinct and len(agree) else len(agree)
 
-    if tree_particles:
-        tp = space.to_batch(tree_particles)
-        pool.append(tp)
-        weights.append(_weights(model, observation, tp, np.full(len(tp), action), rng))
-    consistent = count(pool, weights)
+    # The search's states: equal weight, less any the likelihood rules out (a plugin whose
+    # sampler and likelihood disagree; none should be).
+    if posterior_samples:
+        tp = space.to_batch(posterior_samples)
+        agrees = _weights(model, observation, tp, np.full(len(tp), action), rng) > 0
+        tree = [tp[agrees]]
+    else:
+        tree = []
+    tree_w = [np.ones(len(t)) for t in tree]
+    consistent = count(tree, tree_w)
+    pool: list[np.ndarray] = []
+    weights: list[np.ndarray] = []
     rounds = 0
     enough = max(1, int(round(target * n)))
     while rounds < max_rounds and (rounds == 0 or consistent < enough):
@@ -95,11 +125,24 @@ def particle_filter(model: Model, previous: list[tuple], action: int, observatio
         w = _weights(model, observation, nxt, acts, rng)
         pool.append(nxt)
         weights.append(w)
-        consistent = count(pool, weights) if distinct else consistent + int(np.count_nonzero(w))
+        consistent = (count(tree + pool, tree_w + weights) if distinct
+                      else consistent + int(np.count_nonzero(w)))
         rounds += 1
-    states = np.concatenate(pool)
-    w = np.concatenate(weights)
-    stats = {"belief_rounds": rounds, "belief_consistent": consistent}
+    # Each estimate normalised, then mixed by effective sample size.
+    w_prop = np.concatenate(weights)
+    n_tree = len(tree[0]) if tree else 0
+    ess = _ess(w_prop)
+    parts_s, parts_w = [], []
+    if n_tree:
+        parts_s.append(tree[0])
+        parts_w.append(np.full(n_tree, 1.0 / (n_tree + ess)))
+    parts_s.append(np.concatenate(pool))
+    parts_w.append(w_prop * (ess / (n_tree + ess) / w_prop.sum()) if ess > 0
+                   else np.zeros(len(w_prop)))
+    states = np.concatenate(parts_s)
+    w = np.concatenate(parts_w)
+    stats = {"belief_rounds": rounds, "belief_consistent": consistent,
+             "belief_search_states": n_tree}
     if consistent < enough:
         # Too few candidates agree (bounded sensor noise): let the observation plugin build
         # consistent states, so the new belief is not a few particles copied many times.
@@ -110,9 +153,10 @@ def particle_filter(model: Model, previous: list[tuple], action: int, observatio
             made = np.asarray(made, dtype=states.dtype)
             wm = _weights(model, observation, made, np.full(len(made), action), rng)
             if np.count_nonzero(wm):
-                if consistent:
-                    # keep the posterior's own particles in proportion to how many there are
-                    wm = wm * (w[w > 0].mean() * max(n - consistent, 0) / max(wm.sum(), 1e-300))
+                # the posterior's own particles keep the share of n that they fill
+                share = min(consistent, n) / n
+                wm = wm * ((1.0 - share) / wm.sum())
+                w = w * share
                 states, w = np.concatenate([states, made]), np.concatenate([w, wm])
                 stats["belief_event"] = ("rebuilt_from_observation" if consistent == 0
                                          else "replenished_from_observation")

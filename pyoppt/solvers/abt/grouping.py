@@ -30,6 +30,10 @@ class Grouping:
     key: Callable[[tuple], Any]
     find_child: Callable[[dict, tuple], Any]
     add_child: Callable[[dict, tuple, Any], None]
+    #: Whether a child stands for exactly one observation (every dimension grouped and
+    #: discrete). Only then are the states the search brought to it samples of the posterior
+    #: belief after that observation, which the belief update may use as they are.
+    posterior_samples: bool = False
 
 
 def make_grouping(space: Space, threshold: float) -> Grouping:
@@ -39,7 +43,9 @@ def make_grouping(space: Space, threshold: float) -> Grouping:
             key = lambda o: o  # noqa: E731 - the observation is its own key: no work per step
         else:
             key = _tuple_getter(exact)
-        return Grouping(False, key, lambda c, o: c.get(key(o)), lambda c, o, n: c.__setitem__(key(o), n))
+        return Grouping(False, key, lambda c, o: c.get(key(o)),
+                        lambda c, o, n: c.__setitem__(key(o), n),
+                        posterior_samples=exact == tuple(range(space.size)))
 
     flags_of = _tuple_getter(exact)
     vec_of = _tuple_getter(dist)

@@ -313,7 +313,7 @@ class ABT(Solver):
             child = self.grouping.find_child(entry[CHILDREN], observation)
         result: BeliefUpdate = particle_filter(
             self.model, root.particles, action, observation,
-            child.particles if child is not None else [],
+            child.particles if child is not None and self.grouping.posterior_samples else [],
             self.options.min_particles, self.options.replenish_rounds, self.rng,
             self.options.replenish_target, self.options.rejuvenation)
         reused = child is not None and self.options.reuse_tree
