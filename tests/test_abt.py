@@ -267,3 +267,15 @@ def test_max_backup_values_a_belief_by_its_best_action():
     m = solver(build_tiger(accuracy=1.0), episodes=5000)
     m.plan(30)
     assert m.root.entry(LISTEN)[Q] < 8.0
+
+
+def test_planning_leaves_nothing_for_the_collector_to_scan_after_its_timer(tiger):
+    # The search runs with the collector off; re-enabled as it was, the collector's next pass
+    # scanned everything the search made, outside planning_cpu_s (0.1-0.16 s per 1 s step).
+    import gc
+
+    s = solver(tiger)
+    s.plan(30)
+    assert gc.isenabled()
+    assert gc.get_count()[0] < 100  # no pending young generation from the search
+    assert not any(o is s.root for o in gc.get_objects())  # the tree is frozen out

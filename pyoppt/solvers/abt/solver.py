@@ -142,6 +142,11 @@ class ABT(Solver):
             else:
                 n = self._search(None, depth_limit, horizon_cut, cpu0 + opts.planning_time)
         finally:
+            # Re-enabled as it was, the collector would next scan every object the search
+            # made, 0.1-0.16 s after a 1 s RockSample step and outside this timer. Frozen, they
+            # are left out of collections; reference counting still frees them (the tree has
+            # no cycles), and freezing is constant time.
+            gc.freeze()
             if gc_was:
                 gc.enable()
         cpu = time.process_time() - cpu0
