@@ -1,6 +1,6 @@
 """pyoppt: online POMDP planning for robotics, in the manner of OPPT and its ABT solver."""
 
-from .hookspecs import hookimpl
+from pyoppt.contracts.hookspecs import hookimpl
 
 __version__ = "0.1.0"
 __all__ = ["hookimpl", "__version__"]

@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 from typing import Sequence
 
-from .errors import PluginError, ProblemFileError, did_you_mean
+from pyoppt.contracts.errors import PluginError, ProblemFileError, did_you_mean
 
 
 class _Parser(argparse.ArgumentParser):
@@ -61,13 +61,13 @@ def _console(stderr: bool = False):
 
 
 def _load(args) -> object:
-    from .config import load_problem
+    from pyoppt.problem.config import load_problem
 
     return load_problem(args.file, list(args.set or []), registry=_manager().registry)
 
 
 def _manager():
-    from .plugins import default_manager
+    from pyoppt.contracts.registry import default_manager
 
     return default_manager()
 
@@ -80,7 +80,7 @@ def _default_out(name: str) -> Path:
 def cmd_run(args) -> int:
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from .runner import RunError, run
+    from pyoppt.running.runner import RunError, run
 
     loaded = _load(args)
     out = Path(args.out) if args.out else _default_out(loaded.problem.name)
@@ -195,8 +195,8 @@ def cmd_sweep(args) -> int:
     from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn,
                                TimeElapsedColumn, TimeRemainingColumn)
 
-    from .sweep import SweepInterrupted, sweep
-    from .sweep_backends import BackendUnavailable, make_backend
+    from pyoppt.lab.sweep import SweepInterrupted, sweep
+    from pyoppt.lab.backends import BackendUnavailable, make_backend
 
     if args.experiment and (args.file or args.grid or args.seeds is not None
                             or args.seed is not None):
@@ -231,7 +231,7 @@ def cmd_sweep(args) -> int:
                 plain.update(c)
         try:
             if args.experiment:
-                from .experiments import run_experiment
+                from pyoppt.lab.experiments import run_experiment
 
                 counts = run_experiment(args.experiment, args.out, backend=backend,
                                         sets=args.set or [], on_progress=on_progress)
@@ -265,7 +265,7 @@ def cmd_sweep(args) -> int:
 
 # plot -----------------------------------------------------------------------------------------
 def cmd_plot(args) -> int:
-    from .plots import SweepFolderError, plot_sweep
+    from pyoppt.lab.plots import SweepFolderError, plot_sweep
 
     try:
         report = plot_sweep(args.sweep_dir, args.out, hook=_manager().hook)
@@ -284,7 +284,7 @@ def cmd_plot(args) -> int:
 def cmd_check(args) -> int:
     from rich.table import Table
 
-    from .build import build
+    from pyoppt.problem.build import build
 
     loaded = _load(args)
     built = build(loaded)
@@ -301,7 +301,7 @@ def cmd_check(args) -> int:
     console.print(f"state: {sp.state_space.size} dims ({', '.join(sp.state_space.names)}); "
                   f"actions: {sp.action_space.n}; observation: {sp.observation_space.size} dims")
     if args.deep:
-        from .checker import check_model
+        from pyoppt.running.checker import check_model
 
         report = check_model(built.planning, seed=0)
         console.print(report.render())
@@ -354,13 +354,13 @@ def cmd_plugins(args) -> int:
 
 
 def _cli_problem(message: str):
-    from .errors import Problem
+    from pyoppt.contracts.errors import Problem
 
     return Problem("command line", "", message)
 
 
 def cmd_schema(args) -> int:
-    from .config import problem_schema
+    from pyoppt.problem.config import problem_schema
 
     print(json.dumps(problem_schema(), indent=2))
     return 0
@@ -379,7 +379,7 @@ def _size(text: str) -> tuple[int, int]:
 def cmd_playback(args) -> int:
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from .playback import PlaybackError, open_playback
+    from pyoppt.lab.playback import PlaybackError, open_playback
 
     try:
         pb = open_playback(args.run_dir, args.episode, size=args.size, top=args.top,

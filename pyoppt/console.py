@@ -8,7 +8,7 @@ import sys
 
 def main() -> int:
     try:
-        from .cli import main as cli_main
+        from pyoppt.cli import main as cli_main
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

@@ -5,11 +5,11 @@ from __future__ import annotations
 import pytest
 from pydantic import Field
 
-from pyoppt.components import (
+from pyoppt.contracts.components import (
     Heuristic, InitialBelief, NoOptions, Observation, Options, Reward, Solver, Terminal,
     Transition,
 )
-from pyoppt.plugins import Registry
+from pyoppt.contracts.registry import Registry
 
 
 class GridTransition(Transition):

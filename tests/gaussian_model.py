@@ -13,10 +13,10 @@ import random
 import numpy as np
 from pydantic import Field
 
-from pyoppt.components import (InitialBelief, ModelContext, Observation, Options, Reward,
+from pyoppt.contracts.components import (InitialBelief, ModelContext, Observation, Options, Reward,
                                Terminal, Transition)
-from pyoppt.model import Model
-from pyoppt.spaces import ActionSpace, Dimension, Space
+from pyoppt.contracts.model import Model
+from pyoppt.contracts.spaces import ActionSpace, Dimension, Space
 
 
 class Rest(Transition):

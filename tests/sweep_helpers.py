@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from pyoppt.recording import read_jsonl
+from pyoppt.running.recording import read_jsonl
 
 
 def busy_worker(runs: Path) -> dict | None:

@@ -238,8 +238,8 @@ def test_tree_size_statistic_matches_a_count_of_the_tree(tiger):
 
 
 def test_nodes_offer_only_the_legal_actions_when_asked():
-    from pyoppt.build import build_model
-    from pyoppt.config import load_problem
+    from pyoppt.problem.build import build_model
+    from pyoppt.problem.config import load_problem
     from pathlib import Path
 
     rs = Path(__file__).resolve().parents[1] / "problems" / "rocksample_7_8.toml"

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pyoppt.checker import check_model
-from pyoppt.model import Model
+from pyoppt.running.checker import check_model
+from pyoppt.contracts.model import Model
 
 from tiger_model import build_tiger
 

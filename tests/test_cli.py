@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from pyoppt.cli import main
-from pyoppt.recording import read_jsonl
+from pyoppt.running.recording import read_jsonl
 
 ROOT = Path(__file__).resolve().parents[1]
 RS = str(ROOT / "problems" / "rocksample_7_8.toml")
@@ -79,9 +79,9 @@ def test_each_step_records_the_mean_of_the_belief_it_was_planned_from(tmp_path):
     assert len({tuple(m) for m in means}) > 1
     # step 0's is the initial belief's, drawn as the run draws it: the mean is read before the
     # step's update, not after
-    from pyoppt.build import build
-    from pyoppt.config import load_problem
-    from pyoppt.runner import episode_streams
+    from pyoppt.problem.build import build
+    from pyoppt.problem.config import load_problem
+    from pyoppt.running.runner import episode_streams
 
     loaded = load_problem(RS, ["solver.options.episodes=200"])
     solver = build(loaded).solver

@@ -8,10 +8,10 @@ from pathlib import Path
 import pytest
 
 from conftest import GridBelief, GridObservation, GridTransition, NoisyObservation, TagDistance
-from pyoppt.config import (
+from pyoppt.problem.config import (
     LoadedProblem, component_options_schema, key_lines, load_problem, problem_schema,
 )
-from pyoppt.errors import ProblemFileError
+from pyoppt.contracts.errors import ProblemFileError
 
 BAD = Path(__file__).parent / "bad_problems"
 EXPECTED = tomllib.loads((BAD / "expected.toml").read_text())

@@ -11,8 +11,8 @@ import pytest
 
 from pyoppt import hookimpl
 from pyoppt.cli import main
-from pyoppt.plugins import default_manager
-from pyoppt.recording import read_jsonl
+from pyoppt.contracts.registry import default_manager
+from pyoppt.running.recording import read_jsonl
 from pyoppt_classic.rocksample import RockSampleReward
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -13,10 +13,10 @@ from PIL import Image
 
 from pyoppt import hookimpl
 from pyoppt.cli import main
-from pyoppt.playback import (GenericView, PlaybackError, PlaybackView, frame_text, open_playback,
+from pyoppt.lab.playback import (GenericView, PlaybackError, PlaybackView, frame_text, open_playback,
                              top_actions)
-from pyoppt.plugins import PluginManager, default_manager
-from pyoppt.recording import read_jsonl
+from pyoppt.contracts.registry import PluginManager, default_manager
+from pyoppt.running.recording import read_jsonl
 
 ROOT = Path(__file__).resolve().parents[1]
 TAG = str(ROOT / "problems" / "tag.toml")

@@ -13,10 +13,10 @@ import tomli_w
 
 from pyoppt import hookimpl
 from pyoppt.cli import main
-from pyoppt.plots import (PlotReport, SweepFolderError, SweepResults, mean_interval,
+from pyoppt.lab.plots import (PlotReport, SweepFolderError, SweepResults, mean_interval,
                           mean_summary, parse_value, plot_sweep, rate_summary, summary_tables,
                           t_quantile, wilson_interval)
-from pyoppt.plugins import PluginManager
+from pyoppt.contracts.registry import PluginManager
 
 PNG = b"\x89PNG\r\n\x1a\n"
 

@@ -7,8 +7,8 @@ import types
 import pytest
 
 from pyoppt import hookimpl
-from pyoppt.components import Reward, Transition
-from pyoppt.plugins import PluginManager
+from pyoppt.contracts.components import Reward, Transition
+from pyoppt.contracts.registry import PluginManager
 
 
 def module(name: str, **hooks) -> types.ModuleType:

@@ -13,9 +13,9 @@ from pathlib import Path
 
 import pytest
 
-from pyoppt.errors import ProblemFileError
-from pyoppt.recording import read_jsonl
-from pyoppt.sweep import combinations, parse_grid, split_values, sweep
+from pyoppt.contracts.errors import ProblemFileError
+from pyoppt.running.recording import read_jsonl
+from pyoppt.lab.sweep import combinations, parse_grid, split_values, sweep
 from sweep_helpers import busy_worker, sigint_blocked
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -30,7 +30,7 @@ def rows(path: Path) -> list[dict]:
 
 
 def test_portable_paths_change_only_paths_under_the_folder(tmp_path):
-    from pyoppt.sweep import portable
+    from pyoppt.lab.sweep import portable
 
     root = str(tmp_path.resolve())
     assert portable([f"{root}/p/a.toml", f"extends={root}/b.toml", f'["{root}/c.toml"]'],
@@ -52,8 +52,8 @@ def test_grid_values_split_outside_brackets():
 
 
 def test_sweep_rows_equal_the_runs_they_stand_for(tmp_path):
-    from pyoppt.config import load_problem
-    from pyoppt.runner import run
+    from pyoppt.problem.config import load_problem
+    from pyoppt.running.runner import run
 
     counts = sweep(TAG, ["solver.options.ucb_c=5,10"], seeds=2, out=tmp_path / "s", workers=2,
                    sets=FAST)
@@ -94,7 +94,7 @@ def test_a_bad_grid_value_fails_before_anything_runs(tmp_path):
 
 CRASHY = '''
 from pyoppt import hookimpl
-from pyoppt.components import Options
+from pyoppt.contracts.components import Options
 from pyoppt_classic.tag import TagReward
 from pydantic import Field
 
@@ -239,7 +239,7 @@ def _experiment(tmp_path: Path, parts: str) -> Path:
 
 
 def test_an_experiment_of_two_parts_runs_as_one_sweep(tmp_path):
-    from pyoppt.experiments import run_experiment
+    from pyoppt.lab.experiments import run_experiment
 
     tag_from_exp = os.path.relpath(TAG, tmp_path / "exp")
     exp = _experiment(tmp_path, f'''
@@ -290,7 +290,7 @@ extends = [{json.dumps(tag_from_exp)}]
 def test_a_sweep_resumes_from_another_checkout_of_the_same_tree(tmp_path, monkeypatch):
     # sweep.json keeps paths relative to the folder the sweep started in, so that a sweep run
     # from one checkout (a pinned worktree, say) resumes from another.
-    from pyoppt.experiments import run_experiment
+    from pyoppt.lab.experiments import run_experiment
 
     parts = '[[part]]\nname = "one"\nfile = "../problems/fast_tag.toml"\nseeds = 2\n' \
             '[part.grid]\n"solver.options.ucb_c" = [5]\n'
@@ -331,7 +331,7 @@ def test_a_sweep_resumes_from_another_checkout_of_the_same_tree(tmp_path, monkey
 
 
 def test_an_experiment_grows_by_new_parts_and_keeps_what_it_ran(tmp_path):
-    from pyoppt.experiments import run_experiment
+    from pyoppt.lab.experiments import run_experiment
 
     one = ('[[part]]\nname = "one"\nfile = "../problems/fast_tag.toml"\n'
            '[part.grid]\n"solver.options.ucb_c" = [5]\n')
@@ -452,7 +452,7 @@ def test_local_workers_start_with_ctrl_c_held_back_for_the_parent():
     # A Ctrl-C reaches the whole process group: a worker still starting up (before its
     # initializer ignores SIGINT) would die of it with a traceback. Workers start with SIGINT
     # blocked, and the parent's mask is as it was.
-    from pyoppt.sweep_backends import LocalBackend
+    from pyoppt.lab.backends import LocalBackend
 
     seen: list[bool] = []
     LocalBackend(2).run(sigint_blocked, [(0,), (1,), (2,)], lambda n: None, seen.append)
@@ -465,7 +465,7 @@ def test_a_second_ctrl_c_during_the_stop_does_not_cut_it_short():
     from concurrent.futures import ProcessPoolExecutor
     from multiprocessing import get_context
 
-    from pyoppt.sweep_backends import _stop, _worker_start
+    from pyoppt.lab.backends import _stop, _worker_start
 
     pool = ProcessPoolExecutor(1, mp_context=get_context("spawn"), initializer=_worker_start,
                                initargs=(os.getpid(),))

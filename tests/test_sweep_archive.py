@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from pyoppt.recording import read_jsonl
+from pyoppt.running.recording import read_jsonl
 
 from test_sweep import _experiment, rows
 
@@ -32,7 +32,7 @@ def _tool(name: str):
 @pytest.fixture(scope="module")
 def finished(tmp_path_factory):
     """A finished two-part experiment: (its folder, the experiment file)."""
-    from pyoppt.experiments import run_experiment
+    from pyoppt.lab.experiments import run_experiment
 
     tmp = tmp_path_factory.mktemp("sweep")
     exp = _experiment(tmp, PARTS)
@@ -50,7 +50,7 @@ def test_an_archive_keeps_each_combinations_small_files_and_git_keeps_them(finis
         "episodes.jsonl", "problem.toml", "status.json", "summary.json", "versions.json"]
     assert not (kept / "steps.jsonl").exists()
     # One episode's step records kept for a playback figure: that episode's, all of them.
-    from pyoppt.playback import load_run
+    from pyoppt.lab.playback import load_run
 
     whole = read_jsonl(out / "runs" / "ucb" / "0001" / "steps.jsonl")
     run = load_run(dst / "runs" / "ucb" / "0001")
@@ -85,7 +85,7 @@ def test_cells_of_the_table_are_typed_back_as_the_episode_records_held_them():
 
 
 def test_a_sweep_rebuilt_from_its_table_gives_the_same_table_and_resumes(finished, tmp_path):
-    from pyoppt.experiments import run_experiment
+    from pyoppt.lab.experiments import run_experiment
 
     out, exp = finished
     table = tmp_path / "table_only"

@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 
 from pyoppt.cli import main
-from pyoppt.sweep import SweepInterrupted, sweep
+from pyoppt.lab.sweep import SweepInterrupted, sweep
 from sweep_helpers import busy_worker
 
 ROOT = Path(__file__).resolve().parents[1]

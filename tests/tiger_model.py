@@ -13,8 +13,8 @@ if str(EXAMPLE) not in sys.path:
 
 
 def build_tiger(discount: float = 0.95, accuracy: float = 0.85):
-    from pyoppt.components import ModelContext
-    from pyoppt.model import Model
+    from pyoppt.contracts.components import ModelContext
+    from pyoppt.contracts.model import Model
     from pyoppt_example import tiger as t
 
     ctx = ModelContext(problem="tiger", role="planning", discount=discount, horizon=30)

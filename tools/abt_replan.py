@@ -23,9 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-from pyoppt.build import build
-from pyoppt.config import load_problem
-from pyoppt.recording import read_jsonl
+from pyoppt.problem.build import build
+from pyoppt.problem.config import load_problem
+from pyoppt.running.recording import read_jsonl
 
 
 def recorded_steps(run: Path, at: list[str], actions: set[str]) -> list[dict]:

@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from pyoppt.build import build
-from pyoppt.config import load_problem
-from pyoppt.recording import read_jsonl
+from pyoppt.problem.build import build
+from pyoppt.problem.config import load_problem
+from pyoppt.running.recording import read_jsonl
 
 
 def _ranks(x: np.ndarray) -> np.ndarray:

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import tomli_w
 
-from pyoppt.config import load_problem
+from pyoppt.problem.config import load_problem
 
 #: Checkouts the repository's sweeps ran in; their paths in old ``sweep.json`` files are absolute.
 RUN_CHECKOUTS = ("/work/main", "/work/wt_sweep", "/work/wt")

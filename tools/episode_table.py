@@ -18,7 +18,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from pyoppt.recording import read_jsonl  # noqa: E402
+from pyoppt.running.recording import read_jsonl  # noqa: E402
 
 
 def table(run_dir: Path, episode: int, dims: list[int], top: int) -> str:

@@ -21,9 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from pyoppt.build import build
-from pyoppt.config import load_problem
-from pyoppt.recording import read_jsonl
+from pyoppt.problem.build import build
+from pyoppt.problem.config import load_problem
+from pyoppt.running.recording import read_jsonl
 from pyoppt_movo.scene import CLOSE
 
 SHOWN = ("open", "wall_down", "wall_up", "close")

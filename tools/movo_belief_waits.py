@@ -24,8 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from pyoppt.build import build
-from pyoppt.config import load_problem
+from pyoppt.problem.build import build
+from pyoppt.problem.config import load_problem
 from pyoppt.solvers.abt.belief_update import particle_filter
 from pyoppt_movo.scene import OPEN, OX, OY, QR
 

@@ -21,7 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "plugins" / "pyoppt
 
 from movo_helpers import ee_pose, state  # noqa: E402  (the plugin's test helpers)
 
-from pyoppt.components import ModelContext  # noqa: E402
+from pyoppt.contracts.components import ModelContext  # noqa: E402
 from pyoppt_movo.components import MovoMarkovChain  # noqa: E402
 from pyoppt_movo.scene import N_ARM_ACTIONS  # noqa: E402
 from pyoppt_movo.transition import MovoWall  # noqa: E402

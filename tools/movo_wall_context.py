@@ -28,8 +28,8 @@ import sys
 from collections import defaultdict
 from pathlib import Path
 
-from pyoppt.recording import read_jsonl, write_jsonl_atomic
-from pyoppt.sweep import rewrite_results
+from pyoppt.running.recording import read_jsonl, write_jsonl_atomic
+from pyoppt.lab.sweep import rewrite_results
 from pyoppt_movo.wall_context import FIELDS, wall_context
 
 

@@ -30,8 +30,8 @@ import sys
 from collections import defaultdict
 from pathlib import Path
 
-from pyoppt.recording import summarise, write_json_atomic, write_jsonl_atomic
-from pyoppt.sweep import cell_text, grid_keys, rewrite_results
+from pyoppt.running.recording import summarise, write_json_atomic, write_jsonl_atomic
+from pyoppt.lab.sweep import cell_text, grid_keys, rewrite_results
 
 BASE = ("part", "combination", "seed", "status")
 

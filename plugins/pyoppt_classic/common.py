@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from pyoppt.components import ModelContext
+from pyoppt.contracts.components import ModelContext
 
 
 def frozen(a: np.ndarray) -> np.ndarray:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from pyoppt.hookspecs import hookimpl
+from pyoppt.contracts.hookspecs import hookimpl
 
 from . import rocksample, tag
 

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 from pydantic import Field
 
-from pyoppt.components import (
+from pyoppt.contracts.components import (
     Heuristic,
     InitialBelief,
     ModelContext,
@@ -36,7 +36,7 @@ from pyoppt.components import (
     Terminal,
     Transition,
 )
-from pyoppt.spaces import ActionSpace, Dimension, Space
+from pyoppt.contracts.spaces import ActionSpace, Dimension, Space
 
 from .common import component_option, frozen
 from .maps import tag_map

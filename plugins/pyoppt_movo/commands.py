@@ -13,7 +13,7 @@ import argparse
 import json
 from typing import Any, Callable
 
-from pyoppt.hookspecs import hookimpl
+from pyoppt.contracts.hookspecs import hookimpl
 
 from . import markov_chain as mc
 

@@ -11,8 +11,8 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import Field
 
-from pyoppt.components import Heuristic, InitialBelief, Observation, Options, Reward, Terminal
-from pyoppt.spaces import Dimension, Space
+from pyoppt.contracts.components import Heuristic, InitialBelief, Observation, Options, Reward, Terminal
+from pyoppt.contracts.spaces import Dimension, Space
 
 from . import markov_chain
 from .robot.kinematics import EE, arm

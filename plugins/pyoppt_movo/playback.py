@@ -16,7 +16,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from pyoppt.hookspecs import hookimpl
+from pyoppt.contracts.hookspecs import hookimpl
 
 from .robot.kinematics import ACTUATED_JOINT_NAMES, EE, approach, arm
 from .scene import GRASP, OX, OY, OZ, OROLL, QL, QR, WALL, SceneOptions
@@ -31,7 +31,7 @@ LEFT_JOINTS = tuple("left_" + j for j in ACTUATED_JOINT_NAMES)
 
 
 class MovoView:
-    """The MOVO playback view (:class:`pyoppt.playback.PlaybackView`).
+    """The MOVO playback view (:class:`pyoppt.lab.playback.PlaybackView`).
 
     ``scene`` sets the URDF's right- and left-arm joints and the object's pose from the state
     (so the wall is up or down as the state says). ``draw_belief`` draws the top view: the

@@ -43,8 +43,8 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Callable
 
-from pyoppt.hookspecs import hookimpl
-from pyoppt.plots import SweepResults, error_bars, mean_summary, new_figure, rate_summary
+from pyoppt.contracts.hookspecs import hookimpl
+from pyoppt.lab.plots import SweepResults, error_bars, mean_summary, new_figure, rate_summary
 
 from . import markov_chain as mc
 

@@ -1,7 +1,7 @@
 """The MOVO plugin's entry point: its six components, the distance heuristic for ablations, and
 its ``pyoppt movo`` subcommands."""
 
-from pyoppt.hookspecs import hookimpl
+from pyoppt.contracts.hookspecs import hookimpl
 
 from .commands import pyoppt_register_commands  # noqa: F401 - a hook implementation
 from .playback import pyoppt_playback_view  # noqa: F401 - a hook implementation

@@ -14,8 +14,8 @@ from __future__ import annotations
 
 from pydantic import Field
 
-from pyoppt.components import Options
-from pyoppt.spaces import ActionSpace, Dimension, Space
+from pyoppt.contracts.components import Options
+from pyoppt.contracts.spaces import ActionSpace, Dimension, Space
 
 from .robot import geometry
 from .robot.kinematics import EE, arm

@@ -21,7 +21,7 @@ from typing import NamedTuple
 import numpy as np
 from pydantic import Field
 
-from pyoppt.components import Transition
+from pyoppt.contracts.components import Transition
 
 from . import collision as col
 from .robot.kinematics import EE, arm

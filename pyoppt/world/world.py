@@ -21,7 +21,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .spec import BodySpec, WorldSpec
+from pyoppt.world.spec import BodySpec, WorldSpec
 
 _SHARED: dict[str, "World"] = {}
 
@@ -131,7 +131,7 @@ class World:
         try:
             return self.bodies[name]
         except KeyError:
-            from ..errors import did_you_mean
+            from pyoppt.contracts.errors import did_you_mean
 
             raise KeyError(f"no body {name!r} in the world{did_you_mean(name, self.bodies)}; "
                            f"bodies: {', '.join(self.bodies)}") from None
@@ -139,7 +139,7 @@ class World:
     def link(self, body: str, link: str) -> int:
         links = self._links[self._name(body)]
         if link not in links:
-            from ..errors import did_you_mean
+            from pyoppt.contracts.errors import did_you_mean
 
             raise KeyError(f"no link {link!r} in body {body!r}{did_you_mean(link, links)}")
         return links[link]
@@ -147,7 +147,7 @@ class World:
     def joint(self, body: str, joint: str) -> int:
         joints = self._joints[self._name(body)]
         if joint not in joints:
-            from ..errors import did_you_mean
+            from pyoppt.contracts.errors import did_you_mean
 
             raise KeyError(f"no joint {joint!r} in body {body!r}{did_you_mean(joint, joints)}")
         return joints[joint]

@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def plan_steps(loaded, steps: int, wrap: bool):
-    from pyoppt.build import build
+    from pyoppt.problem.build import build
 
     built = build(loaded)
     model, solver = built.planning, built.solver
@@ -42,7 +42,7 @@ def plan_steps(loaded, steps: int, wrap: bool):
             return h(s)
         model.step, model.heuristic_value = rec_step, rec_h
     world = built.execution
-    from pyoppt.runner import episode_streams
+    from pyoppt.running.runner import episode_streams
 
     start, plan_rng, world_rand = episode_streams(1, 0)
     state = world.state_space.to_single(world.initial_states(1, start)[0])
@@ -75,7 +75,7 @@ def replay(model, calls_step, calls_h) -> float:
 
 
 def main() -> int:
-    from pyoppt.config import load_problem
+    from pyoppt.problem.config import load_problem
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--problems", default="rocksample_7_8,tag")
@@ -89,7 +89,7 @@ def main() -> int:
         cpu, n, _, _, _ = plan_steps(loaded, args.steps, wrap=False)
         _, n2, calls_step, calls_h, model = plan_steps(loaded, args.steps, wrap=True)
         # The wrapped run records its inputs; the timed replay uses the unwrapped functions.
-        from pyoppt.build import build
+        from pyoppt.problem.build import build
 
         model = build(loaded).planning
         model_cpu = replay(model, calls_step, calls_h)

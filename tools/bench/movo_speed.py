@@ -33,8 +33,8 @@ def per_call(fn, reps: int) -> float:
 
 
 def main() -> int:
-    from pyoppt.build import build_model
-    from pyoppt.config import load_problem
+    from pyoppt.problem.build import build_model
+    from pyoppt.problem.config import load_problem
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=2000, help="single-state calls per timing")

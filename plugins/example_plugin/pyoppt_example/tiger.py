@@ -11,9 +11,9 @@ import random
 import numpy as np
 from pydantic import Field
 
-from pyoppt.components import (Heuristic, InitialBelief, Observation, Options, Reward, Terminal,
+from pyoppt.contracts.components import (Heuristic, InitialBelief, Observation, Options, Reward, Terminal,
                                Transition)
-from pyoppt.spaces import ActionSpace, Dimension, Space
+from pyoppt.contracts.spaces import ActionSpace, Dimension, Space
 
 LISTEN, OPEN_LEFT, OPEN_RIGHT = 0, 1, 2
 

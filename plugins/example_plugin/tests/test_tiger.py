@@ -12,10 +12,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pyoppt_example.beliefs import bayes, heard_side_beliefs
-from pyoppt_example.exact import optimal_value
-
 PACKAGE = Path(__file__).resolve().parents[1]
+if str(PACKAGE) not in sys.path:  # the package's source, whether it is installed or not
+    sys.path.insert(0, str(PACKAGE))
+
+from pyoppt_example.beliefs import bayes, heard_side_beliefs  # noqa: E402
+from pyoppt_example.exact import optimal_value  # noqa: E402
 
 
 def _brute_force(steps: int, discount: float = 0.95, accuracy: float = 0.85,

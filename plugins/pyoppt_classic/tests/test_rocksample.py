@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from pyoppt.components import ModelContext
+from pyoppt.contracts.components import ModelContext
 from pyoppt_classic import rocksample as rs
 
 GAMMA = 0.95
@@ -260,7 +260,7 @@ def test_plugin_registers_every_component() -> None:
 
 
 def test_legal_actions_exclude_edges_and_empty_samples():
-    from pyoppt.components import ModelContext
+    from pyoppt.contracts.components import ModelContext
     from pyoppt_classic.rocksample import RockSampleTransition
 
     ctx = ModelContext(problem="t", role="planning", discount=0.95, horizon=90)
@@ -281,7 +281,7 @@ def test_belief_after_a_check_is_the_bayes_posterior(p: Parts) -> None:
     # "check rock i, good" as the update propagates. They passed that observation once;
     # weighting them by its likelihood again made the posterior 0.982 where 0.949 is right.
     # Held against the exact posterior of the belief the update started from, over 8 seeds.
-    from pyoppt.model import Model
+    from pyoppt.contracts.model import Model
     from pyoppt.solvers.abt import ABT
 
     model = Model(p.ctx, p.tr, p.ob, p.rw, p.te, p.ib, p.h)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from pyoppt.components import ModelContext
+from pyoppt.contracts.components import ModelContext
 from pyoppt_classic import tag as tg
 
 GAMMA = 0.95

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from pyoppt.components import ModelContext
+from pyoppt.contracts.components import ModelContext
 from pyoppt_movo.components import (MovoDistance, MovoInitialBelief, MovoMarkovChain, MovoReward,
                                     MovoSensors, MovoTerminal)
 from pyoppt_movo.robot.kinematics import EE, arm

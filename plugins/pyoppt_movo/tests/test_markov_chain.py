@@ -227,7 +227,7 @@ def test_value_lookup_matches_tables():
 @pytest.fixture
 def movo_commands():
     """Make sure ``pyoppt movo`` exists once in the default manager; undo only what we did."""
-    from pyoppt.plugins import default_manager
+    from pyoppt.contracts.registry import default_manager
 
     pm = default_manager().pm
     have = any(impl.function is commands.pyoppt_register_commands

@@ -140,7 +140,7 @@ def test_the_wall_blocks_the_object(c):
 
 
 def test_the_wall_clamps_the_belief_particles():
-    from pyoppt.model import Model
+    from pyoppt.contracts.model import Model
     from pyoppt.solvers.abt import ABT
 
     parts = components()
@@ -368,7 +368,7 @@ def test_failed_attempt_cost_charges_every_failed_attempt_of_the_chain():
 
 
 def test_rejuvenation_keeps_a_resting_objects_belief_spread():
-    from pyoppt.model import Model
+    from pyoppt.contracts.model import Model
     from pyoppt.solvers.abt.belief_update import particle_filter
 
     parts = components()
@@ -454,7 +454,7 @@ def test_distance_heuristic_decays_with_distance(c):
 
 
 def test_a_sparse_posterior_is_topped_up_from_the_observation():
-    from pyoppt.model import Model
+    from pyoppt.contracts.model import Model
     from pyoppt.solvers.abt import ABT
 
     parts = components()
@@ -563,7 +563,7 @@ def test_waiting_sharpens_the_object_belief_unless_the_margins_put_a_floor_under
     """Fifteen OPEN waits with the tube at rest. Under uniform noise the posterior is the
     intersection of the boxes seen, well inside +-1 cm by then; each redraw's margin widens the
     belief again, and the wide margins of before held it near +-2.4 cm (2 sqrt(a m))."""
-    from pyoppt.model import Model
+    from pyoppt.contracts.model import Model
     from pyoppt.solvers.abt.belief_update import particle_filter
     from pyoppt_movo.components import MovoSensors
 
@@ -590,7 +590,7 @@ def _wait_and_filter(sensors, n_waits: int, seed: int):
     of the particles would stay consistent for ever and hide a collapse). Yields, per wait, the
     belief, the truth and the exact posterior box of the joints: the resting arm's encoder boxes
     intersected with the initial belief's extent."""
-    from pyoppt.model import Model
+    from pyoppt.contracts.model import Model
     from pyoppt.solvers.abt.belief_update import particle_filter
 
     parts = components()

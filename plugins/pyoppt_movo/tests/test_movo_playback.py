@@ -10,9 +10,9 @@ import pytest
 from PIL import Image
 
 from pyoppt.cli import main
-from pyoppt.config import load_problem
-from pyoppt.playback import PlaybackView, open_playback
-from pyoppt.recording import read_jsonl
+from pyoppt.problem.config import load_problem
+from pyoppt.lab.playback import PlaybackView, open_playback
+from pyoppt.running.recording import read_jsonl
 from pyoppt_movo.playback import WALL_Y, MovoView, pyoppt_playback_view
 from pyoppt_movo.robot.kinematics import EE, arm
 from pyoppt_movo.scene import HOME, OX, OY, QL, QR, WALL, WALL_CONFIG

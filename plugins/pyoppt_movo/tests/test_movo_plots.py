@@ -12,8 +12,8 @@ from pathlib import Path
 import pytest
 import tomli_w
 
-from pyoppt.plots import SweepResults, plot_sweep, wilson_interval
-from pyoppt.plugins import PluginManager
+from pyoppt.lab.plots import SweepResults, plot_sweep, wilson_interval
+from pyoppt.contracts.registry import PluginManager
 from pyoppt_movo import plots as mp
 
 PNG = b"\x89PNG\r\n\x1a\n"

@@ -11,8 +11,8 @@ import pytest
 
 from movo_helpers import components, state
 from pyoppt.cli import main
-from pyoppt.config import load_problem
-from pyoppt.recording import read_jsonl
+from pyoppt.problem.config import load_problem
+from pyoppt.running.recording import read_jsonl
 from pyoppt_movo.scene import CLOSE, OPEN, WALL_DOWN
 from pyoppt_movo.wall_context import FIELDS
 
@@ -79,7 +79,7 @@ def test_object_xy_moves_the_prior_and_the_true_start(tmp_path):
 
 
 def test_the_world_holds_robot_table_and_object():
-    from pyoppt.build import make_world
+    from pyoppt.problem.build import make_world
     from pyoppt_movo.robot.kinematics import ACTUATED_JOINT_NAMES, EE, arm
     from pyoppt_movo.scene import RIGHT_START, WALL_CONFIG
 
@@ -110,7 +110,7 @@ def test_heuristic_table_command_prints_the_chain(capsys):
 def test_the_wall_study_covers_every_cell_as_the_issue_asks():
     # Issue 4: every start cell, both objects, at least 10 episodes; the three key cells at
     # least 30 per object; the two ablations at the key cells with the tube, 30 each.
-    from pyoppt.experiments import load_experiment
+    from pyoppt.lab.experiments import load_experiment
     from pyoppt_movo import markov_chain as mc
 
     study = load_experiment(ROOT / "problems" / "experiments" / "wall_behaviour.toml")

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from pyoppt.recording import read_jsonl
+from pyoppt.running.recording import read_jsonl
 from pyoppt_movo.scene import CLOSE, OX, OY, WALL, WALL_DOWN
 
 ROOT = Path(__file__).resolve().parents[3]

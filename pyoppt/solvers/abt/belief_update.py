@@ -45,7 +45,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ...model import Model, finite_or_raise
+from pyoppt.contracts.model import Model, finite_or_raise
 
 log = logging.getLogger("pyoppt.belief")
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from operator import itemgetter
 from typing import Any, Callable
 
-from ...spaces import Space
+from pyoppt.contracts.spaces import Space
 
 
 def _tuple_getter(idx: tuple[int, ...]) -> Callable[[tuple], tuple]:

@@ -1,7 +1,7 @@
 """Registers ABT, pyoppt's default solver, through the same hook as any third-party plugin."""
 
-from ...hookspecs import hookimpl
-from .solver import ABT
+from pyoppt.contracts.hookspecs import hookimpl
+from pyoppt.solvers.abt.solver import ABT
 
 
 @hookimpl

@@ -20,11 +20,11 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import Field
 
-from ...components import Options, Solver, overrides
-from ...model import Model
-from .belief_update import BeliefUpdate, particle_filter
-from .grouping import make_grouping
-from .tree import ACTION, CHILDREN, N, Node, Q, TreeView, count_nodes
+from pyoppt.contracts.components import Options, Solver, overrides
+from pyoppt.contracts.model import Model
+from pyoppt.solvers.abt.belief_update import BeliefUpdate, particle_filter
+from pyoppt.solvers.abt.grouping import make_grouping
+from pyoppt.solvers.abt.tree import ACTION, CHILDREN, N, Node, Q, TreeView, count_nodes
 
 
 class ABTOptions(Options):
@@ -287,7 +287,7 @@ class ABT(Solver):
         if mode == "heuristic":
             h = self.model.heuristic_value
             name = self.model.heuristic.name
-            from ...errors import PluginError
+            from pyoppt.contracts.errors import PluginError
 
             def heuristic(s, depth):
                 v = h(s)

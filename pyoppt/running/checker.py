@@ -3,7 +3,7 @@
 Plugin authors call it on a model built from their components, like Gymnasium's environment
 checker::
 
-    from pyoppt.checker import check_problem
+    from pyoppt.running.checker import check_problem
     report = check_problem("problems/my_problem.toml")
     assert report.ok, report.render()
 
@@ -19,8 +19,8 @@ from typing import Callable
 
 import numpy as np
 
-from .components import overrides
-from .model import Model
+from pyoppt.contracts.components import overrides
+from pyoppt.contracts.model import Model
 
 
 @dataclass
@@ -222,7 +222,7 @@ def check_model(model: Model, n: int = 256, seed: int = 0) -> CheckReport:
 
 
 def _batch(info):
-    from .model import _batch_info
+    from pyoppt.contracts.model import _batch_info
 
     return _batch_info([info])
 
@@ -230,7 +230,7 @@ def _batch(info):
 def check_problem(path: str | Path, overrides: list[str] = (), n: int = 256,
                   seed: int = 0) -> CheckReport:
     """Load a problem file, build its planning model and check it."""
-    from .build import build_model
-    from .config import load_problem
+    from pyoppt.problem.build import build_model
+    from pyoppt.problem.config import load_problem
 
     return check_model(build_model(load_problem(path, list(overrides)), "planning"), n, seed)

@@ -15,7 +15,7 @@ methods: states are ``numpy`` arrays ``(B, d)``, actions ``(B,)`` int arrays, ba
 with a ``numpy.random.Generator``. The tree search works on one state at a time, where a numpy
 call costs about 70 times a plain-Python step, so a component may also offer a *single-state*
 method taking tuples and a ``random.Random``. Whichever shape a component lacks, the core adapts
-(:mod:`pyoppt.model`), and :func:`pyoppt.checker.check_component` verifies that both agree.
+(:mod:`pyoppt.contracts.model`), and :func:`pyoppt.running.checker.check_component` verifies that both agree.
 
 Every call that draws random numbers takes its generator explicitly; components keep no hidden
 random state, so a seed and an episode index reproduce a run.
@@ -37,7 +37,7 @@ from typing import Any, ClassVar, Mapping
 import numpy as np
 from pydantic import BaseModel, ConfigDict
 
-from .spaces import ActionSpace, Space
+from pyoppt.contracts.spaces import ActionSpace, Space
 
 KINDS: tuple[str, ...] = (
     "transition",
@@ -242,7 +242,7 @@ class Solver(Component):
     """An online planner. The runner drives it once per episode:
 
     ``reset(rng)``, then each step ``plan()`` -> action, ``update(action, observation)``.
-    ``context`` is a :class:`pyoppt.model.Model` of the planning components.
+    ``context`` is a :class:`pyoppt.contracts.model.Model` of the planning components.
     """
 
     kind = "solver"

@@ -12,7 +12,7 @@ A run folder (``pyoppt run ... --out DIR``) holds the resolved ``problem.toml`` 
   root actions the planner weighed most (``solver.action_values``: value and visits).
 
 Nothing is planned or simulated again. The problem-specific drawing comes from the
-``pyoppt_playback_view`` hook (:mod:`pyoppt.hookspecs`), which returns a
+``pyoppt_playback_view`` hook (:mod:`pyoppt.contracts.hookspecs`), which returns a
 :class:`PlaybackView`; :class:`GenericView` is used when no plugin answers.
 
 Frames are written as one GIF or as one PNG per step (``step_000.png``, ...).
@@ -91,7 +91,7 @@ class Run:
     """A run folder's resolved problem and step records."""
 
     path: Path
-    loaded: Any  # pyoppt.config.LoadedProblem
+    loaded: Any  # pyoppt.problem.config.LoadedProblem
     steps: list[dict]
 
     @property
@@ -110,10 +110,10 @@ class Run:
 
 
 def load_run(run_dir: str | Path, registry: Any = None) -> Run:
-    """Read ``problem.toml`` (validated with :func:`pyoppt.config.load_problem`, so a plugin
+    """Read ``problem.toml`` (validated with :func:`pyoppt.problem.config.load_problem`, so a plugin
     missing now is reported as in ``pyoppt check``) and ``steps.jsonl`` of a run folder."""
-    from .config import load_problem
-    from .recording import read_jsonl
+    from pyoppt.problem.config import load_problem
+    from pyoppt.running.recording import read_jsonl
 
     path = Path(run_dir)
     if not path.is_dir():
@@ -174,7 +174,7 @@ class Playback:
 
     def __init__(self, run: Run, episode: int, *, hook: Any = None,
                  size: tuple[int, int] = (480, 360), top: int = 5) -> None:
-        from .build import build_model, make_world
+        from pyoppt.problem.build import build_model, make_world
 
         self.run = run
         self.steps = run.episode(episode)
@@ -187,7 +187,7 @@ class Playback:
         self.size = (int(size[0]), int(size[1]))
         self.top = top
         if hook is None:
-            from .plugins import default_manager
+            from pyoppt.contracts.registry import default_manager
 
             hook = default_manager().hook
         loaded = run.loaded

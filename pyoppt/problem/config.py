@@ -8,7 +8,7 @@ real world differs, of the execution model), the solver, and their options. Load
 2. deep-merges the chain (child over base) and then the ``--set`` overrides;
 3. validates the layout with the pydantic models below, then each component's options with the
    plugin's own ``Options`` model after merging in the shared ``[model]`` values;
-4. raises one :class:`~pyoppt.errors.ProblemFileError` holding every problem found, each
+4. raises one :class:`~pyoppt.contracts.errors.ProblemFileError` holding every problem found, each
    located at ``file:line`` (or ``--set ...``) with its dotted key path.
 """
 
@@ -27,11 +27,11 @@ from typing import TYPE_CHECKING, Any, Callable, Iterator, Sequence, get_args
 import tomli_w
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from .components import MODEL_KINDS, Component
-from .errors import Problem, ProblemFileError, did_you_mean
+from pyoppt.contracts.components import MODEL_KINDS, Component
+from pyoppt.contracts.errors import Problem, ProblemFileError, did_you_mean
 
 if TYPE_CHECKING:
-    from .plugins import Registry
+    from pyoppt.contracts.registry import Registry
 
 #: The kinds every problem must define; a heuristic is optional and planning-only.
 REQUIRED_KINDS: tuple[str, ...] = (
@@ -39,7 +39,7 @@ REQUIRED_KINDS: tuple[str, ...] = (
 ROLES: tuple[str, ...] = ("planning", "execution")
 DEFAULT_SOLVER = "abt"
 
-from .world.spec import WorldSpec  # noqa: E402 - kept beside the layout it joins
+from pyoppt.world.spec import WorldSpec  # noqa: E402 - kept beside the layout it joins
 
 KeyPath = tuple[str | int, ...]
 
@@ -775,7 +775,7 @@ def load_problem(path: str | Path, overrides: Sequence[str] = (),
                  registry: Registry | None = None) -> LoadedProblem:
     """Load, merge and validate a problem file; raises ProblemFileError with every problem."""
     if registry is None:
-        from .plugins import default_manager
+        from pyoppt.contracts.registry import default_manager
         registry = default_manager().registry
     path = Path(path)
     problems: list[Problem] = []

@@ -1,7 +1,7 @@
 """Sweeps: every combination of grid values and seeds, each a full run with its own records.
 
     pyoppt sweep FILE --grid KEY=V1,V2 [--grid ...] --seeds N --out DIR [--workers K]
-    pyoppt sweep --experiment EXPERIMENT.toml --out DIR            (parts: pyoppt.experiments)
+    pyoppt sweep --experiment EXPERIMENT.toml --out DIR            (parts: pyoppt.lab.experiments)
 
 A combination is one ``pyoppt run`` of FILE with its grid values applied as ``--set`` overrides
 and its own seed; its records go to ``DIR/runs/<id>/`` (``DIR/runs/<part>/<id>/`` for a part of
@@ -12,7 +12,7 @@ grid values) equals that of an uninterrupted sweep. A combination that fails is 
 its error and the rest go on. ``sweep.json`` describes the sweep and lists every combination's
 folder (docs/sweeps.md).
 
-Where the combinations run is a backend's business (:mod:`pyoppt.sweep_backends`: a local
+Where the combinations run is a backend's business (:mod:`pyoppt.lab.backends`: a local
 process pool, or Ray); everything else here is shared by the backends.
 """
 
@@ -33,9 +33,9 @@ from typing import Any, Callable, Iterable, Sequence
 
 import tomli_w
 
-from .errors import PluginError, Problem, ProblemFileError
-from .recording import read_jsonl, write_json_atomic
-from .sweep_backends import Backend, WorkerLost, make_backend
+from pyoppt.contracts.errors import PluginError, Problem, ProblemFileError
+from pyoppt.running.recording import read_jsonl, write_json_atomic
+from pyoppt.lab.backends import Backend, WorkerLost, make_backend
 
 
 @dataclass(frozen=True)
@@ -108,9 +108,9 @@ def combinations(grid: list[tuple[str, list[str]]], seeds: int, base_seed: int, 
 # Running one combination (in a worker process) ---------------------------------------------
 def run_combination(file: str, sets: list[str], combo: Combination, folder: str) -> dict:
     """Run one combination into ``folder``; returns its final status (never raises)."""
-    from .config import load_problem
-    from .plugins import default_manager
-    from .runner import RunError, run
+    from pyoppt.problem.config import load_problem
+    from pyoppt.contracts.registry import default_manager
+    from pyoppt.running.runner import RunError, run
 
     out = Path(folder)
     out.mkdir(parents=True, exist_ok=True)
@@ -151,7 +151,7 @@ class SweepSpec:
 @dataclass
 class Part:
     """One problem file with its grid, seeds and overrides. A sweep of one file is a single
-    part without a name; an experiment (:mod:`pyoppt.experiments`) has several."""
+    part without a name; an experiment (:mod:`pyoppt.lab.experiments`) has several."""
 
     name: str
     file: str  # absolute
@@ -177,7 +177,7 @@ Relocate = Callable[[Part, Problem], Problem]
 def check_parts(parts: Sequence[Part], relocate: Relocate | None = None) -> None:
     """Load every grid point's problem file before anything runs, so that a typo fails in
     seconds; raises one ProblemFileError with every problem (``relocate`` may say where)."""
-    from .config import load_problem
+    from pyoppt.problem.config import load_problem
 
     problems: list[Problem] = []
     for part in parts:
@@ -306,7 +306,7 @@ def changed_problems(parts: Sequence[Part], out: Path) -> list[Problem]:
     their part's file gives now: a problem file edited between two calls of one sweep. Resuming
     would mix two problems in one table, so the sweep refuses, naming the first key that
     differs."""
-    from .config import load_problem
+    from pyoppt.problem.config import load_problem
 
     problems: list[Problem] = []
     now: dict[tuple, dict] = {}

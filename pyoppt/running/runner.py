@@ -18,10 +18,10 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .build import Built, build
-from .components import Component, overrides
-from .errors import PluginError
-from .recording import RunRecorder
+from pyoppt.problem.build import Built, build
+from pyoppt.contracts.components import Component, overrides
+from pyoppt.contracts.errors import PluginError
+from pyoppt.running.recording import RunRecorder
 
 
 @dataclass

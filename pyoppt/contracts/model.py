@@ -14,7 +14,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .components import (
+from pyoppt.contracts.components import (
     Component,
     Heuristic,
     InitialBelief,
@@ -25,7 +25,7 @@ from .components import (
     Transition,
     overrides,
 )
-from .errors import PluginError
+from pyoppt.contracts.errors import PluginError
 
 StepFn = Callable[[tuple, int, random.Random], tuple[tuple, tuple, float, bool, Any]]
 

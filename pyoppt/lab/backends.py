@@ -4,7 +4,7 @@ A backend calls one function on many argument tuples, at most ``workers`` at a t
 reports as it goes: ``on_running(n)`` before it waits (n calls in flight) and
 ``on_finished(result)`` for each call that returned. Everything else of a sweep — which
 combinations, resuming, failures, ``results.csv`` — is the same for every backend
-(:mod:`pyoppt.sweep`). A worker that dies raises :class:`WorkerLost`.
+(:mod:`pyoppt.lab.sweep`). A worker that dies raises :class:`WorkerLost`.
 
 - ``local``: a pool of spawned processes on this machine.
 - ``ray``: Ray tasks, on a local Ray started for the sweep or on an existing cluster

@@ -28,10 +28,10 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-from .config import _Fatal, _parse_set, _read, _toml, key_lines
-from .errors import Problem, ProblemFileError, did_you_mean
-from .sweep import Part, check_parts, run_parts
-from .sweep_backends import Backend, make_backend
+from pyoppt.problem.config import _Fatal, _parse_set, _read, _toml, key_lines
+from pyoppt.contracts.errors import Problem, ProblemFileError, did_you_mean
+from pyoppt.lab.sweep import Part, check_parts, run_parts
+from pyoppt.lab.backends import Backend, make_backend
 
 TOP_KEYS = ("experiment", "part")
 EXPERIMENT_KEYS = ("name", "description")
@@ -53,7 +53,7 @@ def override_value(value: Any) -> str:
 def _part_lines(text: str) -> list[dict[tuple, int]]:
     """For each ``[[part]]``, the line of each key path inside it (relative to the part).
 
-    The TOML line scanner of :mod:`pyoppt.config` does not follow sub-tables of an array of
+    The TOML line scanner of :mod:`pyoppt.problem.config` does not follow sub-tables of an array of
     tables (``[part.grid]``), so each part's lines are scanned on their own."""
     lines = text.splitlines(keepends=True)
     spans, start = [], None

@@ -594,7 +594,7 @@ def plot_sweep(folder: str | Path, out_dir: str | Path | None = None, hook: Any 
             "by " + " x ".join(keys) if keys else "all episodes")
         report.files.append(grouping_figure(groups, keys, out / f"{stem}.png", title))
     if hook is None:
-        from .plugins import default_manager
+        from pyoppt.contracts.registry import default_manager
 
         hook = default_manager().hook
     caller = hook.pyoppt_sweep_figures

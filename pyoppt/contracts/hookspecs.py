@@ -34,7 +34,7 @@ hookimpl = pluggy.HookimplMarker(PROJECT)
 def pyoppt_register_components() -> list[type]:
     """Return the component classes this plugin offers.
 
-    Each class subclasses a base of :mod:`pyoppt.components` and sets ``kind`` and ``name``.
+    Each class subclasses a base of :mod:`pyoppt.contracts.components` and sets ``kind`` and ``name``.
     Two components of one kind and one name are an error naming both packages.
     """
 
@@ -51,7 +51,7 @@ def pyoppt_register_commands(subparsers: Any) -> None:
 # Lifecycle -----------------------------------------------------------------------------------
 @hookspec
 def pyoppt_run_start(run: Any) -> None:
-    """A run begins. ``run`` is the :class:`pyoppt.runner.RunContext` (problem, output folder)."""
+    """A run begins. ``run`` is the :class:`pyoppt.running.runner.RunContext` (problem, output folder)."""
 
 
 @hookspec
@@ -89,9 +89,9 @@ def pyoppt_run_end(run: Any, summary: dict) -> None:
 def pyoppt_playback_view(problem: Any) -> Any:
     """Offer the pictures ``pyoppt playback`` draws for a recorded problem, or ``None``.
 
-    ``problem`` is the :class:`pyoppt.config.LoadedProblem` of the run folder's
+    ``problem`` is the :class:`pyoppt.problem.config.LoadedProblem` of the run folder's
     ``problem.toml``. A plugin that knows the problem (say, by its transition plugin's name)
-    returns an object following :class:`pyoppt.playback.PlaybackView`:
+    returns an object following :class:`pyoppt.lab.playback.PlaybackView`:
 
     - ``scene(world, state) -> None`` puts the bodies of the :class:`pyoppt.world.World` in the
       configuration of ``state`` (a list of numbers, as recorded); playback then renders it;
@@ -111,7 +111,7 @@ def pyoppt_playback_view(problem: Any) -> Any:
 def pyoppt_sweep_figures(results: Any, out_dir: Any) -> list | None:
     """Draw a sweep's problem-specific figures and tables, for ``pyoppt plot``.
 
-    ``results`` is the :class:`pyoppt.plots.SweepResults` of the sweep folder: ``results.done``
+    ``results`` is the :class:`pyoppt.lab.plots.SweepResults` of the sweep folder: ``results.done``
     its episode rows (``results.csv`` with numbers, booleans, ``None`` and JSON lists restored),
     ``results.grid_keys``, and ``results.problem_of(row)``, the resolved ``problem.toml`` of a
     row's combination as a dict (``None`` when missing). ``out_dir`` is the

@@ -5,9 +5,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from .components import MODEL_KINDS, ModelContext, Solver
-from .errors import PluginError
-from .model import Model
+from pyoppt.contracts.components import MODEL_KINDS, ModelContext, Solver
+from pyoppt.contracts.errors import PluginError
+from pyoppt.contracts.model import Model
 
 
 @dataclass
@@ -56,8 +56,8 @@ def make_world(loaded: Any):
     """The process's pybullet world for the problem's ``[world]`` table, or ``None``."""
     if not loaded.world:
         return None
-    from .errors import Problem, ProblemFileError
-    from .world import World, WorldSpec, resolve_urdf
+    from pyoppt.contracts.errors import Problem, ProblemFileError
+    from pyoppt.world import World, WorldSpec, resolve_urdf
 
     spec = WorldSpec.model_validate(loaded.world)
     missing = []

@@ -1,7 +1,7 @@
 """The plugin manager: entry-point discovery, the registry of components by kind and name.
 
 Discovery loads every entry point of the group ``pyoppt``; a module that fails to import is
-recorded as a :class:`~pyoppt.errors.LoadFailure` naming its entry point and package, and the
+recorded as a :class:`~pyoppt.contracts.errors.LoadFailure` naming its entry point and package, and the
 other plugins still load. pyoppt's built-in plugins are registered through the same hooks.
 """
 
@@ -15,9 +15,9 @@ from typing import Iterable
 
 import pluggy
 
-from . import hookspecs
-from .components import BASES, KINDS, Component
-from .errors import LoadFailure, did_you_mean
+from pyoppt.contracts import hookspecs
+from pyoppt.contracts.components import BASES, KINDS, Component
+from pyoppt.contracts.errors import LoadFailure, did_you_mean
 
 #: Built-in plugin modules, registered like any entry point (package "pyoppt").
 BUILTINS: tuple[str, ...] = ("pyoppt.solvers.abt.plugin",)
