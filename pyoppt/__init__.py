@@ -2,5 +2,5 @@
 
 from pyoppt.contracts.hookspecs import hookimpl
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 __all__ = ["hookimpl", "__version__"]

@@ -121,7 +121,7 @@ def _heard_left(p: float, accuracy: float = 0.85) -> float:
 
 @pytest.mark.parametrize("min_particles", [500, 50])
 def test_belief_update_is_bayes_at_the_shipped_tiger_settings(tiger, min_particles):
-    # plugins/example_plugin/problems/tiger.toml: 2,000 episodes, 500 particles. Most of the
+    # plugins/example/problems/tiger.toml: 2,000 episodes, 500 particles. Most of the
     # candidates are then the search's own states at the child, which already passed the
     # observation; weighting them by p(o | s') again gave 0.94 after one listen (0.97 is two
     # listens' worth). Each update is held against the exact posterior of the belief it

@@ -163,7 +163,8 @@ def test_plugins_lists_every_kind_with_its_package():
     abt = next(c for c in listing["components"] if c["name"] == "abt")
     assert abt["package"] == "pyoppt" and abt["version"] != "unknown"
     rs = next(c for c in listing["components"] if c["name"] == "rocksample_transition")
-    assert rs["package"] == "pyoppt"  # bundled plugins come with the pyoppt distribution
+    assert rs["package"] == "pyoppt-classic"  # a bundled plugin is a distribution of its own
+    assert rs["version"] == "0.2.0"
 
 
 def test_schema_describes_the_problem_file():

@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-EXAMPLE = ROOT / "plugins" / "example_plugin"
+EXAMPLE = ROOT / "plugins" / "example"
 
 
 def test_installed_example_plugin_runs_its_problem(tmp_path):
@@ -24,7 +24,7 @@ def test_installed_example_plugin_runs_its_problem(tmp_path):
                              env=env, capture_output=True, text=True, check=True, cwd=tmp_path)
     comps = {c["name"]: c for c in json.loads(listing.stdout)["components"]}
     assert comps["tiger_transition"]["package"] == "pyoppt-example"
-    assert comps["tiger_transition"]["version"] == "0.1.0"
+    assert comps["tiger_transition"]["version"] == "0.2.0"
     out = tmp_path / "tiger"
     r = subprocess.run([sys.executable, "-m", "pyoppt.cli", "run",
                         str(EXAMPLE / "problems" / "tiger.toml"), "--runs", "6", "--out",

@@ -17,7 +17,7 @@ import random
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "plugins" / "pyoppt_movo" / "tests"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "plugins" / "movo" / "tests"))
 
 from movo_helpers import ee_pose, state  # noqa: E402  (the plugin's test helpers)
 

@@ -2,7 +2,7 @@
 
     python tools/bench/movo_collision.py [--n 2000] [--seed 0] [--repeat 3]
 
-Three query types of the MOVO wall problem's transition (``plugins/pyoppt_movo/collision.py``):
+Three query types of the MOVO wall problem's transition (``plugins/movo/pyoppt_movo/collision.py``):
 
 - capsule-capsule: a right-arm link capsule against a left-arm capsule in the WALL configuration;
 - capsule-box: a right-arm link capsule against the table box;

@@ -534,10 +534,10 @@ def run_pyoppt(problem: str, args, outdir: Path, log) -> dict:
     env = dict(os.environ)
     extra_path = []
     # From a checkout that is not pip-installed, `python -m pyoppt.cli` finds pyoppt in the
-    # working directory, but not the bundled plugins, which live in plugins/. Put both on the
-    # subprocess's path in that case. An installed pyoppt is used as it is.
-    if importlib.util.find_spec("pyoppt_classic") is None and (REPO / "plugins" / "pyoppt_classic").is_dir():
-        extra_path = [str(REPO), str(REPO / "plugins")]
+    # working directory, but not the bundled plugins, which live in plugins/classic. Put both
+    # on the subprocess's path in that case. An installed pyoppt is used as it is.
+    if importlib.util.find_spec("pyoppt_classic") is None and (REPO / "plugins" / "classic").is_dir():
+        extra_path = [str(REPO), str(REPO / "plugins" / "classic")]
         env["PYTHONPATH"] = os.pathsep.join(extra_path + [p for p in [env.get("PYTHONPATH")] if p])
     log("  " + (f"PYTHONPATH+={os.pathsep.join(extra_path)} " if extra_path else "") + " ".join(cmd))
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)

@@ -54,7 +54,7 @@ def test_bayes_posteriors():
 
 
 def test_abt_at_the_shipped_settings_is_bayes_and_near_the_optimum(tmp_path):
-    # plugins/example_plugin/problems/tiger.toml, 100 episodes, through the command line and
+    # plugins/example/problems/tiger.toml, 100 episodes, through the command line and
     # the records it writes, with this package installed into a folder of its own.
     target = tmp_path / "site"
     subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--target",
