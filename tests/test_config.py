@@ -305,3 +305,16 @@ def test_schemas():
     assert "pyoppt plugins --schema" in schema["description"]
     assert "half_efficiency_distance" in component_options_schema(GridObservation)["properties"]
     assert component_options_schema(GridBelief)["properties"]["particles"]["minimum"] == 1
+
+
+def test_key_lines_follow_sub_tables_of_arrays_of_tables():
+    # One reader serves problem and experiment files: [part.grid] after the second [[part]]
+    # belongs to that part.
+    text = ('[experiment]\nname = "x"\n\n[[part]]\nname = "a"\n[part.grid]\n"k.x" = [1, 2]\n\n'
+            '[[part]]\nname = "b"\n[part.grid]\ny = [3]\n[part.sub.deep]\nz = 1\n')
+    lines = key_lines(text)
+    assert lines[("part", 0, "grid", "k.x")] == 7
+    assert lines[("part", 1, "name")] == 10
+    assert lines[("part", 1, "grid", "y", 0)] == 12
+    assert lines[("part", 1, "sub", "deep", "z")] == 14
+    assert ("part", "grid") not in lines

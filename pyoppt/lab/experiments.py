@@ -28,58 +28,38 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-from pyoppt.problem.config import _Fatal, _parse_set, _read, _toml, key_lines
 from pyoppt.contracts.errors import Problem, ProblemFileError, did_you_mean
-from pyoppt.lab.sweep import Part, check_parts, run_parts
 from pyoppt.lab.backends import Backend, make_backend
+from pyoppt.lab.sweep import Part, check_parts, run_parts
+from pyoppt.problem.files import Fatal, read_file
+from pyoppt.problem.merging import parse_set
+from pyoppt.problem.messages import toml_text
+from pyoppt.problem.toml_positions import key_lines
 
 TOP_KEYS = ("experiment", "part")
 EXPERIMENT_KEYS = ("name", "description")
 PART_KEYS = ("name", "file", "seeds", "seed", "set", "grid")
 _NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*")
-# A table header line: [name] or [[name]] (used only to find which lines belong to a part).
-_HEADER = re.compile(r"^[ \t]*\[(\[?)[ \t]*([A-Za-z_\"'][^\[\]\n]*?)[ \t]*\](\]?)[ \t]*(#.*)?$")
 
 
 def override_value(value: Any) -> str:
     """A TOML value as ``--set`` takes it: a string stays bare when ``--set`` reads it back
     as the same string, anything else is written as TOML."""
     if isinstance(value, str) and value and "\n" not in value:
-        if _parse_set(f"v={value}")[1] == value:
+        if parse_set(f"v={value}")[1] == value:
             return value
-    return _toml(value)
+    return toml_text(value)
 
 
 def _part_lines(text: str) -> list[dict[tuple, int]]:
-    """For each ``[[part]]``, the line of each key path inside it (relative to the part).
-
-    The TOML line scanner of :mod:`pyoppt.problem.config` does not follow sub-tables of an array of
-    tables (``[part.grid]``), so each part's lines are scanned on their own."""
-    lines = text.splitlines(keepends=True)
-    spans, start = [], None
-    for i, line in enumerate(lines):
-        m = _HEADER.match(line)
-        if not m:
+    """For each ``[[part]]``, the line of each key path inside it (relative to the part)."""
+    out: list[dict[tuple, int]] = []
+    for path, n in sorted(key_lines(text).items(), key=lambda kv: kv[1]):
+        if len(path) < 2 or path[0] != "part" or not isinstance(path[1], int):
             continue
-        name = m.group(2).replace(" ", "")
-        if m.group(1) and m.group(3) and name == "part":
-            if start is not None:
-                spans.append((start, i))
-            start = i
-        elif not (name == "part" or name.startswith("part.")) and start is not None:
-            spans.append((start, i))
-            start = None
-    if start is not None:
-        spans.append((start, len(lines)))
-    out = []
-    for a, b in spans:
-        rel: dict[tuple, int] = {}
-        for path, n in key_lines("".join(lines[a:b])).items():
-            if path[:1] != ("part",):
-                continue
-            path = path[2:] if path[1:2] == (0,) else path[1:]
-            rel.setdefault(path, n + a)
-        out.append(rel)
+        while len(out) <= path[1]:
+            out.append({})
+        out[path[1]].setdefault(path[2:], n)
     return out
 
 
@@ -115,7 +95,7 @@ def _read_part(path: Path, i: int, raw: dict, lines: dict[tuple, int], seen: dic
             bad((key,), key, f'unknown key "{key}"' + did_you_mean(key, PART_KEYS), fatal=False)
     if not isinstance(pname, str) or not _NAME.fullmatch(pname):
         bad(("name",), "name", "expected a name of letters, digits, _ . - (it names the part's "
-                               "folder)" + (f"; given {_toml(pname)}" if pname is not None else ""))
+                               "folder)" + (f"; given {toml_text(pname)}" if pname is not None else ""))
     elif pname in seen:
         bad(("name",), "name", f"another part (number {seen[pname] + 1}) has this name")
     else:
@@ -124,7 +104,7 @@ def _read_part(path: Path, i: int, raw: dict, lines: dict[tuple, int], seen: dic
     resolved = None
     if not isinstance(file, str):
         bad(("file",), "file", "expected the part's problem file, relative to the experiment "
-                               "file" + (f"; given {_toml(file)}" if file is not None else ""))
+                               "file" + (f"; given {toml_text(file)}" if file is not None else ""))
     else:
         resolved = Path(os.path.normpath(path.resolve().parent / file))
         if not resolved.is_file():
@@ -132,7 +112,7 @@ def _read_part(path: Path, i: int, raw: dict, lines: dict[tuple, int], seen: dic
     seeds, first = raw.get("seeds", 1), raw.get("seed", 1)
     for key, value, low in (("seeds", seeds, 1), ("seed", first, 0)):
         if not isinstance(value, int) or isinstance(value, bool) or value < low:
-            bad((key,), key, f"expected a whole number >= {low}; given {_toml(value)}")
+            bad((key,), key, f"expected a whole number >= {low}; given {toml_text(value)}")
 
     def rebase(value: Any) -> Any:
         """An extends path relative to the experiment file, made relative to the part's file,
@@ -153,11 +133,11 @@ def _read_part(path: Path, i: int, raw: dict, lines: dict[tuple, int], seen: dic
         raw_sets = []
     for j, entry in enumerate(raw_sets):
         if not isinstance(entry, str):
-            bad(("set", j), f"set[{j}]", f'expected "key.path=value"; given {_toml(entry)}')
+            bad(("set", j), f"set[{j}]", f'expected "key.path=value"; given {toml_text(entry)}')
             continue
         key, eq, _ = entry.partition("=")
         if eq and key.strip() == "extends":
-            entry = f"extends={override_value(rebase(_parse_set(entry)[1]))}"
+            entry = f"extends={override_value(rebase(parse_set(entry)[1]))}"
         sets.append(entry)
         origin[entry] = (where(("set", j)), f"{label} set[{j}]", key.strip())
 
@@ -171,7 +151,7 @@ def _read_part(path: Path, i: int, raw: dict, lines: dict[tuple, int], seen: dic
         at = ("grid", key) if ("grid", key) in lines else ("grid", *key.split("."))
         if not isinstance(values, list) or not values:
             bad(at, what, f"expected an array of one or more values, e.g. [1, 2]; given "
-                          f"{_toml(values)}")
+                          f"{toml_text(values)}")
             continue
         if key in (k for k, _ in grid):
             bad(at, what, "this key is given twice (quoted and as dotted keys)")
@@ -222,8 +202,8 @@ def load_experiment(path: str | Path, sets: Sequence[str] = (), check: bool = Tr
     ProblemFileError with every problem found."""
     path = Path(path)
     try:
-        layer = _read(path, str(path))
-    except _Fatal as fatal:
+        layer = read_file(path, str(path))
+    except Fatal as fatal:
         raise ProblemFileError(fatal.problems) from None
     data, top_lines = layer.data, layer.lines
     part_lines = _part_lines(path.read_text(encoding="utf-8"))
@@ -250,7 +230,7 @@ def load_experiment(path: str | Path, sets: Sequence[str] = (), check: bool = Tr
     for key, value in (("name", name), ("description", description)):
         if not isinstance(value, str):
             problems.append(Problem(at_top(("experiment", key)), f"experiment.{key}",
-                                    f"expected a string; given {_toml(value)}"))
+                                    f"expected a string; given {toml_text(value)}"))
 
     raw_parts = data.get("part")
     if not isinstance(raw_parts, list) or not raw_parts or not all(

@@ -1,0 +1,133 @@
+"""Resolving the component tables of a merged problem: plugin names to installed classes,
+shared ``[model]`` values into the options that declare them, and each plugin's options
+validated by its own ``Options`` model.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+from pydantic import ValidationError
+
+from pyoppt.contracts.components import MODEL_KINDS, Component
+from pyoppt.contracts.errors import Problem
+from pyoppt.problem.keys import KeyPath, get_path
+from pyoppt.problem.merging import merge
+from pyoppt.problem.messages import Locator, dotted, listing, pydantic_problems
+from pyoppt.problem.schema import DEFAULT_SOLVER, REQUIRED_KINDS
+
+if TYPE_CHECKING:
+    from pyoppt.contracts.registry import Registry
+
+
+@dataclass
+class ComponentEntry:
+    role: str  # "planning", "execution" or "solver"
+    kind: str
+    table: KeyPath  # where its table is in the problem
+    plugin: Any
+    options: Any
+    cls: type[Component] | None = None
+
+    @property
+    def option_names(self) -> list[str]:
+        fields = self.cls.Options.model_fields if self.cls else {}
+        return [f.alias or name for name, f in fields.items()]
+
+
+def component_entries(data: dict, where: Locator) -> list[ComponentEntry]:
+    """The component tables, execution kinds filled in from planning (in ``data`` too)."""
+    out: list[ComponentEntry] = []
+    planning = data.get("planning") if isinstance(data.get("planning"), dict) else {}
+    execution = data.get("execution") if isinstance(data.get("execution"), dict) else {}
+    for kind in MODEL_KINDS:
+        table = planning.get(kind)
+        if isinstance(table, dict):
+            out.append(ComponentEntry("planning", kind, ("planning", kind),
+                                  table.get("plugin"), table.get("options", {})))
+    for kind in REQUIRED_KINDS:
+        plan, table = planning.get(kind), execution.get(kind, {})
+        if not isinstance(plan, dict) or not isinstance(table, dict):
+            continue
+        plugin = table.get("plugin", plan.get("plugin"))
+        options = table.get("options", {})
+        if plugin == plan.get("plugin"):
+            where.copy_tree(("planning", kind), ("execution", kind), plan)
+            if isinstance(options, dict) and isinstance(plan.get("options", {}), dict):
+                options = merge(copy.deepcopy(plan.get("options", {})), options)
+        data.setdefault("execution", {})[kind] = {"plugin": plugin, "options": options}
+        out.append(ComponentEntry("execution", kind, ("execution", kind), plugin, options))
+    solver = data.get("solver", {})
+    if isinstance(solver, dict):
+        data["solver"] = {"plugin": solver.get("plugin", DEFAULT_SOLVER), **solver}
+        out.append(ComponentEntry("solver", "solver", ("solver",), data["solver"]["plugin"],
+                              solver.get("options", {})))
+    return out
+
+
+def resolve_components(data: dict, registry: Registry, where: Locator,
+                      problems: list[Problem]) -> list[ComponentEntry]:
+    comps = component_entries(data, where)
+    for c in comps:  # the plugins
+        if not isinstance(c.plugin, str):
+            continue  # the layout check reported it
+        if (c.kind, c.plugin) in registry.conflicts:
+            msg = registry.conflicts[(c.kind, c.plugin)]
+        elif c.plugin in registry.components.get(c.kind, {}):
+            c.cls = registry.components[c.kind][c.plugin]
+            continue
+        else:
+            msg = registry.unknown_message(c.kind, c.plugin)
+        path = c.table + ("plugin",)
+        problems.append(Problem(where(path), dotted(path), msg))
+
+    model = data.get("model") if isinstance(data.get("model"), dict) else {}
+    # Only with every component known: an unknown one could be the one declaring a key.
+    kinds = {c.kind for c in comps if c.role == "planning"}
+    if all(c.cls for c in comps) and kinds >= set(REQUIRED_KINDS):
+        declared = sorted({n for c in comps for n in c.option_names})
+        for key in model:
+            if key not in declared:
+                problems.append(Problem(
+                    where(("model", key)), f"model.{key}",
+                    f'no selected component has an option "{key}"'
+                    + listing(key, declared, "options of the selected components")))
+
+    for c in comps:  # shared values, then the options themselves
+        if c.cls is None or not isinstance(c.options, dict):
+            continue
+        for key in c.option_names:
+            if key in model and key not in c.options:
+                c.options[key] = copy.deepcopy(model[key])
+                where.copy_tree(("model", key), c.table + ("options", key), model[key])
+        get_path(data, c.table)["options"] = c.options
+        validate_options(c, where, problems)
+    return comps
+
+
+def validate_options(c: ComponentEntry, where: Locator, problems: list[Problem]) -> None:
+    base = c.table + ("options",)
+    names = c.option_names
+
+    def unknown(path: KeyPath) -> str:
+        if len(path) > 1:
+            return f'unknown key "{path[-1]}"'
+        if not names:
+            return f'unknown option "{path[0]}"; {c.plugin} takes no options'
+        return f'unknown option "{path[0]}"' + listing(path[0], names, f"options of {c.plugin}")
+
+    def missing(path: KeyPath) -> str:
+        fld = c.cls.Options.model_fields.get(str(path[0])) if len(path) == 1 else None
+        return f"missing; required option: {fld.description}" if fld and fld.description \
+            else "missing; required option"
+
+    try:
+        c.options = c.cls.Options.model_validate(c.options)
+    except ValidationError as exc:
+        problems.extend(pydantic_problems(exc, c.options, base, where, unknown, missing))
+    except Exception as exc:  # a plugin's validator may raise anything; still no traceback
+        problems.append(Problem(where(base), dotted(base),
+                                f"options of {c.plugin} could not be checked: "
+                                f"{type(exc).__name__}: {exc}"))
