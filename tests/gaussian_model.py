@@ -27,7 +27,7 @@ class Rest(Transition):
         self.state_space = Space.of(Dimension("x"))
         self.action_space = ActionSpace(("sense",))
 
-    def propagate(self, states, actions, rng):
+    def step_batch(self, states, actions, rng):
         return states.copy(), {}
 
     def step(self, state, action, rand):
@@ -52,7 +52,7 @@ class Sensor(Observation):
     def sample(self, next_state, action, rand: random.Random):
         return (next_state[0] + rand.gauss(0.0, self.options.noise),)
 
-    def likelihood(self, observation, next_states, actions):
+    def likelihood_batch(self, observation, next_states, actions):
         z = (next_states[:, 0] - observation[0]) / self.options.noise
         return np.exp(-0.5 * z * z) / (self.options.noise * math.sqrt(2 * math.pi))
 
@@ -70,7 +70,7 @@ class Cost(Reward):
 class Never(Terminal):
     name = "gaussian_never"
 
-    def terminal_batch(self, next_states, info):
+    def is_terminal_batch(self, next_states, info):
         return np.zeros(len(next_states), bool)
 
     def is_terminal(self, next_state, info):
@@ -80,12 +80,12 @@ class Never(Terminal):
 class Prior(InitialBelief):
     name = "gaussian_prior"
 
-    def sample_batch(self, n, rng):
+    def draw_batch(self, n, rng):
         return rng.normal(0.0, 1.0, (n, 1))
 
 
 def build_gaussian(noise: float = 1.0) -> Model:
-    ctx = ModelContext(problem="gaussian", role="planning", discount=0.95, horizon=10)
+    ctx = ModelContext(problem="gaussian", role="planning", discount=0.95)
     tr = Rest(Rest.Options(), ctx)
     ctx.state_space, ctx.action_space = tr.state_space, tr.action_space
     ob = Sensor(NoiseOptions(noise=noise), ctx)

@@ -56,7 +56,7 @@ def test_same_seed_same_budget_same_results(tiger):
         state, rand = (0, 0), random.Random(3)
         for t in range(10):
             a, stats = s.plan(30 - t)
-            state2, o, r, term, _ = tiger.step(state, a, rand)
+            state2, o, r, term, _ = tiger.simulate(state, a, rand)
             out.append((a, o, stats["action_values"], stats["tree_size"]))
             if term:
                 break
@@ -201,7 +201,7 @@ def test_tiger_policy_listens_then_opens_the_safe_door():
         for t in range(30):
             a, _ = s.plan(30 - t)
             actions.append(a)
-            state, o, r, term, _ = model.step(state, a, rand)
+            state, o, r, term, _ = model.simulate(state, a, rand)
             if term:
                 outcomes.append(state[1] == 1)
                 break

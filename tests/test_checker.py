@@ -57,8 +57,8 @@ def test_hidden_random_state_is_found(tiger):
     class Unseeded(t.TigerBelief):
         _own = np.random.default_rng()
 
-        def sample_batch(self, n, rng):
-            return super().sample_batch(n, self._own)  # ignores the generator it is given
+        def draw_batch(self, n, rng):
+            return super().draw_batch(n, self._own)  # ignores the generator it is given
     bad = rebuild(tiger, initial_belief=Unseeded(t.TigerBelief.Options(), tiger.context))
     assert ("initial_belief", "deterministic under a fixed seed") in failures(bad)
 
@@ -79,7 +79,7 @@ def test_single_and_batched_disagreement_is_found(tiger):
 
 def test_zero_likelihood_for_own_sample_is_found(tiger):
     class Deaf(t.TigerObservation):
-        def likelihood(self, observation, next_states, actions):
+        def likelihood_batch(self, observation, next_states, actions):
             return np.zeros(len(next_states))
     bad = rebuild(tiger, observation=Deaf(t.TigerObservation.Options(), tiger.context))
     assert ("observation", "likelihood is positive for its own samples") in failures(bad)
@@ -87,7 +87,7 @@ def test_zero_likelihood_for_own_sample_is_found(tiger):
 
 def test_crash_is_a_finding_not_an_exception(tiger):
     class Crash(t.TigerTerminal):
-        def terminal_batch(self, next_states, info):
+        def is_terminal_batch(self, next_states, info):
             raise RuntimeError("boom")
     bad = rebuild(tiger, terminal=Crash(t.TigerTerminal.Options(), tiger.context))
     found = check_model(bad)

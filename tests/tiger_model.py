@@ -17,7 +17,7 @@ def build_tiger(discount: float = 0.95, accuracy: float = 0.85):
     from pyoppt.contracts.model import Model
     from pyoppt_example import tiger as t
 
-    ctx = ModelContext(problem="tiger", role="planning", discount=discount, horizon=30)
+    ctx = ModelContext(problem="tiger", role="planning", discount=discount)
     tr = t.TigerTransition(t.TigerTransition.Options(), ctx)
     ctx.state_space, ctx.action_space = tr.state_space, tr.action_space
     ob = t.TigerObservation(t.TigerObservation.Options(accuracy=accuracy), ctx)

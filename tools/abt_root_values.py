@@ -59,7 +59,7 @@ def main() -> None:
         for e in solver.root.entries:
             vals = []
             for s in particles:
-                s2, _o, r, term, _i = model.step(s, e[2], rand)
+                s2, _o, r, term, _i = model.simulate(s, e[2], rand)
                 vals.append(r + (0.0 if term else model.discount * model.heuristic_value(s2)))
             q.append(e[0])
             look.append(float(np.mean(vals)))

@@ -52,7 +52,7 @@ def main() -> None:
             sys.exit(f"{args.run}: step {rec['step']} has no saved particles")
         off = np.array([h.window_offset(p) for p in parts])
         t_along, t_side = h.window_offset(tuple(rec["state"]))
-        grasps = sum(model.step(p, CLOSE, rand)[4].grasp_success
+        grasps = sum(model.simulate(p, CLOSE, rand)[4].grasp_success
                      for p in parts for _ in range(args.samples))
         hb = float(np.mean([h.value(p) for p in parts]))
         values = {a["action"]: a["value"] for a in rec["solver"].get("action_values", [])}

@@ -37,8 +37,8 @@ def track(model, opts, n_waits: int, seed: int) -> dict[str, tuple[int, list[flo
     the last third of the waits."""
     rng, rand = np.random.default_rng(seed), random.Random(seed)
     init = model.initial_belief
-    truth = np.asarray(init.sample_batch(1, np.random.default_rng(10_000 + seed))[0], float)
-    belief = [tuple(s) for s in init.sample_batch(opts.min_particles, rng)]
+    truth = np.asarray(init.draw_batch(1, np.random.default_rng(10_000 + seed))[0], float)
+    belief = [tuple(s) for s in init.draw_batch(opts.min_particles, rng)]
     obs_model = model.observation.options
     half = {"joints": obs_model.encoder_noise, "object": obs_model.object_noise}
     box = {k: (np.array(belief)[:, ix].min(0), np.array(belief)[:, ix].max(0))

@@ -49,7 +49,7 @@ def main() -> None:
     ap.add_argument("--beam", type=int, default=3, help="states kept per depth (default 3)")
     ap.add_argument("--steps", type=int, default=25, help="deepest search (default 25)")
     args = ap.parse_args()
-    ctx = ModelContext(problem="movo", role="planning", discount=0.95, horizon=40)
+    ctx = ModelContext(problem="movo", role="planning", discount=0.95)
     tr = MovoWall(MovoWall.Options(control_noise=0.0), ctx)
     cells = [(r, c) for r in range(5) for c in range(5)]
     print(f"beam {args.beam}, at most {args.steps} steps; steps to the window per cell "

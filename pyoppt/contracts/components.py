@@ -5,17 +5,24 @@ This module is the reference for plugin authors. A component is a class with
 - ``kind``: one of :data:`KINDS`;
 - ``name``: the name a problem file uses (``plugin = "rocksample_transition"``);
 - ``Options``: a pydantic model of its options, ``extra="forbid"``, every field described;
-- ``__init__(self, options, context)``: ``options`` is a validated ``Options`` instance and
-  ``context`` a :class:`ModelContext`.
+  subclass ``Component[MyOptions]`` (``Transition[MyOptions]``, ...) as well, so that type
+  checkers know ``self.options.my_field``;
+- ``__init__(self, options, context)``: ``options`` is a validated ``Options`` instance;
+  ``context`` is a :class:`ModelContext` for the model components and, for a solver, the
+  :class:`pyoppt.contracts.model.Model` of the planning components.
 
-Two call shapes
----------------
+Two call shapes, one naming
+---------------------------
 Anything over many particles (belief updates, initial beliefs, the checker) uses the *batched*
 methods: states are ``numpy`` arrays ``(B, d)``, actions ``(B,)`` int arrays, batch axis first,
 with a ``numpy.random.Generator``. The tree search works on one state at a time, where a numpy
 call costs about 70 times a plain-Python step, so a component may also offer a *single-state*
-method taking tuples and a ``random.Random``. Whichever shape a component lacks, the core adapts
-(:mod:`pyoppt.contracts.model`), and :func:`pyoppt.running.checker.check_component` verifies that both agree.
+method taking tuples and a ``random.Random``. The names say which is which: ``step``,
+``sample``, ``reward``, ``is_terminal`` and ``value`` take one state; the same names ending in
+``_batch`` take a batch, and so does every method that has only a batched form
+(``likelihood_batch``, ``consistent_states_batch``, ``draw_batch``). Whichever shape a component
+lacks, the core adapts (:mod:`pyoppt.contracts.model`), and :func:`pyoppt.running.checker.check_component`
+verifies that both agree.
 
 Every call that draws random numbers takes its generator explicitly; components keep no hidden
 random state, so a seed and an episode index reproduce a run.
@@ -24,20 +31,24 @@ Transition results
 ------------------
 A transition returns the next states together with what it learned on the way (``info``:
 collisions, contacts, a grasp), and reward and terminal read ``info`` rather than recompute it.
-Batched ``info`` is a dict of arrays of length B; single-state ``info`` is any value the
-component's own reward and terminal understand (a dict, a tuple or ``None``).
+Batched info is a :data:`BatchInfo`, a dict of arrays of length B; single-state info is an
+:data:`Info`: a named tuple (or dict) with the same fields, or ``None``. With matching fields
+the core converts one into the other when it adapts a shape.
 """
 
 from __future__ import annotations
 
 import random
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, Mapping
+from typing import TYPE_CHECKING, Any, ClassVar, Generic, Mapping, TypeAlias, TypeVar
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict
 
 from pyoppt.contracts.spaces import ActionSpace, Space
+
+if TYPE_CHECKING:
+    from pyoppt.contracts.model import Model
 
 KINDS: tuple[str, ...] = (
     "transition",
@@ -62,6 +73,14 @@ class NoOptions(Options):
     """For components that take no options."""
 
 
+OptionsT = TypeVar("OptionsT", bound=Options)
+
+#: What a batched transition learned: one array of length B per field.
+BatchInfo: TypeAlias = dict[str, np.ndarray]
+#: What a single-state transition learned: a named tuple or dict of the same fields, or None.
+Info: TypeAlias = "tuple[Any, ...] | Mapping[str, Any] | None"
+
+
 @dataclass
 class ModelContext:
     """What a component may know about the problem it is part of.
@@ -75,7 +94,6 @@ class ModelContext:
     problem: str
     role: str  # "planning" or "execution"
     discount: float
-    horizon: int
     state_space: Space | None = None
     action_space: ActionSpace | None = None
     observation_space: Space | None = None
@@ -84,7 +102,7 @@ class ModelContext:
     components: dict[str, "Component"] = field(default_factory=dict)
 
 
-class Component:
+class Component(Generic[OptionsT]):
     """Base of all components. Subclasses set ``kind``, ``name`` and usually ``Options``."""
 
     kind: ClassVar[str] = ""
@@ -93,12 +111,9 @@ class Component:
     #: Filled in by the plugin manager: the distribution that registered the component.
     package: ClassVar[str] = ""
 
-    def __init__(self, options: Options, context: ModelContext) -> None:
-        self.options = options
+    def __init__(self, options: OptionsT, context: ModelContext) -> None:
+        self.options: OptionsT = options
         self.context = context
-
-    def describe(self) -> str:
-        return f"{self.kind} plugin {self.name!r}"
 
     def episode_metrics(self, trajectory: list[dict]) -> dict[str, Any]:
         """Problem-specific metrics added to the episode record (execution components only).
@@ -111,21 +126,21 @@ class Component:
         return {}
 
 
-class Transition(Component):
+class Transition(Component[OptionsT]):
     """s' ~ T(s, a). Sets ``self.state_space`` and ``self.action_space`` in ``__init__``."""
 
     kind = "transition"
     state_space: Space
     action_space: ActionSpace
 
-    def propagate(
+    def step_batch(
         self, states: np.ndarray, actions: np.ndarray, rng: np.random.Generator
-    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    ) -> tuple[np.ndarray, BatchInfo]:
         """Batched: ``states (B, d)``, ``actions (B,)`` -> ``(next_states (B, d), info)``."""
         raise NotImplementedError
 
-    def step(self, state: tuple, action: int, rand: random.Random) -> tuple[tuple, Any]:
-        """Single state: ``(next_state, info)``. Optional; the core adapts ``propagate``."""
+    def step(self, state: tuple, action: int, rand: random.Random) -> tuple[tuple, Info]:
+        """Single state: ``(next_state, info)``. Optional; the core adapts ``step_batch``."""
         raise NotImplementedError
 
     def legal_actions(self, state: tuple) -> tuple[int, ...] | None:
@@ -138,7 +153,7 @@ class Transition(Component):
         return None
 
 
-class Observation(Component):
+class Observation(Component[OptionsT]):
     """o ~ Z(s', a) and its likelihood. Sets ``self.observation_space`` in ``__init__``."""
 
     kind = "observation"
@@ -150,13 +165,16 @@ class Observation(Component):
         """Batched: ``(B, o)`` observations for ``next_states (B, d)``."""
         raise NotImplementedError
 
-    def likelihood(
+    def likelihood_batch(
         self, observation: np.ndarray, next_states: np.ndarray, actions: np.ndarray
     ) -> np.ndarray:
         """p(o | s', a) for one observation ``(o,)`` against ``next_states (B, d)``: ``(B,)``.
 
         A density or a probability; only ratios matter to the particle filter. Zero means
-        impossible. Used by belief updates, never inside the tree search.
+        impossible. Used by belief updates, never inside the tree search. Optional: without
+        it the belief update keeps the particles whose own simulated observation equals the
+        real one, which is exact for discrete observations and hopeless for continuous ones
+        (``pyoppt check --deep`` says so).
         """
         raise NotImplementedError
 
@@ -164,7 +182,7 @@ class Observation(Component):
         """Single state. Optional; the core adapts ``sample_batch``."""
         raise NotImplementedError
 
-    def consistent_states(self, observation: np.ndarray, states: np.ndarray,
+    def consistent_states_batch(self, observation: np.ndarray, states: np.ndarray,
                           rng: np.random.Generator) -> np.ndarray | None:
         """States like ``states`` changed just enough to be consistent with ``observation``.
 
@@ -176,7 +194,7 @@ class Observation(Component):
         return None
 
 
-class Reward(Component):
+class Reward(Component[OptionsT]):
     """R(s, a, s') given the transition's ``info``."""
 
     kind = "reward"
@@ -186,45 +204,45 @@ class Reward(Component):
         states: np.ndarray,
         actions: np.ndarray,
         next_states: np.ndarray,
-        info: dict[str, np.ndarray],
+        info: BatchInfo,
     ) -> np.ndarray:
         """Batched: ``(B,)`` float rewards."""
         raise NotImplementedError
 
-    def reward(self, state: tuple, action: int, next_state: tuple, info: Any) -> float:
+    def reward(self, state: tuple, action: int, next_state: tuple, info: Info) -> float:
         """Single state. Optional; the core adapts ``reward_batch``."""
         raise NotImplementedError
 
 
-class Terminal(Component):
+class Terminal(Component[OptionsT]):
     """Whether s' ends the episode, and whether an ending counts as a success."""
 
     kind = "terminal"
 
-    def terminal_batch(self, next_states: np.ndarray, info: dict[str, np.ndarray]) -> np.ndarray:
+    def is_terminal_batch(self, next_states: np.ndarray, info: BatchInfo) -> np.ndarray:
         """Batched: ``(B,)`` bool."""
         raise NotImplementedError
 
-    def is_terminal(self, next_state: tuple, info: Any) -> bool:
-        """Single state. Optional; the core adapts ``terminal_batch``."""
+    def is_terminal(self, next_state: tuple, info: Info) -> bool:
+        """Single state. Optional; the core adapts ``is_terminal_batch``."""
         raise NotImplementedError
 
-    def is_success(self, next_state: tuple, info: Any) -> bool:
+    def is_success(self, next_state: tuple, info: Info) -> bool:
         """Whether reaching ``next_state`` is a success (the episode's ``success`` field)."""
         return False
 
 
-class InitialBelief(Component):
+class InitialBelief(Component[OptionsT]):
     """The distribution of the start state: the planner's prior and, for execution, the truth."""
 
     kind = "initial_belief"
 
-    def sample_batch(self, n: int, rng: np.random.Generator) -> np.ndarray:
+    def draw_batch(self, n: int, rng: np.random.Generator) -> np.ndarray:
         """``(n, d)`` start states."""
         raise NotImplementedError
 
 
-class Heuristic(Component):
+class Heuristic(Component[OptionsT]):
     """An estimate of the value of a state where the search tree ends."""
 
     kind = "heuristic"
@@ -238,14 +256,20 @@ class Heuristic(Component):
         raise NotImplementedError
 
 
-class Solver(Component):
+class Solver(Component[OptionsT]):
     """An online planner. The runner drives it once per episode:
 
     ``reset(rng)``, then each step ``plan()`` -> action, ``update(action, observation)``.
-    ``context`` is a :class:`pyoppt.contracts.model.Model` of the planning components.
+    Its ``context`` is the :class:`pyoppt.contracts.model.Model` of the planning components,
+    not a :class:`ModelContext`.
     """
 
     kind = "solver"
+
+    def __init__(self, options: OptionsT, context: Model) -> None:  # type: ignore[override]
+        self.options = options
+        self.context = context  # type: ignore[assignment]
+        self.model = context
 
     def reset(self, rng: np.random.Generator) -> None:
         """Start an episode from the planning initial belief."""

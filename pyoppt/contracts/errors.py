@@ -52,9 +52,6 @@ class PluginError(Exception):
         self.kind, self.name, self.message, self.where = kind, name, message, where
         super().__init__(str(self))
 
-    def located(self, where: str) -> "PluginError":
-        return PluginError(self.kind, self.name, self.message, where)
-
     def __str__(self) -> str:
         at = f" ({self.where})" if self.where else ""
         return f"{self.kind} plugin {self.name!r}{at}: {self.message}"

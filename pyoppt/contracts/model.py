@@ -1,7 +1,7 @@
 """A POMDP model assembled from components, with both call shapes available.
 
 The solver and the runner never care which shape a component implements: :class:`Model` offers
-the batched calls and one composed single-state ``step`` for the tree search, adapting whatever a
+the batched calls and one composed single-state ``simulate`` for the tree search, adapting whatever a
 component lacks. Adapters are built once, when the model is assembled, so the hot path is a
 plain chain of bound-method calls.
 """
@@ -40,7 +40,7 @@ def _single_info(info: dict[str, np.ndarray]) -> dict[str, Any]:
     return {k: (v[0].item() if hasattr(v[0], "item") else v[0]) for k, v in info.items()}
 
 
-def _batch_info(infos: list[Any]) -> dict[str, np.ndarray]:
+def batch_info(infos: list[Any]) -> dict[str, np.ndarray]:
     if infos and hasattr(infos[0], "_fields"):  # a NamedTuple: one array per field
         return {k: np.array([getattr(i, k) for i in infos]) for k in infos[0]._fields}
     if not infos or not isinstance(infos[0], dict):
@@ -89,7 +89,7 @@ class Model:
             t_step = tr.step
         else:
             def t_step(s, a, rand):
-                nxt, info = tr.propagate(space.to_batch([s]), np.array([a]), _seed_generator(rand))
+                nxt, info = tr.step_batch(space.to_batch([s]), np.array([a]), _seed_generator(rand))
                 return space.to_single(nxt[0]), _single_info(info)
 
         if overrides(ob, "sample"):
@@ -103,7 +103,7 @@ class Model:
             r_value = rw.reward
         else:
             def r_value(s, a, s2, info):
-                info_b = _batch_info([info])
+                info_b = batch_info([info])
                 return float(rw.reward_batch(space.to_batch([s]), np.array([a]),
                                              space.to_batch([s2]), info_b)[0])
 
@@ -111,7 +111,7 @@ class Model:
             t_term = te.is_terminal
         else:
             def t_term(s2, info):
-                return bool(te.terminal_batch(space.to_batch([s2]), _batch_info([info]))[0])
+                return bool(te.is_terminal_batch(space.to_batch([s2]), batch_info([info]))[0])
 
         reward_name = rw.name
 
@@ -122,7 +122,7 @@ class Model:
                 raise PluginError("reward", reward_name, f"returned NaN for action {a}")
             return s2, o_sample(s2, a, rand), r, t_term(s2, info), info
 
-        self.step: StepFn = step
+        self.simulate: StepFn = step
         self.transition_step = t_step
         self.observation_sample = o_sample
         self.reward_value = r_value
@@ -137,15 +137,15 @@ class Model:
             self.heuristic_value = lambda s: float(h.value_batch(space.to_batch([s]))[0])
 
     # Batched calls, adapting single-state components ---------------------------------------
-    def propagate(self, states: np.ndarray, actions: np.ndarray, rng: np.random.Generator):
-        if overrides(self.transition, "propagate"):
-            return self.transition.propagate(states, actions, rng)
+    def step_batch(self, states: np.ndarray, actions: np.ndarray, rng: np.random.Generator):
+        if overrides(self.transition, "step_batch"):
+            return self.transition.step_batch(states, actions, rng)
         rand = random.Random(int(rng.integers(2**63)))
         out = [self.transition.step(self.state_space.to_single(s), int(a), rand)
                for s, a in zip(states, actions)]
-        return self.state_space.to_batch([o[0] for o in out]), _batch_info([o[1] for o in out])
+        return self.state_space.to_batch([o[0] for o in out]), batch_info([o[1] for o in out])
 
-    def sample_observations(self, next_states: np.ndarray, actions: np.ndarray,
+    def sample_batch(self, next_states: np.ndarray, actions: np.ndarray,
                             rng: np.random.Generator) -> np.ndarray:
         if overrides(self.observation, "sample_batch"):
             return self.observation.sample_batch(next_states, actions, rng)
@@ -154,14 +154,14 @@ class Model:
             [self.observation.sample(self.state_space.to_single(s), int(a), rand)
              for s, a in zip(next_states, actions)])
 
-    def likelihood(self, observation: np.ndarray, next_states: np.ndarray,
+    def likelihood_batch(self, observation: np.ndarray, next_states: np.ndarray,
                    actions: np.ndarray) -> np.ndarray | None:
         """p(o | s', a) per particle, or ``None`` when the observation plugin has no likelihood."""
-        if not overrides(self.observation, "likelihood"):
+        if not overrides(self.observation, "likelihood_batch"):
             return None
-        return np.asarray(self.observation.likelihood(observation, next_states, actions), float)
+        return np.asarray(self.observation.likelihood_batch(observation, next_states, actions), float)
 
-    def rewards(self, states, actions, next_states, info) -> np.ndarray:
+    def reward_batch(self, states, actions, next_states, info) -> np.ndarray:
         if overrides(self.reward, "reward_batch"):
             return np.asarray(self.reward.reward_batch(states, actions, next_states, info), float)
         infos = _unbatch_infos(info, len(states))
@@ -169,19 +169,19 @@ class Model:
         return np.array([self.reward.reward(sp.to_single(s), int(a), sp.to_single(s2), i)
                          for s, a, s2, i in zip(states, actions, next_states, infos)], float)
 
-    def terminals(self, next_states, info) -> np.ndarray:
-        if overrides(self.terminal, "terminal_batch"):
-            return np.asarray(self.terminal.terminal_batch(next_states, info), bool)
+    def is_terminal_batch(self, next_states, info) -> np.ndarray:
+        if overrides(self.terminal, "is_terminal_batch"):
+            return np.asarray(self.terminal.is_terminal_batch(next_states, info), bool)
         infos = _unbatch_infos(info, len(next_states))
         sp = self.state_space
         return np.array([self.terminal.is_terminal(sp.to_single(s2), i)
                          for s2, i in zip(next_states, infos)], bool)
 
-    def initial_states(self, n: int, rng: np.random.Generator) -> np.ndarray:
-        states = np.asarray(self.initial_belief.sample_batch(n, rng))
+    def initial_batch(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        states = np.asarray(self.initial_belief.draw_batch(n, rng))
         if states.shape != (n, self.state_space.size):
             raise PluginError("initial_belief", self.initial_belief.name,
-                              f"sample_batch({n}) returned shape {states.shape}, "
+                              f"draw_batch({n}) returned shape {states.shape}, "
                               f"expected ({n}, {self.state_space.size})")
         return states
 

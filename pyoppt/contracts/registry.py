@@ -52,9 +52,6 @@ class Registry:
                 f"{f.entry_point} ({f.package}): {f.error}" for f in broken)
         return msg
 
-    def package_of(self, cls: type[Component]) -> str:
-        return cls.package
-
     def all(self) -> Iterable[tuple[str, str, type[Component]]]:
         for kind in KINDS:
             for name, cls in sorted(self.components[kind].items()):

@@ -30,7 +30,7 @@ def _construct(cls: type, options: Any, context: Any):
 def build_model(loaded: Any, role: str, world: Any = None) -> Model:
     """The model of ``role`` ("planning" or "execution") of a :class:`LoadedProblem`."""
     p = loaded.problem
-    ctx = ModelContext(problem=p.name, role=role, discount=p.discount, horizon=p.steps,
+    ctx = ModelContext(problem=p.name, role=role, discount=p.discount,
                        world=world, shared=dict(loaded.model))
     parts: dict[str, Any] = {}
     for kind in MODEL_KINDS:
@@ -56,6 +56,15 @@ def make_world(loaded: Any):
     """The process's pybullet world for the problem's ``[world]`` table, or ``None``."""
     if not loaded.world:
         return None
+    import importlib.util
+
+    try:
+        found = importlib.util.find_spec("pybullet") is not None
+    except (ImportError, ValueError):  # blocked or half removed
+        found = False
+    if not found:  # pybullet is the optional world extra: say so before loading anything
+        raise ModuleNotFoundError(f'the [world] table of {loaded.path} needs pybullet: '
+                                  'pip install "pyoppt[world]"', name="pybullet")
     from pyoppt.contracts.errors import Problem, ProblemFileError
     from pyoppt.world import World, WorldSpec, resolve_urdf
 

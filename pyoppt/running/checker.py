@@ -106,7 +106,7 @@ def check_model(model: Model, n: int = 256, seed: int = 0) -> CheckReport:
             return None
 
     ib = _Checks(report, f"initial_belief {model.initial_belief.name}")
-    states = produce(ib, "sample_batch", lambda: model.initial_states(n, rng(1)))
+    states = produce(ib, "sample_batch", lambda: model.initial_batch(n, rng(1)))
     if states is None:
         return report
     ib("shape", lambda: _shape(states, (n, d), "sample_batch"))
@@ -114,13 +114,13 @@ def check_model(model: Model, n: int = 256, seed: int = 0) -> CheckReport:
     ib("within the state space", lambda: None if sp.contains(states).all()
        else f"{int((~sp.contains(states)).sum())} states outside the bounds")
     ib("deterministic under a fixed seed",
-       lambda: None if np.array_equal(states, model.initial_states(n, rng(1))) else "differs")
+       lambda: None if np.array_equal(states, model.initial_batch(n, rng(1))) else "differs")
 
     acts = np.random.default_rng([seed, 2]).integers(model.action_space.n, size=n)
     single_s = [sp.to_single(s) for s in states]
     pairs = list(zip(single_s, acts.tolist()))[:16]
     tr = _Checks(report, f"transition {model.transition.name}")
-    out = produce(tr, "propagate", lambda: model.propagate(states, acts, rng(3)))
+    out = produce(tr, "step_batch", lambda: model.step_batch(states, acts, rng(3)))
     if out is None:
         return report
     nxt, info = out
@@ -129,31 +129,31 @@ def check_model(model: Model, n: int = 256, seed: int = 0) -> CheckReport:
     tr("info arrays have length B", lambda: next(
         (f"info[{k!r}] has length {len(v)}" for k, v in info.items() if len(v) != n), None))
     tr("deterministic under a fixed seed", lambda: None if np.array_equal(
-        nxt, model.propagate(states, acts, rng(3))[0]) else "differs")
+        nxt, model.step_batch(states, acts, rng(3))[0]) else "differs")
 
     def transition_agrees():
         rand = random.Random(seed)
         for s, a in pairs:
             one = np.array([model.transition_step(s, a, rand)[0] for _ in range(reps)], float)
-            many, _ = model.propagate(sp.to_batch([s] * reps), np.full(reps, a), rng(4))
+            many, _ = model.step_batch(sp.to_batch([s] * reps), np.full(reps, a), rng(4))
             problem = _close_in_distribution(one, many, f"state {s}, action {a}")
             if problem:
                 return problem
         return None
-    if overrides(model.transition, "step") and overrides(model.transition, "propagate"):
+    if overrides(model.transition, "step") and overrides(model.transition, "step_batch"):
         tr("single-state step agrees with propagate", transition_agrees)
 
     ob = _Checks(report, f"observation {model.observation.name}")
-    obs = produce(ob, "sample_batch", lambda: model.sample_observations(nxt, acts, rng(5)))
+    obs = produce(ob, "sample_batch", lambda: model.sample_batch(nxt, acts, rng(5)))
     if obs is not None:
         ob("shape", lambda: _shape(obs, (n, o), "sample_batch"))
         ob("finite", lambda: _finite(obs, "sample_batch"))
         ob("deterministic under a fixed seed", lambda: None if np.array_equal(
-            obs, model.sample_observations(nxt, acts, rng(5))) else "differs")
-    if obs is not None and overrides(model.observation, "likelihood"):
+            obs, model.sample_batch(nxt, acts, rng(5))) else "differs")
+    if obs is not None and overrides(model.observation, "likelihood_batch"):
         def likelihood_ok():
             for i in range(min(n, 32)):
-                w = model.likelihood(obs[i], nxt[i:i + 1], acts[i:i + 1])
+                w = model.likelihood_batch(obs[i], nxt[i:i + 1], acts[i:i + 1])
                 if w.shape != (1,):
                     return f"likelihood returned shape {w.shape}, expected (1,)"
                 if not np.isfinite(w).all() or w[0] < 0:
@@ -168,7 +168,7 @@ def check_model(model: Model, n: int = 256, seed: int = 0) -> CheckReport:
             for s, a in zip(nxt[:16], acts[:16].tolist()):
                 s1 = sp.to_single(s)
                 one = np.array([model.observation_sample(s1, a, rand) for _ in range(reps)], float)
-                many = model.sample_observations(sp.to_batch([s1] * reps), np.full(reps, a), rng(6))
+                many = model.sample_batch(sp.to_batch([s1] * reps), np.full(reps, a), rng(6))
                 problem = _close_in_distribution(one, many, f"state {s1}, action {a}")
                 if problem:
                     return problem
@@ -176,28 +176,28 @@ def check_model(model: Model, n: int = 256, seed: int = 0) -> CheckReport:
         ob("single-state sample agrees with sample_batch", single_obs_agrees)
 
     rw = _Checks(report, f"reward {model.reward.name}")
-    r = produce(rw, "reward_batch", lambda: model.rewards(states, acts, nxt, info))
+    r = produce(rw, "reward_batch", lambda: model.reward_batch(states, acts, nxt, info))
     if r is not None:
         rw("shape", lambda: _shape(r, (n,), "reward_batch"))
         rw("finite", lambda: _finite(r, "reward_batch"))
 
     te = _Checks(report, f"terminal {model.terminal.name}")
-    t = produce(te, "terminal_batch", lambda: model.terminals(nxt, info))
+    t = produce(te, "is_terminal_batch", lambda: model.is_terminal_batch(nxt, info))
     if t is not None:
-        te("shape", lambda: _shape(t, (n,), "terminal_batch"))
+        te("shape", lambda: _shape(t, (n,), "is_terminal_batch"))
 
     def single_matches_batch():
         # Reward and terminal are deterministic given the transition's result: exact agreement.
         rand = random.Random(seed)
         for s, a in list(zip(single_s, acts.tolist()))[:64]:
             s2, i = model.transition_step(s, a, rand)
-            rb = model.rewards(sp.to_batch([s]), np.array([a]), sp.to_batch([s2]),
+            rb = model.reward_batch(sp.to_batch([s]), np.array([a]), sp.to_batch([s2]),
                                _batch(i))[0]
             rs = model.reward_value(s, a, s2, i)
             if not np.isclose(rs, rb):
                 return f"reward differs at {s}, action {a}: single {rs}, batched {rb}"
             ts = model.is_terminal(s2, i)
-            tb = model.terminals(sp.to_batch([s2]), _batch(i))[0]
+            tb = model.is_terminal_batch(sp.to_batch([s2]), _batch(i))[0]
             if bool(ts) != bool(tb):
                 return f"terminal differs at {s2}: single {ts}, batched {tb}"
         return None
@@ -222,9 +222,9 @@ def check_model(model: Model, n: int = 256, seed: int = 0) -> CheckReport:
 
 
 def _batch(info):
-    from pyoppt.contracts.model import _batch_info
+    from pyoppt.contracts.model import batch_info
 
-    return _batch_info([info])
+    return batch_info([info])
 
 
 def check_problem(path: str | Path, overrides: list[str] = (), n: int = 256,

@@ -128,7 +128,7 @@ def _episode(ctx: RunContext, episode: int, recorder: RunRecorder, call, on_step
     start_rng, plan_rng, world_rand = episode_streams(ctx.seed, episode)
     step_i = 0
     try:
-        state = world.state_space.to_single(world.initial_states(1, start_rng)[0])
+        state = world.state_space.to_single(world.initial_batch(1, start_rng)[0])
         solver.reset(plan_rng)
         call("pyoppt_episode_start", run=ctx, episode=episode)
         total = disc_total = 0.0
@@ -150,7 +150,7 @@ def _episode(ctx: RunContext, episode: int, recorder: RunRecorder, call, on_step
             searched += stats.get("episodes", 0)
             call("pyoppt_after_plan", run=ctx, episode=episode, step=step_i,
                  tree=solver.tree(), stats=stats)
-            next_state, obs, reward, term, info = world.step(state, action, world_rand)
+            next_state, obs, reward, term, info = world.simulate(state, action, world_rand)
             _check_finite("transition", world.transition.name, "next state", next_state)
             _check_finite("observation", world.observation.name, "observation", obs)
             total += reward

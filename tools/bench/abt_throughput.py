@@ -45,7 +45,7 @@ def plan_steps(loaded, steps: int, wrap: bool):
     from pyoppt.running.runner import episode_streams
 
     start, plan_rng, world_rand = episode_streams(1, 0)
-    state = world.state_space.to_single(world.initial_states(1, start)[0])
+    state = world.state_space.to_single(world.initial_batch(1, start)[0])
     solver.reset(plan_rng)
     cpu = 0.0
     n = 0
@@ -54,7 +54,7 @@ def plan_steps(loaded, steps: int, wrap: bool):
         a, stats = solver.plan(loaded.problem.steps - t)
         cpu += time.process_time() - t0
         n += stats["episodes"]
-        state, o, r, term, _ = world.step(state, a, world_rand)
+        state, o, r, term, _ = world.simulate(state, a, world_rand)
         if term:
             break
         solver.update(a, o)

@@ -42,14 +42,14 @@ def main() -> int:
     args = ap.parse_args()
     model = build_model(load_problem(ROOT / "problems" / "movo_2arm.toml"), "planning")
     rng = np.random.default_rng(0)
-    states = model.initial_states(args.n, rng)
+    states = model.initial_batch(args.n, rng)
     actions = rng.integers(model.action_space.n, size=args.n)
     singles = [tuple(s) for s in states.tolist()]
     acts = actions.tolist()
     rand = random.Random(0)
     tr, ob = model.transition, model.observation
-    nxt, info = model.propagate(states, actions, rng)
-    obs = model.sample_observations(nxt, actions, rng)
+    nxt, info = model.step_batch(states, actions, rng)
+    obs = model.sample_batch(nxt, actions, rng)
     fk = tr.right.fk6
 
     def loop(f):
@@ -63,13 +63,13 @@ def main() -> int:
     rows = [
         ("right-arm FK (baseline)", per_call(loop(lambda i: fk(singles[i][6:12])), args.n), None),
         ("transition step", per_call(loop(lambda i: tr.step(singles[i], acts[i], rand)), args.n),
-         per_call(lambda r: [tr.propagate(sb, ab, rng) for _ in range(r)], 3) / b),
+         per_call(lambda r: [tr.step_batch(sb, ab, rng) for _ in range(r)], 3) / b),
         ("observation sample", per_call(loop(lambda i: ob.sample(singles[i], acts[i], rand)),
                                         args.n),
          per_call(lambda r: [ob.sample_batch(nb, ab, rng) for _ in range(r)], 50) / b),
-        ("likelihood", per_call(loop(lambda i: ob.likelihood(obs[i], nxt[i:i + 1],
+        ("likelihood_batch", per_call(loop(lambda i: ob.likelihood_batch(obs[i], nxt[i:i + 1],
                                                              actions[i:i + 1])), args.n),
-         per_call(lambda r: [ob.likelihood(obs[0], nb, ab) for _ in range(r)], 50) / b),
+         per_call(lambda r: [ob.likelihood_batch(obs[0], nb, ab) for _ in range(r)], 50) / b),
     ]
     base = rows[0][1]
     print(f"{'call':24} {'B=1 µs':>10} {'x FK':>7} {'B=' + str(b) + ' µs/state':>18}")

@@ -160,7 +160,7 @@ class RockSampleTransition(Transition):
                 return (x, y, r ^ (1 << i)), None  # a sampled good rock turns bad
         return state, None
 
-    def propagate(self, states: np.ndarray, actions: np.ndarray,
+    def step_batch(self, states: np.ndarray, actions: np.ndarray,
                   rng: np.random.Generator) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         states, actions = _as_int_arrays(states, actions)
         t = self.tables
@@ -232,7 +232,7 @@ class RockSampleObservation(Observation):
         obs = np.where(checking, np.where(good == correct, 1, 2), 0)
         return obs.astype(np.int64)[:, None]
 
-    def likelihood(self, observation: np.ndarray, next_states: np.ndarray,
+    def likelihood_batch(self, observation: np.ndarray, next_states: np.ndarray,
                    actions: np.ndarray) -> np.ndarray:
         o = int(np.asarray(observation).reshape(-1)[0])
         checking, good, acc = self._check_parts(next_states, actions)
@@ -313,7 +313,7 @@ class RockSampleTerminal(Terminal):
     def is_terminal(self, next_state: tuple, info: Any) -> bool:
         return next_state[0] == self._n
 
-    def terminal_batch(self, next_states: np.ndarray, info: dict[str, np.ndarray]) -> np.ndarray:
+    def is_terminal_batch(self, next_states: np.ndarray, info: dict[str, np.ndarray]) -> np.ndarray:
         return np.asarray(next_states)[:, 0] == self._n
 
     def is_success(self, next_state: tuple, info: Any) -> bool:
@@ -333,7 +333,7 @@ class RockSampleInitialBelief(InitialBelief):
         super().__init__(options, context)
         self.tables = tables(options.map)
 
-    def sample_batch(self, n: int, rng: np.random.Generator) -> np.ndarray:
+    def draw_batch(self, n: int, rng: np.random.Generator) -> np.ndarray:
         t = self.tables
         out = np.empty((n, 3), dtype=np.int64)
         out[:, 0], out[:, 1] = t.start

@@ -161,7 +161,7 @@ class TagTransition(Transition):
             return outcomes[0], None
         return outcomes[1 + int((u - stay) * self._scale)], None
 
-    def propagate(self, states: np.ndarray, actions: np.ndarray,
+    def step_batch(self, states: np.ndarray, actions: np.ndarray,
                   rng: np.random.Generator) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         states = np.asarray(states, dtype=np.int64)
         actions = np.asarray(actions, dtype=np.int64)
@@ -208,7 +208,7 @@ class TagObservation(Observation):
                      rng: np.random.Generator) -> np.ndarray:
         return self._observe(next_states)
 
-    def likelihood(self, observation: np.ndarray, next_states: np.ndarray,
+    def likelihood_batch(self, observation: np.ndarray, next_states: np.ndarray,
                    actions: np.ndarray) -> np.ndarray:
         o = np.asarray(observation, dtype=np.int64).reshape(-1)
         return np.all(self._observe(next_states) == o[:2], axis=1).astype(float)
@@ -257,7 +257,7 @@ class TagTerminal(Terminal):
     def is_terminal(self, next_state: tuple, info: Any) -> bool:
         return next_state[2] == 1
 
-    def terminal_batch(self, next_states: np.ndarray, info: dict[str, np.ndarray]) -> np.ndarray:
+    def is_terminal_batch(self, next_states: np.ndarray, info: dict[str, np.ndarray]) -> np.ndarray:
         return np.asarray(next_states)[:, 2] == 1
 
     def is_success(self, next_state: tuple, info: Any) -> bool:
@@ -270,7 +270,7 @@ class TagInitialBelief(InitialBelief):
 
     name = "tag_initial_belief"
 
-    def sample_batch(self, n: int, rng: np.random.Generator) -> np.ndarray:
+    def draw_batch(self, n: int, rng: np.random.Generator) -> np.ndarray:
         cells = grid().n_cells
         out = np.zeros((n, 3), dtype=np.int64)
         out[:, 0] = rng.integers(0, cells, size=n)

@@ -20,7 +20,7 @@ class Parts:
     """All six components of one map, built in the core's order."""
 
     def __init__(self, map_name: str = "7_8", **model: object) -> None:
-        ctx = ModelContext(problem="t", role="planning", discount=GAMMA, horizon=90)
+        ctx = ModelContext(problem="t", role="planning", discount=GAMMA)
 
         def make(cls):
             fields = cls.Options.model_fields
@@ -50,10 +50,10 @@ class Parts:
     def step_batch(self, s, a, seed=0):
         rng = np.random.default_rng(seed)
         states, actions = np.array([s]), np.array([a])
-        s2, info = self.tr.propagate(states, actions, rng)
+        s2, info = self.tr.step_batch(states, actions, rng)
         return (tuple(s2[0].tolist()), tuple(self.ob.sample_batch(s2, actions, rng)[0].tolist()),
                 float(self.rw.reward_batch(states, actions, s2, info)[0]),
-                bool(self.te.terminal_batch(s2, info)[0]))
+                bool(self.te.is_terminal_batch(s2, info)[0]))
 
 
 @pytest.fixture(scope="module")
@@ -143,12 +143,12 @@ def test_check_accuracy_matches_formula(p: Parts) -> None:
     assert abs(single - acc) < tol
     assert abs((batch[:, 0] == 1).mean() - acc) < tol
     states = np.array([s, (0, 6, 0)])
-    assert p.ob.likelihood(np.array([1]), states, np.full(2, a)) == pytest.approx([acc, 1 - acc])
-    assert p.ob.likelihood(np.array([2]), states, np.full(2, a)) == pytest.approx([1 - acc, acc])
-    assert p.ob.likelihood(np.array([0]), states, np.full(2, a)).tolist() == [0.0, 0.0]
+    assert p.ob.likelihood_batch(np.array([1]), states, np.full(2, a)) == pytest.approx([acc, 1 - acc])
+    assert p.ob.likelihood_batch(np.array([2]), states, np.full(2, a)) == pytest.approx([1 - acc, acc])
+    assert p.ob.likelihood_batch(np.array([0]), states, np.full(2, a)).tolist() == [0.0, 0.0]
     # Other actions always observe "none".
-    assert p.ob.likelihood(np.array([0]), states, np.array([NORTH, SAMPLE])).tolist() == [1, 1]
-    assert p.ob.likelihood(np.array([1]), states, np.array([NORTH, SAMPLE])).tolist() == [0, 0]
+    assert p.ob.likelihood_batch(np.array([0]), states, np.array([NORTH, SAMPLE])).tolist() == [1, 1]
+    assert p.ob.likelihood_batch(np.array([1]), states, np.array([NORTH, SAMPLE])).tolist() == [0, 0]
 
 
 def _random_states(p: Parts, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -165,9 +165,9 @@ def test_single_and_batch_agree_on_deterministic_parts(p: Parts) -> None:
     rng = np.random.default_rng(3)
     states = _random_states(p, 3000, rng)
     actions = rng.integers(0, p.tr.action_space.n, len(states))
-    nxt, info = p.tr.propagate(states, actions, rng)
+    nxt, info = p.tr.step_batch(states, actions, rng)
     rewards = p.rw.reward_batch(states, actions, nxt, info)
-    done = p.te.terminal_batch(nxt, info)
+    done = p.te.is_terminal_batch(nxt, info)
     values = p.h.value_batch(states)
     rand = random.Random(3)
     for s, a, s2b, rb, db, vb in zip(states.tolist(), actions.tolist(), nxt.tolist(),
@@ -193,7 +193,7 @@ def test_single_and_batch_observations_agree(p: Parts) -> None:
 
 
 def test_initial_belief(p: Parts) -> None:
-    b = p.ib.sample_batch(4000, np.random.default_rng(0))
+    b = p.ib.draw_batch(4000, np.random.default_rng(0))
     assert b.shape == (4000, 3) and b.dtype == np.int64
     assert (b[:, 0] == 0).all() and (b[:, 1] == 3).all()
     bits = (b[:, 2:3] >> np.arange(8)) & 1
@@ -234,7 +234,7 @@ def test_mdp_heuristic_11_11_is_exact_enough() -> None:
 
 
 def test_options_are_validated() -> None:
-    ctx = ModelContext(problem="t", role="planning", discount=GAMMA, horizon=90)
+    ctx = ModelContext(problem="t", role="planning", discount=GAMMA)
     with pytest.raises(ValidationError):
         rs.RockSampleTransition.Options(map="5_5")
     with pytest.raises(ValidationError):
@@ -263,7 +263,7 @@ def test_legal_actions_exclude_edges_and_empty_samples():
     from pyoppt.contracts.components import ModelContext
     from pyoppt_classic.rocksample import RockSampleTransition
 
-    ctx = ModelContext(problem="t", role="planning", discount=0.95, horizon=90)
+    ctx = ModelContext(problem="t", role="planning", discount=0.95)
     tr = RockSampleTransition(RockSampleTransition.Options(), ctx)
     names = tr.action_space.names
     at_start = {names[a] for a in tr.legal_actions((0, 3, 0))}  # west edge, no rock

@@ -25,7 +25,7 @@ def cell(col: int, row: int) -> int:
 
 class Parts:
     def __init__(self, **model: object) -> None:
-        ctx = ModelContext(problem="t", role="planning", discount=GAMMA, horizon=90)
+        ctx = ModelContext(problem="t", role="planning", discount=GAMMA)
 
         def make(cls):
             fields = cls.Options.model_fields
@@ -71,7 +71,7 @@ def test_shortest_paths_are_manhattan_on_this_map() -> None:
 def _next_opponent_freqs(p: Parts, s, a, n=20000, seed=0):
     rand = random.Random(seed)
     single = Counter(p.tr.step(s, a, rand)[0][1] for _ in range(n))
-    nxt, _ = p.tr.propagate(np.array([s] * n), np.full(n, a), np.random.default_rng(seed))
+    nxt, _ = p.tr.step_batch(np.array([s] * n), np.full(n, a), np.random.default_rng(seed))
     batch = Counter(nxt[:, 1].tolist())
     return ({c: k / n for c, k in single.items()}, {c: k / n for c, k in batch.items()})
 
@@ -115,12 +115,12 @@ def test_tag_on_the_opponent_ends_the_episode(p: Parts) -> None:
     for _ in range(50):  # the opponent never gets away: the tag happens in s
         assert p.step((c, c, 0), TAG, rand) == ((c, c, 1), (c, 1), 10.0, True)
     assert p.te.is_success((c, c, 1), None)
-    nxt, info = p.tr.propagate(np.array([[c, c, 0]] * 100), np.full(100, TAG),
+    nxt, info = p.tr.step_batch(np.array([[c, c, 0]] * 100), np.full(100, TAG),
                                np.random.default_rng(0))
     assert (nxt == [c, c, 1]).all()
     assert (p.rw.reward_batch(np.array([[c, c, 0]] * 100), np.full(100, TAG), nxt, info)
             == 10.0).all()
-    assert p.te.terminal_batch(nxt, info).all()
+    assert p.te.is_terminal_batch(nxt, info).all()
 
 
 def test_tag_elsewhere_is_penalised(p: Parts) -> None:
@@ -144,7 +144,7 @@ def test_robot_bumping_into_a_wall_stays(p: Parts, robot, action) -> None:
     rand = random.Random(3)
     s2, obs, rew, done = p.step(s, action, rand)
     assert s2[0] == s[0] and obs[0] == s[0] and rew == -1.0 and not done
-    nxt, _ = p.tr.propagate(np.array([s]), np.array([action]), np.random.default_rng(0))
+    nxt, _ = p.tr.step_batch(np.array([s]), np.array([action]), np.random.default_rng(0))
     assert nxt[0, 0] == s[0]
 
 
@@ -162,9 +162,9 @@ def test_observation_sees_the_opponent_only_in_the_same_cell(p: Parts) -> None:
     assert p.ob.sample((4, 4, 0), NORTH, rand) == (4, 1)
     assert p.ob.sample((4, 5, 0), NORTH, rand) == (4, 0)
     states = np.array([[4, 4, 0], [4, 5, 0], [3, 3, 0]])
-    assert p.ob.likelihood(np.array([4, 1]), states, np.zeros(3, int)).tolist() == [1, 0, 0]
-    assert p.ob.likelihood(np.array([3, 1]), states, np.zeros(3, int)).tolist() == [0, 0, 1]
-    assert p.ob.likelihood(np.array([4, 0]), states, np.zeros(3, int)).tolist() == [0, 1, 0]
+    assert p.ob.likelihood_batch(np.array([4, 1]), states, np.zeros(3, int)).tolist() == [1, 0, 0]
+    assert p.ob.likelihood_batch(np.array([3, 1]), states, np.zeros(3, int)).tolist() == [0, 0, 1]
+    assert p.ob.likelihood_batch(np.array([4, 0]), states, np.zeros(3, int)).tolist() == [0, 1, 0]
     assert p.ob.sample_batch(states, np.zeros(3, int), None).tolist() == [[4, 1], [4, 0], [3, 1]]
 
 
@@ -184,9 +184,9 @@ def test_single_and_batch_agree_on_deterministic_parts(p: Parts) -> None:
     states = np.repeat(_all_states(), 5, axis=0)
     actions = np.tile(np.arange(5), len(states) // 5)
     rng = np.random.default_rng(0)
-    nxt, info = p.tr.propagate(states, actions, rng)
+    nxt, info = p.tr.step_batch(states, actions, rng)
     rewards = p.rw.reward_batch(states, actions, nxt, info)
-    done = p.te.terminal_batch(nxt, info)
+    done = p.te.is_terminal_batch(nxt, info)
     values = p.h.value_batch(states)
     obs = p.ob.sample_batch(nxt, actions, rng)
     rand = random.Random(0)
@@ -206,7 +206,7 @@ def test_single_and_batch_transitions_agree(p: Parts) -> None:
                  ((cell(7, 0), cell(5, 2), 0), SOUTH), ((cell(2, 3), cell(2, 3), 0), EAST)]:
         rand = random.Random(a)
         single = Counter(p.tr.step(s, a, rand)[0] for _ in range(n))
-        nxt, _ = p.tr.propagate(np.array([s] * n), np.full(n, a), rng)
+        nxt, _ = p.tr.step_batch(np.array([s] * n), np.full(n, a), rng)
         batch = Counter(map(tuple, nxt.tolist()))
         tv = 0.5 * sum(abs(single[k] - batch[k]) for k in set(single) | set(batch)) / n
         assert tv < 0.04, (s, a, single, batch)
@@ -227,7 +227,7 @@ def test_heuristic_formula(p: Parts) -> None:
 
 
 def test_initial_belief(p: Parts) -> None:
-    b = p.ib.sample_batch(29 * 400, np.random.default_rng(0))
+    b = p.ib.draw_batch(29 * 400, np.random.default_rng(0))
     assert b.shape == (29 * 400, 3) and b.dtype == np.int64 and (b[:, 2] == 0).all()
     for col in (0, 1):
         counts = np.bincount(b[:, col], minlength=29)

@@ -29,7 +29,7 @@ class TigerTransition(Transition):
                                     Dimension("opened", 0, 2, discrete=True))
         self.action_space = ActionSpace(("listen", "open_left", "open_right"))
 
-    def propagate(self, states, actions, rng):
+    def step_batch(self, states, actions, rng):
         nxt = states.copy()
         safe = np.where(states[:, 0] == 1, OPEN_LEFT, OPEN_RIGHT)
         nxt[:, 1] = np.where(actions == LISTEN, states[:, 1], np.where(actions == safe, 1, 2))
@@ -63,7 +63,7 @@ class TigerObservation(Observation):
         heard = np.where(correct, next_states[:, 0], 1 - next_states[:, 0])
         return np.where(actions == LISTEN, heard, 2).reshape(-1, 1)
 
-    def likelihood(self, observation, next_states, actions):
+    def likelihood_batch(self, observation, next_states, actions):
         o = int(observation[0])
         if o == 2:
             return (actions != LISTEN).astype(float)
@@ -106,7 +106,7 @@ class TigerTerminal(Terminal):
 
     name = "tiger_terminal"
 
-    def terminal_batch(self, next_states, info):
+    def is_terminal_batch(self, next_states, info):
         return next_states[:, 1] != 0
 
     def is_terminal(self, next_state, info):
@@ -121,7 +121,7 @@ class TigerBelief(InitialBelief):
 
     name = "tiger_initial_belief"
 
-    def sample_batch(self, n, rng):
+    def draw_batch(self, n, rng):
         return np.stack([rng.integers(2, size=n), np.zeros(n, dtype=np.int64)], axis=1)
 
 

@@ -83,7 +83,7 @@ class MovoSensors(Observation):
         enc = s[:, 6:12] + rng.uniform(-1, 1, (b, 6)) * self.options.encoder_noise
         return np.concatenate([obj, enc, s[:, [WALL, GRIPPER, GRASP]]], axis=1)
 
-    def consistent_states(self, observation, states, rng):
+    def consistent_states_batch(self, observation, states, rng):
         """States like ``states`` that agree with ``observation``: for rejuvenation and for a
         depleted belief. The object (x, y) is redrawn uniformly inside the observation's noise
         box intersected with the given states' own extent widened by ``object_margin`` (the
@@ -107,7 +107,7 @@ class MovoSensors(Observation):
             s[:, OY] = np.minimum(s[:, OY], opt.wall_y_limit)
         return s
 
-    def likelihood(self, observation, next_states, actions):
+    def likelihood_batch(self, observation, next_states, actions):
         """Product of the uniform densities: zero outside the noise box, or for other flags."""
         o, s = np.asarray(observation, float), np.asarray(next_states, float)
         a, e = self.options.object_noise, self.options.encoder_noise
@@ -187,7 +187,7 @@ class MovoTerminal(Terminal):
     def is_terminal(self, next_state: tuple, info: StepInfo) -> bool:
         return bool(next_state[GRASP]) or info.out_of_bounds
 
-    def terminal_batch(self, next_states, info):
+    def is_terminal_batch(self, next_states, info):
         return (np.asarray(next_states)[:, GRASP] == 1) | np.asarray(info["out_of_bounds"], bool)
 
     def is_success(self, next_state: tuple, info: StepInfo) -> bool:
@@ -234,7 +234,7 @@ class MovoInitialBelief(InitialBelief):
     name = "movo_initial_belief"
     Options = BeliefOptions
 
-    def sample_batch(self, n: int, rng: np.random.Generator) -> np.ndarray:
+    def draw_batch(self, n: int, rng: np.random.Generator) -> np.ndarray:
         o = self.options
         s = np.zeros((n, STATE_SIZE))
         s[:, [OX, OY]] = np.asarray(o.object_xy) + rng.uniform(-1, 1, (n, 2)) * o.object_error

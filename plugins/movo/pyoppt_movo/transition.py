@@ -8,7 +8,7 @@ lowered wall); a failed attempt pushes the object one cell. WALL-DOWN / WALL-UP 
 Whenever the wall is down the object stays on the robot's side of it.
 
 The single-state ``step`` is plain Python (forward kinematics and capsule checks on tuples), as
-the tree search calls it; the batched ``propagate`` runs arm actions vectorised in numpy (the
+the tree search calls it; the batched ``step_batch`` runs arm actions vectorised in numpy (the
 same computation) and the other actions through ``step``.
 """
 
@@ -267,7 +267,7 @@ class MovoWall(Transition):
                         rot[2][2])
         return tuple(s), info
 
-    def propagate(self, states: np.ndarray, actions: np.ndarray, rng: np.random.Generator
+    def step_batch(self, states: np.ndarray, actions: np.ndarray, rng: np.random.Generator
                   ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """Batched: arm actions run vectorised over the particles (the belief update moves every
         particle with the same action); the other actions run the single-state step."""
@@ -389,11 +389,6 @@ class MovoWall(Transition):
                      "out_of_bounds": ~inside, "ee": prev_frames[:, EE],
                      "approach": prev_rot[:, :, 0], "closing": prev_rot[:, :, 1],
                      "ee_down": prev_rot[:, 2, 2]}
-
-
-def batch_info(infos: list[StepInfo]) -> dict[str, np.ndarray]:
-    cols = list(zip(*infos)) if infos else [()] * len(INFO_FIELDS)
-    return {name: np.array(c) for name, c in zip(INFO_FIELDS, cols)}
 
 
 def single_info(info: dict[str, np.ndarray], i: int) -> StepInfo:

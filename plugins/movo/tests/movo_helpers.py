@@ -15,7 +15,7 @@ from pyoppt_movo.transition import MovoWall
 
 
 def context() -> ModelContext:
-    return ModelContext(problem="movo", role="planning", discount=0.95, horizon=40)
+    return ModelContext(problem="movo", role="planning", discount=0.95)
 
 
 def components(**transition_options):

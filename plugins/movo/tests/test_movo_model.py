@@ -230,14 +230,14 @@ def test_observation_likelihood_is_zero_outside_the_noise_box(c):
     ob = c["observation"]
     s = np.array([state()])
     o = np.array(ob.sample(state(), 0, random.Random(0)), float)
-    assert ob.likelihood(o, s, np.array([0]))[0] > 0
+    assert ob.likelihood_batch(o, s, np.array([0]))[0] > 0
     for dim, shift in ((0, 0.031), (1, -0.031), (2, 0.051), (7, -0.051)):
         far = o.copy()
         far[dim] = s[0][[0, 1, 6, 7, 8, 9, 10, 11][dim]] + shift
-        assert ob.likelihood(far, s, np.array([0]))[0] == 0
+        assert ob.likelihood_batch(far, s, np.array([0]))[0] == 0
     flipped = o.copy()
     flipped[8] = 1.0  # wall flag disagrees
-    assert ob.likelihood(flipped, s, np.array([0]))[0] == 0
+    assert ob.likelihood_batch(flipped, s, np.array([0]))[0] == 0
 
 
 # Terminal and reward --------------------------------------------------------------------------
@@ -386,7 +386,7 @@ def test_rejuvenation_keeps_a_resting_objects_belief_spread():
         b = np.array(out.particles)
         xy = np.unique(b[:, :2], axis=0)
         assert (len(xy) > 40) == expect_spread
-        lik = parts["observation"].likelihood(np.array(obs), b, np.zeros(len(b), int))
+        lik = parts["observation"].likelihood_batch(np.array(obs), b, np.zeros(len(b), int))
         assert np.all(lik > 0)  # nothing the observation rules out
         # redrawn objects stay within the particles' own extent widened by object_margin
         assert np.all(np.abs(b[:, :2] - [0.9, -0.1]) <= 0.005 + 1e-12)
@@ -471,7 +471,7 @@ def test_a_sparse_posterior_is_topped_up_from_the_observation():
     assert stats["belief_event"] in ("replenished_from_observation", "rebuilt_from_observation")
     assert stats["belief_unique"] > 150  # not a handful of particles copied 300 times
     b = solver.belief()
-    lik = parts["observation"].likelihood(np.array(obs), b, np.zeros(len(b), int))
+    lik = parts["observation"].likelihood_batch(np.array(obs), b, np.zeros(len(b), int))
     assert np.all(lik > 0)  # every particle agrees with what was seen
 
 
@@ -488,7 +488,7 @@ def test_batched_transition_matches_the_single_state_step():
                                                                wall=1)]
     states = np.array([c for c in cases for _ in range(64)])
     actions = np.tile(np.arange(64), len(cases))
-    out, info = tr.propagate(states, actions, np.random.default_rng(0))
+    out, info = tr.step_batch(states, actions, np.random.default_rng(0))
     flags = Counter()
     for i, (s, a) in enumerate(zip(states.tolist(), actions.tolist())):
         n, one = tr.step(tuple(s), a, random.Random(0))
@@ -573,7 +573,7 @@ def test_waiting_sharpens_the_object_belief_unless_the_margins_put_a_floor_under
     model = Model(parts["context"], parts["transition"], sensors, parts["reward"],
                   parts["terminal"], parts["initial_belief"], parts["heuristic"])
     rng, rand = np.random.default_rng(0), random.Random(0)
-    belief = [tuple(s) for s in parts["initial_belief"].sample_batch(500, rng)]
+    belief = [tuple(s) for s in parts["initial_belief"].draw_batch(500, rng)]
     truth = belief[0]
     for _ in range(15):
         obs = sensors.sample(truth, OPEN, rand)
@@ -597,8 +597,8 @@ def _wait_and_filter(sensors, n_waits: int, seed: int):
     model = Model(parts["context"], parts["transition"], sensors, parts["reward"],
                   parts["terminal"], parts["initial_belief"], parts["heuristic"])
     rng, rand = np.random.default_rng(seed), random.Random(seed)
-    truth = tuple(parts["initial_belief"].sample_batch(1, np.random.default_rng(1000 + seed))[0])
-    belief = [tuple(s) for s in parts["initial_belief"].sample_batch(1000, rng)]
+    truth = tuple(parts["initial_belief"].draw_batch(1, np.random.default_rng(1000 + seed))[0])
+    belief = [tuple(s) for s in parts["initial_belief"].draw_batch(1000, rng)]
     lo, hi = np.array(belief)[:, 6:12].min(0), np.array(belief)[:, 6:12].max(0)
     e = sensors.options.encoder_noise
     for _ in range(n_waits):

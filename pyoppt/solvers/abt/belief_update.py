@@ -22,7 +22,7 @@ Depletion. Uniform or exact sensors give zero weight to most candidates, and som
 While fewer than ``replenish_target * min_particles`` candidates have weight, more batches are propagated from the
 previous belief ("replenishing"), at most ``replenish_rounds`` batches in all, so the update
 always ends. If still too few agree, the observation plugin may construct consistent states
-from the propagated ones (``Observation.consistent_states``), which join the candidates so that
+from the propagated ones (``Observation.consistent_states_batch``), which join the candidates so that
 the belief is not a few particles copied many times. If nothing at all agrees and the plugin
 offers no construction, the fallback keeps the propagated particles unweighted: the belief then
 ignores this one observation rather than collapsing. Each event is reported in the step
@@ -31,7 +31,7 @@ statistics (``belief_event``) and logged.
 Rejuvenation. Resampling only ever copies particles, so a part of the state that no transition
 noise moves (an object at rest) loses its spread step by step until one value is left, which
 the next observation may rule out although the true state never moved. With ``rejuvenation``
-> 0, that fraction of the new belief is redrawn by ``Observation.consistent_states`` from the
+> 0, that fraction of the new belief is redrawn by ``Observation.consistent_states_batch`` from the
 resampled particles (resample-move); the plugin decides what to redraw and how (MOVO draws the
 object inside the particles' own extent, widened a little, intersected with the observation's
 box). Redrawn states the likelihood rejects are dropped, so rejuvenation never adds states the
@@ -59,12 +59,12 @@ class BeliefUpdate:
 def _weights(model: Model, observation: tuple, next_states: np.ndarray, actions: np.ndarray,
              rng: np.random.Generator) -> np.ndarray:
     obs = np.asarray(observation, dtype=float)
-    w = model.likelihood(obs, next_states, actions)
+    w = model.likelihood_batch(obs, next_states, actions)
     if w is None:
         # No likelihood offered: accept the particles whose simulated observation agrees exactly.
-        sampled = model.sample_observations(next_states, actions, rng)
+        sampled = model.sample_batch(next_states, actions, rng)
         w = np.all(np.isclose(sampled, obs), axis=1).astype(float)
-    finite_or_raise("observation", model.observation.name, "likelihood", w)
+    finite_or_raise("observation", model.observation.name, "likelihood_batch", w)
     return np.clip(w, 0.0, None)
 
 
@@ -120,7 +120,7 @@ def particle_filter(model: Model, previous: list[tuple], action: int, observatio
     while rounds < max_rounds and (rounds == 0 or consistent < enough):
         idx = rng.integers(len(prev), size=n)
         acts = np.full(n, action)
-        nxt, _info = model.propagate(prev[idx], acts, rng)
+        nxt, _info = model.step_batch(prev[idx], acts, rng)
         finite_or_raise("transition", model.transition.name, "propagated states", nxt)
         w = _weights(model, observation, nxt, acts, rng)
         pool.append(nxt)
@@ -146,7 +146,7 @@ def particle_filter(model: Model, previous: list[tuple], action: int, observatio
     if consistent < enough:
         # Too few candidates agree (bounded sensor noise): let the observation plugin build
         # consistent states, so the new belief is not a few particles copied many times.
-        made = model.observation.consistent_states(np.asarray(observation, float),
+        made = model.observation.consistent_states_batch(np.asarray(observation, float),
                                                    states[rng.integers(len(states), size=n)],
                                                    rng)
         if made is not None and len(made):
@@ -183,7 +183,7 @@ def _rejuvenate(model: Model, observation: tuple, action: int, chosen: np.ndarra
     """Replace ``k`` random particles of ``chosen`` by the observation plugin's consistent
     states built from the whole resampled belief; returns the belief and how many were
     replaced."""
-    made = model.observation.consistent_states(np.asarray(observation, float), chosen, rng)
+    made = model.observation.consistent_states_batch(np.asarray(observation, float), chosen, rng)
     if made is None or not len(made):
         return chosen, 0
     made = np.asarray(made, dtype=chosen.dtype)

@@ -74,7 +74,7 @@ class ABTOptions(Options):
                                                               "statistics")
 
 
-class ABT(Solver):
+class ABT(Solver[ABTOptions]):
     """Adaptive Belief Tree: online POMDP planning by sampled episodes in a reused belief tree."""
 
     name = "abt"
@@ -101,7 +101,7 @@ class ABT(Solver):
         self.rng = rng
         self.rand = random.Random(int(rng.integers(2**63)))
         if particles is None:
-            states = self.model.initial_states(self.options.min_particles, rng)
+            states = self.model.initial_batch(self.options.min_particles, rng)
             particles = [self.model.state_space.to_single(s) for s in states]
         else:
             particles = [tuple(p) for p in particles]
@@ -178,7 +178,7 @@ class ABT(Solver):
         if not particles:
             return 0
         n_particles = len(particles)
-        step = self.model.step
+        step = self.model.simulate
         rand = self.rand
         uniform = rand.random
         discount = self.model.discount
@@ -295,7 +295,7 @@ class ABT(Solver):
                     raise PluginError("heuristic", name, "returned NaN")
                 return v
             return heuristic
-        step, rand, n_actions = self.model.step, self.rand, self.n_actions
+        step, rand, n_actions = self.model.simulate, self.rand, self.n_actions
         discount, depth_max = self.model.discount, self.options.rollout_depth
 
         def rollout(s, depth):
