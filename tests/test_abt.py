@@ -279,3 +279,31 @@ def test_planning_leaves_nothing_for_the_collector_to_scan_after_its_timer(tiger
     assert gc.isenabled()
     assert gc.get_count()[0] < 100  # no pending young generation from the search
     assert not any(o is s.root for o in gc.get_objects())  # the tree is frozen out
+
+
+def test_continuous_observations_without_a_distance_are_warned_about():
+    from gaussian_model import build_gaussian
+
+    model = build_gaussian()
+    (warning,) = ABT(ABT.Options(leaf_estimate="zero"), model).warnings()
+    assert "o are continuous and max_observation_distance = 0" in warning
+    assert ABT(ABT.Options(max_observation_distance=0.5, leaf_estimate="zero"),
+               model).warnings() == []
+    assert ABT(ABT.Options(), build_tiger()).warnings() == []  # discrete: exact grouping
+
+
+def test_at_distance_zero_a_continuous_observation_tree_is_one_level_deep():
+    # Why the warning: at distance 0 every observation makes a new node, so the value of
+    # sensing is never learned below the root; the same budget with a sensible distance
+    # grows a tree that reuses nodes.
+    from gaussian_model import build_gaussian
+
+    model = build_gaussian()
+    sizes = {}
+    for d in (0.0, 0.5):
+        s = ABT(ABT.Options(episodes=2000, max_observation_distance=d, leaf_estimate="zero"),
+                model)
+        s.reset(np.random.default_rng(0))
+        _, stats = s.plan(10)
+        sizes[d] = stats["depth"]
+    assert sizes[0.0] == 1 and sizes[0.5] > 2

@@ -295,6 +295,11 @@ class Solver(Component[OptionsT]):
         """A read-only view of the search tree, for the ``pyoppt_after_plan`` hook."""
         return None
 
+    def warnings(self) -> list[str]:
+        """Settings that will run but probably not as meant for this model (``pyoppt check``
+        prints them). Optional."""
+        return []
+
 
 #: The base class of each kind.
 BASES: dict[str, type[Component]] = {

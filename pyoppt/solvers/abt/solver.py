@@ -122,6 +122,23 @@ class ABT(Solver[ABTOptions]):
             return Node(list(acts) if acts is not None else all_actions[:])
         return new_node
 
+    def warnings(self) -> list[str]:
+        space, out = self.model.observation_space, []
+        dist = [space.dims[i].name for i in space.distance_group_dims]
+        if dist and self.options.max_observation_distance == 0:
+            out.append(
+                f"observation dimension(s) {', '.join(dist)} are continuous and "
+                "max_observation_distance = 0: no two observations share a belief node, so "
+                "below the root every node holds one state and the search is little more than "
+                "one step deep; set solver.options.max_observation_distance to about the "
+                "observation noise (docs/problem_files.md, 'Continuous observations')")
+        if dist and not overrides(self.model.observation, "likelihood_batch"):
+            out.append(
+                f"observation plugin {self.model.observation.name!r} has no likelihood_batch: "
+                "the belief update keeps only particles whose simulated observation equals the "
+                f"real one, which continuous dimensions ({', '.join(dist)}) almost never do")
+        return out
+
     def belief(self) -> np.ndarray:
         return self.model.state_space.to_batch(self.root.particles)
 
