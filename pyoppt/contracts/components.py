@@ -266,7 +266,7 @@ class Solver(Component[OptionsT]):
 
     kind = "solver"
 
-    def __init__(self, options: OptionsT, context: Model) -> None:  # type: ignore[override]
+    def __init__(self, options: OptionsT, context: Model) -> None:
         self.options = options
         self.context = context  # type: ignore[assignment]
         self.model = context

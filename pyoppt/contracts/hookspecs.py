@@ -31,7 +31,7 @@ hookimpl = pluggy.HookimplMarker(PROJECT)
 
 # Registration --------------------------------------------------------------------------------
 @hookspec
-def pyoppt_register_components() -> list[type]:
+def pyoppt_register_components() -> list[type]:  # type: ignore[empty-body]
     """Return the component classes this plugin offers.
 
     Each class subclasses a base of :mod:`pyoppt.contracts.components` and sets ``kind`` and ``name``.

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from pyoppt.contracts.components import MODEL_KINDS, ModelContext, Solver
+from pyoppt.contracts.components import MODEL_KINDS, Component, ModelContext, Solver
 from pyoppt.contracts.errors import PluginError
 from pyoppt.contracts.model import Model
 
@@ -17,7 +17,7 @@ class Built:
     solver: Solver
 
 
-def _construct(cls: type, options: Any, context: Any):
+def _construct(cls: type[Component], options: Any, context: Any) -> Any:
     try:
         return cls(options, context)
     except PluginError:

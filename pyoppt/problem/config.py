@@ -132,8 +132,11 @@ def load_problem(path: str | Path, overrides: Sequence[str] = (),
     options: dict[str, dict[str, BaseModel]] = {r: {} for r in ROLES}
     solver = next(c for c in comps if c.role == "solver")
     for c in comps:
+        # every component is known here: an unknown one was a problem, reported above
+        assert c.cls is not None
         if c.role in ROLES:
             classes[c.role][c.kind], options[c.role][c.kind] = c.cls, c.options
+    assert solver.cls is not None
     return LoadedProblem(
         path=path, data=data, problem=layout.problem, solver_class=solver.cls,
         solver_options=solver.options, classes=classes, options=options, output=layout.output,

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import json
 import re
-from typing import Any, Iterator
+from typing import Any, Iterable, Iterator
 
 KeyPath = tuple[str | int, ...]
 
@@ -38,6 +38,7 @@ def get_path(data: Any, path: KeyPath) -> Any:
 
 def walk(data: Any, prefix: KeyPath = ()) -> Iterator[KeyPath]:
     """Every key path inside ``data`` (table keys and array indices)."""
+    items: Iterable[tuple[Any, Any]]
     if isinstance(data, dict):
         items = data.items()
     else:

@@ -76,16 +76,18 @@ def pydantic_problems(
     """One Problem per offending key of ``data`` (found at ``base`` in the problem)."""
     by_path: dict[KeyPath, list[str]] = {}
     for err in exc.errors():
-        loc = tuple(err["loc"])
+        loc: KeyPath = tuple(err["loc"])
+        path: KeyPath
         if err["type"] == "missing":
             path, msg = loc, missing(loc)
         else:
             # The loc may hold union member names ("int", "str"): keep only real keys.
-            path, cur = (), data
+            path = ()
+            cur: Any = data
             for part in loc:
                 if isinstance(cur, dict) and part in cur or (
                         isinstance(cur, list) and isinstance(part, int) and part < len(cur)):
-                    cur = cur[part]
+                    cur = cur[part]  # type: ignore[index]  # an int where cur is a list
                     path += (part,)
                 else:
                     break
@@ -106,7 +108,8 @@ def section_model(path: KeyPath) -> type[BaseModel] | None:
     """The layout model of the table at ``path``, if it is one of ours."""
     cls: Any = ProblemFile
     for part in path:
-        fld = cls.model_fields.get(part) if isinstance(cls, type) else None
+        fld = (cls.model_fields.get(str(part))
+               if isinstance(cls, type) and issubclass(cls, BaseModel) else None)
         if fld is None:
             return None
         candidates = [fld.annotation, *get_args(fld.annotation)]
@@ -143,5 +146,5 @@ def missing_key(path: KeyPath) -> str:
     if path == ("planning",) or (len(path) == 2 and path[0] == "planning"):
         return f"missing; {_NEEDS} under [planning]"
     model = section_model(path[:-1])
-    fld = model.model_fields.get(path[-1]) if model else None
+    fld = model.model_fields.get(str(path[-1])) if model else None
     return f"missing; required: {fld.description}" if fld and fld.description else "missing"

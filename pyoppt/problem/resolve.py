@@ -40,8 +40,8 @@ class ComponentEntry:
 def component_entries(data: dict, where: Locator) -> list[ComponentEntry]:
     """The component tables, execution kinds filled in from planning (in ``data`` too)."""
     out: list[ComponentEntry] = []
-    planning = data.get("planning") if isinstance(data.get("planning"), dict) else {}
-    execution = data.get("execution") if isinstance(data.get("execution"), dict) else {}
+    planning: dict = data["planning"] if isinstance(data.get("planning"), dict) else {}
+    execution: dict = data["execution"] if isinstance(data.get("execution"), dict) else {}
     for kind in MODEL_KINDS:
         table = planning.get(kind)
         if isinstance(table, dict):
@@ -83,7 +83,7 @@ def resolve_components(data: dict, registry: Registry, where: Locator,
         path = c.table + ("plugin",)
         problems.append(Problem(where(path), dotted(path), msg))
 
-    model = data.get("model") if isinstance(data.get("model"), dict) else {}
+    model: dict = data["model"] if isinstance(data.get("model"), dict) else {}
     # Only with every component known: an unknown one could be the one declaring a key.
     kinds = {c.kind for c in comps if c.role == "planning"}
     if all(c.cls for c in comps) and kinds >= set(REQUIRED_KINDS):
@@ -118,13 +118,16 @@ def validate_options(c: ComponentEntry, where: Locator, problems: list[Problem])
             return f'unknown option "{path[0]}"; {c.plugin} takes no options'
         return f'unknown option "{path[0]}"' + listing(path[0], names, f"options of {c.plugin}")
 
+    cls = c.cls
+    assert cls is not None  # only known components have options to validate
+
     def missing(path: KeyPath) -> str:
-        fld = c.cls.Options.model_fields.get(str(path[0])) if len(path) == 1 else None
+        fld = cls.Options.model_fields.get(str(path[0])) if len(path) == 1 else None
         return f"missing; required option: {fld.description}" if fld and fld.description \
             else "missing; required option"
 
     try:
-        c.options = c.cls.Options.model_validate(c.options)
+        c.options = cls.Options.model_validate(c.options)
     except ValidationError as exc:
         problems.extend(pydantic_problems(exc, c.options, base, where, unknown, missing))
     except Exception as exc:  # a plugin's validator may raise anything; still no traceback

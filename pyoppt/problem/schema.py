@@ -93,14 +93,14 @@ class ProblemFile(_Section):
 
     extends: str | None = Field(None, description="a base file, relative to this one")
     problem: ProblemSection = Field(description="the [problem] table: name, discount, steps")
-    solver: SolverTable = Field(default_factory=SolverTable)
+    solver: SolverTable = Field(default_factory=lambda: SolverTable())
     model: dict[str, Any] = Field(
         default_factory=dict,
         description="shared options, merged into every component whose Options declare them")
     planning: PlanningTables = Field(description="the components the solver plans with")
     execution: ExecutionTables = Field(default_factory=ExecutionTables,
                                        description="the simulated world, where it differs")
-    output: OutputSection = Field(default_factory=OutputSection)
+    output: OutputSection = Field(default_factory=lambda: OutputSection())
     world: WorldSpec | None = Field(None, description="the pybullet scene: bodies by name")
 
 

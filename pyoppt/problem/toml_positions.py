@@ -176,7 +176,8 @@ class KeyLineScanner:
                 if s[self.i] == ",":
                     self.i += 1
         else:  # number, bool, date: up to the next delimiter
-            self.i = self._SCALAR.match(s, self.i).end()
+            m = self._SCALAR.match(s, self.i)
+            self.i = m.end() if m else len(s)
 
 
 def key_lines(text: str) -> dict[KeyPath, int]:

@@ -15,7 +15,7 @@ from __future__ import annotations
 import random
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -204,11 +204,12 @@ def check_model(model: Model, n: int = 256, seed: int = 0) -> CheckReport:
     if r is not None and t is not None:
         rw("single-state reward and terminal agree with batched", single_matches_batch)
 
-    if model.heuristic is not None:
-        he = _Checks(report, f"heuristic {model.heuristic.name}")
-        if overrides(model.heuristic, "value_batch"):
+    heuristic = model.heuristic
+    if heuristic is not None:
+        he = _Checks(report, f"heuristic {heuristic.name}")
+        if overrides(heuristic, "value_batch"):
             v = produce(he, "value_batch",
-                        lambda: np.asarray(model.heuristic.value_batch(states), float))
+                        lambda: np.asarray(heuristic.value_batch(states), float))
             if v is not None:
                 he("shape", lambda: _shape(v, (n,), "value_batch"))
                 he("finite", lambda: _finite(v, "value_batch"))
@@ -227,7 +228,7 @@ def _batch(info):
     return batch_info([info])
 
 
-def check_problem(path: str | Path, overrides: list[str] = (), n: int = 256,
+def check_problem(path: str | Path, overrides: Sequence[str] = (), n: int = 256,
                   seed: int = 0) -> CheckReport:
     """Load a problem file, build its planning model and check it."""
     from pyoppt.problem.build import build_model

@@ -106,7 +106,8 @@ class RunRecorder:
     def __init__(self, out: Path | None) -> None:
         self.out = out
         self.episodes: list[dict] = []
-        self._steps = self._eps = None
+        self._steps: JsonLines | None = None
+        self._eps: JsonLines | None = None
         if out is not None:
             out.mkdir(parents=True, exist_ok=True)
             for name in ("steps.jsonl", "episodes.jsonl", "summary.json"):
@@ -126,7 +127,7 @@ class RunRecorder:
     def episode(self, record: dict) -> dict:
         self.episodes.append(record)
         summary = summarise(self.episodes)
-        if self._eps is not None:
+        if self._eps is not None and self.out is not None:
             self._eps.write(record)
             write_json_atomic(self.out / "summary.json", summary)
         return summary
@@ -137,6 +138,7 @@ class RunRecorder:
             summary.update(extra)
         if self.out is not None:
             write_json_atomic(self.out / "summary.json", summary)
-            self._steps.close()
-            self._eps.close()
+        for lines in (self._steps, self._eps):
+            if lines is not None:
+                lines.close()
         return summary

@@ -171,7 +171,7 @@ def _episode(ctx: RunContext, episode: int, recorder: RunRecorder, call, on_step
                 success = bool(world.terminal.is_success(next_state, info))
             else:
                 line["belief"] = solver.update(action, obs)
-            if output.save_particles:
+            if output.save_particles and particles is not None:
                 line["particles"] = _sample_particles(
                     particles, output.max_saved_particles, np.random.default_rng([ctx.seed, episode, step_i]))
             recorder.step(line)

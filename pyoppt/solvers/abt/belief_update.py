@@ -141,8 +141,8 @@ def particle_filter(model: Model, previous: list[tuple], action: int, observatio
                    else np.zeros(len(w_prop)))
     states = np.concatenate(parts_s)
     w = np.concatenate(parts_w)
-    stats = {"belief_rounds": rounds, "belief_consistent": consistent,
-             "belief_search_states": n_tree}
+    stats: dict[str, int | str] = {"belief_rounds": rounds, "belief_consistent": consistent,
+                                   "belief_search_states": n_tree}
     if consistent < enough:
         # Too few candidates agree (bounded sensor noise): let the observation plugin build
         # consistent states, so the new belief is not a few particles copied many times.
