@@ -9,10 +9,14 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import importlib.util
+import inspect
 import json
+import os
 import re
 import signal
 import sys
+import textwrap
 import time
 from pathlib import Path
 from typing import Sequence
@@ -72,6 +76,44 @@ def _manager():
     return default_manager()
 
 
+# optional extras ------------------------------------------------------------------------------
+#: The extra that brings each optional top-level module, and the name pip knows it by.
+EXTRAS: dict[str, tuple[str, str]] = {
+    "matplotlib": ("lab", "matplotlib"), "PIL": ("lab", "Pillow"),
+    "pybullet": ("world", "pybullet"), "trimesh": ("world", "trimesh"),
+    "fcl": ("world", "python-fcl"), "ray": ("ray", "ray"),
+}
+
+
+class MissingExtra(Exception):
+    """A command needs an optional extra that is not installed; the message is the one line
+    the user sees."""
+
+
+def extra_message(module: str, who: str, why: str = "") -> str:
+    """``pyoppt plot needs matplotlib: pip install "pyoppt[lab]"``."""
+    extra, dist = EXTRAS[module]
+    return f'{who} needs {dist}{why}: pip install "pyoppt[{extra}]"'
+
+
+def _importable(module: str) -> bool:
+    """Whether ``module`` can be found, without importing it (pybullet prints a banner)."""
+    try:
+        return importlib.util.find_spec(module) is not None
+    except (ImportError, ValueError):  # a blocked or half-removed module
+        return False
+
+
+def _need(module: str, who: str, why: str = "") -> None:
+    if not _importable(module):
+        raise MissingExtra(extra_message(module, who, why))
+
+
+def _need_world(loaded, file) -> None:
+    if loaded.world:
+        _need("pybullet", str(file), " for its [world] table")
+
+
 # run ------------------------------------------------------------------------------------------
 def _default_out(name: str) -> Path:
     return Path("runs") / name / time.strftime("%Y%m%d-%H%M%S")
@@ -83,6 +125,7 @@ def cmd_run(args) -> int:
     from pyoppt.running.runner import RunError, run
 
     loaded = _load(args)
+    _need_world(loaded, args.file)
     out = Path(args.out) if args.out else _default_out(loaded.problem.name)
     runs = args.runs if args.runs is not None else loaded.problem.runs
     if args.episode:
@@ -205,6 +248,7 @@ def cmd_sweep(args) -> int:
     if not args.experiment and not args.file:
         args.sweep_parser.error("give a problem FILE (with --grid KEY=V1,V2,...) or "
                                 "--experiment EXPERIMENT.toml")
+    _sweep_needs_world(args)
     try:
         backend = make_backend(args.backend, args.workers, args.address)
     except BackendUnavailable as err:
@@ -263,8 +307,33 @@ def cmd_sweep(args) -> int:
     return 1 if counts["failed"] else 0
 
 
+def _sweep_needs_world(args) -> None:
+    """A sweep of a problem file with a [world] table stops here, without pybullet, rather
+    than fail every combination in its worker."""
+    if _importable("pybullet"):
+        return
+    from pyoppt.problem.config import load_problem
+
+    registry = _manager().registry
+    try:
+        if args.experiment:
+            from pyoppt.lab.experiments import load_experiment
+
+            parts = load_experiment(args.experiment, args.set or [], check=False).parts
+            files = [(part.file, list(part.sets)) for part in parts]
+        else:
+            files = [(args.file, list(args.set or []))]
+        worlds = [file for file, sets in files
+                  if load_problem(file, sets, registry=registry).world]
+    except (ProblemFileError, PluginError, OSError):
+        return  # the sweep itself reports what is wrong with the files
+    if worlds:
+        _need("pybullet", str(worlds[0]), " for its [world] table")
+
+
 # plot -----------------------------------------------------------------------------------------
 def cmd_plot(args) -> int:
+    _need("matplotlib", "pyoppt plot")
     from pyoppt.lab.plots import SweepFolderError, plot_sweep
 
     try:
@@ -287,6 +356,7 @@ def cmd_check(args) -> int:
     from pyoppt.problem.build import build
 
     loaded = _load(args)
+    _need_world(loaded, args.file)
     built = build(loaded)
     console = _console()
     t = Table(title=f"{args.file}: problem {loaded.problem.name!r} is valid")
@@ -310,9 +380,11 @@ def cmd_check(args) -> int:
 
 
 # plugins --------------------------------------------------------------------------------------
-def cmd_plugins(args) -> int:
-    from rich.table import Table
+#: The width of ``pyoppt plugins`` when its output is not a terminal and COLUMNS is not set.
+PLAIN_WIDTH = 100
 
+
+def cmd_plugins(args) -> int:
     reg = _manager().registry
     if args.schema:
         kind, _, name = args.schema.partition(":")
@@ -336,21 +408,83 @@ def cmd_plugins(args) -> int:
         print(json.dumps({"components": rows,
                           "failures": [f.__dict__ for f in reg.failures]}, indent=2))
         return 0
+    summaries = [_summary(c) for _, _, c in reg.all()]
     console = _console()
-    cols = ("kind", "name", "package", "version")
-    widths = [max([len(c)] + [len(str(r[c])) for r in rows]) for c in cols]
-    room = max(20, console.width - sum(widths) - 3 * len(cols) - 4)  # borders and padding
-    t = Table(title="installed pyoppt components")
-    for col, w in zip(cols, widths):
-        t.add_column(col, no_wrap=True, min_width=w)
-    t.add_column("description", no_wrap=True)
-    for r in rows:
-        desc = r["description"] if len(r["description"]) <= room else r["description"][:room - 1] + "…"
-        t.add_row(*(str(r[c]) for c in cols), desc)
-    console.print(t)
-    for f in reg.failures:
-        console.print(f"[red]failed to load[/] {f.entry_point} ({f.package}): {f.error}")
+    if console.is_terminal:
+        from rich.text import Text
+
+        for line, style in plugin_listing(rows, summaries, reg.failures, console.width):
+            console.print(Text(line, style=style), soft_wrap=True)
+    else:  # a pipe or a file: plain text at a fixed width, whatever the terminal's
+        for line, _ in plugin_listing(rows, summaries, reg.failures, _plain_width()):
+            print(line)
+        sys.stdout.flush()  # here, where a closed pipe is caught, not at exit
     return 0
+
+
+def _summary(cls: type) -> str:
+    """The first paragraph of a component's docstring, on one line (``--json`` keeps its first
+    line alone)."""
+    doc = inspect.cleandoc(cls.__doc__ or "")
+    return " ".join(doc.split("\n\n")[0].split())
+
+
+def _plain_width() -> int:
+    try:
+        columns = int(os.environ.get("COLUMNS", ""))
+    except ValueError:
+        return PLAIN_WIDTH
+    return columns if columns >= 40 else PLAIN_WIDTH
+
+
+def _wrapped(text: str, width: int, indent: str) -> list[str]:
+    return textwrap.wrap(text, width=width, initial_indent=indent, subsequent_indent=indent,
+                         break_on_hyphens=False) or [indent.rstrip()]
+
+
+def plugin_listing(rows: list[dict], summaries: list[str], failures: list, width: int
+                   ) -> list[tuple[str, str]]:
+    """The lines of ``pyoppt plugins``, each with a rich style: components grouped by kind,
+    each name with its package and version, its description wrapped under it; then the plugins
+    that failed to load, each with why. No line is wider than ``width`` (a name line only when
+    the name alone is)."""
+    width = max(40, width)
+    packages = sorted({r["package"] for r in rows})
+    lines: list[tuple[str, str]] = []
+    title = (f"installed pyoppt components: {len(rows)} from {len(packages)} "
+             f"package{'s' if len(packages) != 1 else ''} ({', '.join(packages)})"
+             if rows else "no pyoppt components installed")
+    lines += [(t, "bold") for t in _wrapped(title, width, "")]
+    name_w = max([len(r["name"]) for r in rows] + [0])
+    kind = None
+    for r, summary in zip(rows, summaries):
+        if r["kind"] != kind:
+            kind = r["kind"]
+            lines += [("", ""), (kind, "bold cyan")]
+        origin = f"{r['package']} {r['version']}"
+        head = f"  {r['name']:<{name_w}}  {origin}"
+        if len(head) <= width:
+            lines.append((head, ""))
+        else:  # a name too long to align beside the others
+            lines += [(h, "") for h in _wrapped(f"{r['name']}  {origin}", width, "  ")]
+        lines += [(d, "dim") for d in _wrapped(summary or "(no description)", width, "      ")]
+    if failures:
+        lines += [("", ""), (f"failed to load: {len(failures)} plugin"
+                             f"{'s' if len(failures) != 1 else ''}", "bold red")]
+        for f in failures:
+            lines += [(h, "") for h in _wrapped(f"{f.entry_point} ({f.package})", width, "  ")]
+            lines += [(d, "red") for d in _wrapped(_failure_text(f.error), width, "      ")]
+    return lines
+
+
+def _failure_text(error: str) -> str:
+    """A load failure's error, with the extra to install when it is a missing optional
+    library."""
+    m = re.search(r"No module named '([^'.]+)", error)
+    if m and m.group(1) in EXTRAS:
+        extra, dist = EXTRAS[m.group(1)]
+        return f'{error}; {dist} comes with pyoppt\'s {extra} extra: pip install "pyoppt[{extra}]"'
+    return error
 
 
 def _cli_problem(message: str):
@@ -377,6 +511,8 @@ def _size(text: str) -> tuple[int, int]:
 
 
 def cmd_playback(args) -> int:
+    _need("matplotlib", "pyoppt playback")
+    _need("PIL", "pyoppt playback")
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     from pyoppt.lab.playback import PlaybackError, open_playback
@@ -507,10 +643,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     except PluginError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
+    except MissingExtra as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    except ModuleNotFoundError as err:  # an optional library imported deeper down
+        module = (err.name or "").partition(".")[0]
+        if module not in EXTRAS:
+            raise
+        who = f"pyoppt {args.command}" if args is not None else "pyoppt"
+        print(f"error: {extra_message(module, who)}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("interrupted" + ("; records so far are kept" if args is not None else ""),
               file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader went away (`pyoppt plugins | head`): end quietly
+        # Python flushes stdout again at exit: point it at devnull, where that cannot fail
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141  # as a shell reports a command ended by SIGPIPE
 
 
 if __name__ == "__main__":

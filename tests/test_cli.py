@@ -167,6 +167,68 @@ def test_plugins_lists_every_kind_with_its_package():
     assert rs["version"] == "0.2.0"
 
 
+def _descriptions() -> list[str]:
+    """Every component's first-line description, as ``pyoppt plugins --json`` gives it."""
+    listing = json.loads(pyoppt("plugins", "--json").stdout)
+    return [c["description"] for c in listing["components"] if c["description"]]
+
+
+def _cuts_nothing(out: str, descriptions: list[str]) -> None:
+    flat = "".join(out.split())  # wrapped anywhere, the words are all there
+    for d in descriptions:
+        assert "".join(d.split()) in flat, d
+    assert "\u2026" not in out  # no ellipsis: nothing was cut
+
+
+def test_plugins_at_80_columns_cuts_no_description(monkeypatch, capsys):
+    import io
+
+    from rich.console import Console
+
+    from pyoppt import cli
+
+    descriptions = _descriptions()
+    # on a terminal 80 columns wide
+    buf = io.StringIO()
+    monkeypatch.setattr(cli, "_console", lambda stderr=False: Console(
+        file=buf, width=80, force_terminal=True, color_system=None, highlight=False))
+    assert main(["plugins"]) == 0
+    out = buf.getvalue()
+    assert max(map(len, out.splitlines())) <= 80
+    _cuts_nothing(out, descriptions)
+    assert "rocksample_transition" in out and "pyoppt-classic 0.2.0" in out
+    # and in a pipe with COLUMNS=80
+    r = pyoppt("plugins", env=dict(os.environ, COLUMNS="80"))
+    assert r.returncode == 0, r.stderr
+    assert max(map(len, r.stdout.splitlines())) <= 80
+    _cuts_nothing(r.stdout, descriptions)
+
+
+def test_piped_plugins_is_plain_text_of_a_fixed_width():
+    from pyoppt.cli import PLAIN_WIDTH
+
+    env = {k: v for k, v in os.environ.items() if k != "COLUMNS"}
+    r = pyoppt("plugins", env=env)
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.splitlines()
+    assert max(map(len, lines)) <= PLAIN_WIDTH
+    assert not any("\u2500" <= ch <= "\u257f" for ch in r.stdout)  # no box drawing
+    assert "\x1b" not in r.stdout  # no terminal styling
+    _cuts_nothing(r.stdout, _descriptions())
+    # grouped by kind, each name with its package and version, its description under it
+    i = lines.index("solver")
+    assert lines[i + 1].split() == ["abt", "pyoppt", lines[i + 1].split()[-1]]
+    assert lines[i + 2].startswith("      Adaptive Belief Tree")
+
+
+def test_plugins_into_a_pipe_closed_early_ends_quietly():
+    proc = subprocess.Popen([sys.executable, "-m", "pyoppt.cli", "plugins"], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc.stdout.close()  # before it writes (discovery takes most of a second), as `| head` can
+    err = proc.stderr.read()
+    assert (proc.wait(), err) == (141, "")
+
+
 def test_schema_describes_the_problem_file():
     r = pyoppt("schema")
     schema = json.loads(r.stdout)

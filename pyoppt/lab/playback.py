@@ -174,8 +174,10 @@ class Playback:
 
     def __init__(self, run: Run, episode: int, *, hook: Any = None,
                  size: tuple[int, int] = (480, 360), top: int = 5) -> None:
+        from pyoppt.lab.plots import require_matplotlib
         from pyoppt.problem.build import build_model, make_world
 
+        require_matplotlib("playback frames")
         self.run = run
         self.steps = run.episode(episode)
         self.episode = episode

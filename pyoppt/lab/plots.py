@@ -488,8 +488,19 @@ def write_summary(results: SweepResults, tables, out_dir: Path) -> list[Path]:
 
 
 # Figures -------------------------------------------------------------------------------------
+def require_matplotlib(who: str = "pyoppt's figures") -> None:
+    """Raise ModuleNotFoundError naming the lab extra when Matplotlib cannot be imported (it is
+    optional: the core installs without it)."""
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError as exc:
+        raise ModuleNotFoundError(f'{who} need matplotlib: pip install "pyoppt[lab]"',
+                                  name="matplotlib") from exc
+
+
 def new_figure(width: float, height: float):
     """A Matplotlib figure on an Agg canvas, outside pyplot's global state."""
+    require_matplotlib()
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -563,8 +574,9 @@ def plot_sweep(folder: str | Path, out_dir: str | Path | None = None, hook: Any 
     Raises :class:`SweepFolderError` when the folder cannot be plotted (not a sweep, no
     results.csv, no finished episode). Each plugin is called on its own: one that raises is
     listed in :attr:`PlotReport.errors` and the others still draw. ``hook`` is a pluggy hook
-    relay (default: the installed plugins').
+    relay (default: the installed plugins'). Needs Matplotlib (the ``lab`` extra).
     """
+    require_matplotlib("pyoppt plot's figures")
     results = SweepResults.load(folder)
     if not results.done:
         states: dict[str, int] = {}

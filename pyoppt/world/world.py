@@ -25,6 +25,9 @@ from pyoppt.world.spec import BodySpec, WorldSpec
 
 _SHARED: dict[str, "World"] = {}
 
+#: The message when pybullet, an optional extra, is missing.
+WORLD_NEEDS = 'a pybullet world needs pybullet: pip install "pyoppt[world]"'
+
 
 @contextlib.contextmanager
 def _quiet_banner():
@@ -72,8 +75,10 @@ class World:
 
     def __init__(self, spec: WorldSpec, base_dir: Path | None = None) -> None:
         with _quiet_banner():
-            import pybullet as pb
-
+            try:
+                import pybullet as pb
+            except ImportError as exc:
+                raise ModuleNotFoundError(WORLD_NEEDS, name="pybullet") from exc
             self.client = pb.connect(pb.DIRECT)
         self.pb = pb
         self.spec = spec
