@@ -13,9 +13,10 @@ import tomli_w
 
 from pyoppt import hookimpl
 from pyoppt.cli import main
-from pyoppt.lab.plots import (PlotReport, SweepFolderError, SweepResults, mean_interval,
-                          mean_summary, parse_value, plot_sweep, rate_summary, summary_tables,
-                          t_quantile, wilson_interval)
+from pyoppt.lab.plots import (PlotReport, SweepFolderError, SweepResults, map_cells,
+                              mean_interval, mean_summary, measure_map, parse_value,
+                              plot_sweep, rate_summary, summary_tables, t_quantile,
+                              wilson_interval)
 from pyoppt.contracts.registry import PluginManager
 
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -193,7 +194,8 @@ def test_plot_writes_tables_and_figures(tmp_path):
     out = root / "figures"
     names = sorted(p.name for p in report.files)
     assert names == ["by_extends.png", "by_solver.options.ucb_c.png",
-                     "by_solver.options.ucb_c__extends.png", "summary.csv", "summary.md"]
+                     "by_solver.options.ucb_c__extends.png",
+                     "map_solver.options.ucb_c__extends.png", "summary.csv", "summary.md"]
     assert report.errors == []
     for p in report.files:
         assert p.parent == out and p.stat().st_size > 0
@@ -206,6 +208,48 @@ def test_plot_writes_tables_and_figures(tmp_path):
     assert float(ucb5["return_ci_high"]) == pytest.approx(4.554260, abs=1e-5)
     md = (out / "summary.md").read_text()
     assert "| solver.options.ucb_c=5 | 4 | 3 | 0.750 [0.301, 0.954] | 2.50 [0.45, 4.55] | 0 |" in md
+
+
+def test_maps_of_a_measure_over_two_grid_keys(tmp_path):
+    res = SweepResults.load(make_sweep(tmp_path / "s"))
+    xs, ys, cells = map_cells(res, "extends", "solver.options.ucb_c", "success")
+    assert (xs, ys) == (["a.toml", "b.toml"], ["5", "10"])
+    # the same numbers as the grouping of both keys: (10, a) 1 of 3, (10, b) failed, no cell
+    assert (cells[("10", "a.toml")]["count"], cells[("10", "a.toml")]["n"]) == (1, 3)
+    assert cells[("10", "a.toml")]["ci_low"] == pytest.approx(wilson_interval(1, 3)[0])
+    assert ("10", "b.toml") not in cells
+    _, _, means = map_cells(res, "extends", "solver.options.ucb_c", "discounted_return")
+    assert means[("5", "b.toml")]["mean"] == 3.5 and means[("5", "b.toml")]["n"] == 2
+    # any per-episode measure: a function of the typed row
+    _, _, long = map_cells(res, "extends", "solver.options.ucb_c", lambda r: r["steps"] > 3)
+    assert (long[("10", "a.toml")]["count"], long[("10", "a.toml")]["n"]) == (2, 3)
+    path = measure_map(res, "extends", "solver.options.ucb_c", tmp_path / "m.png",
+                       measures=("success", "steps"))
+    assert path.read_bytes()[:8] == PNG
+    assert measure_map(res, "extends", "no.such.key", tmp_path / "n.png") is None
+
+
+def test_an_archive_names_each_problem_file_once(tmp_path):
+    # An archive keeps each distinct problem file once, under problems/, and sweep.json says
+    # which one each combination ran: the reader follows it.
+    root = make_sweep(tmp_path / "s", parts=True)
+    spec = json.loads((root / "sweep.json").read_text())
+    (root / "problems").mkdir()
+    shared = (root / "problems" / "abc.toml")
+    shared.write_text(tomli_w.dumps({"problem": {"name": "shared"}}))
+    for c in spec["combinations"]:
+        c["problem"] = "problems/abc.toml"
+        (root / c["folder"] / "problem.toml").unlink()
+    (root / "sweep.json").write_text(json.dumps(spec))
+    res = SweepResults.load(root)
+    assert res.problem_file("0001", "p2") == shared
+    assert res.problem("0001", "p2")["problem"]["name"] == "shared"
+    assert res.problem("0001", "p2") is res.problem("0002", "p1")  # one file, read once
+    # a combination whose folder is gone (an archive keeps only what is not empty)
+    for c in spec["combinations"]:
+        if not any((root / c["folder"]).iterdir()):
+            (root / c["folder"]).rmdir()
+    assert SweepResults.load(root).problem("0003", "p1")["problem"]["name"] == "shared"
 
 
 def test_parts_layout(tmp_path):
@@ -226,7 +270,8 @@ def test_parts_layout(tmp_path):
     assert (g["n"], g["successes"], g["failed"]) == (7, 4, 1)
     report = plot_sweep(root, tmp_path / "fig", hook=PluginManager(load_entry_points=False).hook)
     assert (tmp_path / "fig" / "p1__by_extends.png").exists()
-    assert (tmp_path / "fig" / "by_part.png").exists() and len(report.files) == 9
+    assert (tmp_path / "fig" / "by_part.png").exists() and len(report.files) == 11
+    assert (tmp_path / "fig" / "p2__map_solver.options.ucb_c__extends.png").exists()
     # The folder sweep.json lists comes first; without the listing, runs/<part>/<id>/.
     spec = json.loads((root / "sweep.json").read_text())
     (root / "moved").mkdir()

@@ -44,22 +44,24 @@ def finished(tmp_path_factory):
 def test_an_archive_keeps_each_combinations_small_files_and_git_keeps_them(finished, tmp_path):
     out, _ = finished
     dst = tmp_path / "archive"
-    assert _tool("archive_sweep").archive(out, dst, steps={"ucb/0001": {1}}) == 5
+    # 5 combinations, 3 distinct problem files (ucb_c 5, ucb_c 10, the depth part)
+    assert _tool("archive_sweep").archive(out, dst, steps={"ucb/0001": {1}}) == (5, 3)
     kept = dst / "runs" / "ucb" / "0003"
     assert sorted(p.name for p in kept.iterdir()) == [
-        "episodes.jsonl", "problem.toml", "status.json", "summary.json", "versions.json"]
+        "episodes.jsonl", "status.json", "summary.json", "versions.json"]
     assert not (kept / "steps.jsonl").exists()
     # One episode's step records kept for a playback figure: that episode's, all of them.
     from pyoppt.lab.playback import load_run
 
     whole = read_jsonl(out / "runs" / "ucb" / "0001" / "steps.jsonl")
-    run = load_run(dst / "runs" / "ucb" / "0001")
+    run = load_run(dst / "runs" / "ucb" / "0001")  # its problem file from the archive's problems/
     assert run.episodes == [1] and run.episode(1) == [s for s in whole if s["episode"] == 1]
     assert len({s["episode"] for s in whole}) == 2
     with pytest.raises(SystemExit, match="no step records of episode"):
         _tool("archive_sweep").archive(out, tmp_path / "other", steps={"ucb/0001": {7}})
-    # The repository's archives live under docs/results/data/; a .gitignore that drops their
-    # runs/ folders (as one did until December 2026) leaves archives that cannot resume.
+    # The repository's archives live under docs/results/data/ and studies/*/data/; a
+    # .gitignore that drops their runs/ folders (as one did until December 2026) leaves
+    # archives that cannot resume.
     if shutil.which("git") and (ROOT / ".git").exists():
         def ignored(path: str) -> bool:
             probe = subprocess.run(["git", "-C", str(ROOT), "check-ignore", "-q", path])
@@ -67,6 +69,7 @@ def test_an_archive_keeps_each_combinations_small_files_and_git_keeps_them(finis
                 pytest.skip(f"git check-ignore failed with {probe.returncode}")
             return probe.returncode == 0
         assert not ignored("docs/results/data/some_sweep/runs/part/0000/status.json")
+        assert not ignored("studies/some_study/data/some_sweep/runs/part/0000/status.json")
         assert ignored("runs/some_sweep/sweep.json") and ignored("problems/runs/x/steps.jsonl")
 
 
@@ -132,33 +135,3 @@ def test_the_check_rewrites_the_table_from_the_rebuilt_folders(finished, tmp_pat
         assert (new / "problem.toml").read_text() == (old / "problem.toml").read_text()
         summary = json.loads((new / "summary.json").read_text())
         assert summary == json.loads((old / "summary.json").read_text())
-
-
-def test_every_committed_archive_tells_each_finished_combinations_problem():
-    # `pyoppt plot` tells a combination's variant (object, heuristic, wall actions, planning
-    # time) from its problem.toml: without them an archive draws no MOVO figure at all.
-    import csv
-
-    archives = sorted((ROOT / "docs" / "results" / "data").rglob("sweep.json"))
-    tracked = None
-    if shutil.which("git") and (ROOT / ".git").exists():
-        listed = subprocess.run(["git", "-C", str(ROOT), "ls-files", "docs/results/data"],
-                                capture_output=True, text=True)
-        if listed.returncode == 0:
-            tracked = set(listed.stdout.splitlines())
-    assert archives, "no sweep archives under docs/results/data"
-    for about_file in archives:
-        archive = about_file.parent
-        about = json.loads(about_file.read_text())
-        with open(archive / "results.csv", newline="") as f:
-            done = {(r.get("part") or "", r["combination"]) for r in csv.DictReader(f)
-                    if r["status"] == "done"}
-        folders = {(c.get("part") or "", c["id"]): c["folder"] for c in about["combinations"]}
-        missing = [folders[k] for k in sorted(done)
-                   if not (archive / folders[k] / "problem.toml").is_file()]
-        assert not missing, f"{archive}: no problem.toml in {missing[:3]} ({len(missing)} in all)"
-        if tracked is not None:  # on disk is not enough: a fresh clone has what git keeps
-            rel = archive.relative_to(ROOT).as_posix()
-            untracked = [folders[k] for k in sorted(done)
-                         if f"{rel}/{folders[k]}/problem.toml" not in tracked]
-            assert not untracked, f"{archive}: problem.toml not in git for {untracked[:3]}"

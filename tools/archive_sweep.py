@@ -1,71 +1,135 @@
-"""Copy a sweep folder without its step records: what ``pyoppt plot`` draws from.
+"""Copy a sweep folder without its step records, and with each distinct resolved problem file
+once: what ``pyoppt plot`` draws from and ``tools/restore_sweep.py`` resumes from.
 
-A sweep's ``steps.jsonl`` files (saved particles at every step) are large; its figures need only
-``sweep.json``, ``results.csv`` and each combination's ``problem.toml``, ``status.json``,
-``episodes.jsonl`` and ``summary.json``. The copy is what the repository keeps under
-``docs/results/data/`` so that every figure can be redrawn without rerunning:
+    python tools/archive_sweep.py runs/wall_behaviour studies/wall_behaviour/data/sweep
+    pyoppt plot studies/wall_behaviour/data/sweep
 
-    python tools/archive_sweep.py runs/wall_behaviour docs/results/data/wall_behaviour/sweep
-    pyoppt plot docs/results/data/wall_behaviour/sweep
+The archive (``docs/sweeps.md``, "Archiving a sweep")::
 
-``--steps key_cells/0024:2`` also keeps the step records of episode 2 of that combination (about
-a megabyte for a MOVO episode with saved particles), so that the report's playback figures can be
-redrawn from the archive: ``pyoppt playback ARCHIVE/runs/key_cells/0024 --episode 2``.
+    ARCHIVE/
+      sweep.json              the sweep's, each combination's "problem" naming its file below
+      results.csv
+      problems/<hash>.toml    each distinct resolved problem file once; <hash> is the first 12
+                              hex digits of the SHA-256 of its text
+      runs/[<part>/]<id>/     status.json, episodes.jsonl, summary.json, versions.json, as the
+                              sweep wrote them; steps.jsonl only for the episodes --steps names
+
+``--steps key_cells/0024:2`` (repeatable) keeps the step records of episode 2 of that
+combination (about a megabyte for a MOVO episode with saved particles), so that a playback
+figure redraws from the archive: ``pyoppt playback ARCHIVE/runs/key_cells/0024 --episode 2``.
+
+No archived file names the machine it was made on: every ``ROOT/`` in the text of a copied
+file is cut, for ROOT the folder the sweep was started in (sweep.json's ``started_in``, which
+the archive leaves out), the current folder and each ``--root``, so the paths a sweep keeps are
+relative to the checkout it ran in, as sweep.json's own are.
+
+The source may be an archive itself, of this layout or the earlier one (a ``problem.toml`` in
+every combination's folder): archiving it again gives this layout, and archiving an archive of
+this layout gives the same files.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
-import shutil
 from pathlib import Path
 
-KEEP = ("problem.toml", "status.json", "episodes.jsonl", "summary.json", "versions.json")
+#: The files of a combination's folder an archive keeps (its problem file goes to problems/).
+KEEP = ("status.json", "episodes.jsonl", "summary.json", "versions.json")
+#: The folder of an archive that holds its distinct problem files.
+PROBLEMS = "problems"
 
 
-def archive(src: Path, dst: Path, steps: dict[str, set[int]] | None = None) -> int:
-    """Copy the small files of sweep ``src`` into ``dst``; returns the combinations copied.
-    ``steps`` maps a combination's folder under ``runs/`` (``key_cells/0024``) to the episodes
-    whose step records are kept too."""
+def portable(text: str, roots: list[str]) -> str:
+    """``text`` with every ``ROOT/`` of ``roots`` cut (the longest first)."""
+    for root in sorted({r.rstrip("/") for r in roots if r and r.rstrip("/")}, key=len,
+                       reverse=True):
+        text = text.replace(root + "/", "")
+    return text
+
+
+def problem_text(src: Path, combo: dict) -> str | None:
+    """The resolved problem file of one combination of sweep (or archive) ``src``: the file its
+    sweep.json entry names, else ``problem.toml`` in its folder; None when there is none."""
+    for rel in (combo.get("problem"), f"{combo['folder']}/problem.toml"):
+        if isinstance(rel, str) and (src / rel).is_file():
+            return (src / rel).read_text(encoding="utf-8")
+    return None
+
+
+def _kept_steps(folder: Path, episodes: set[int]) -> str:
+    # read_jsonl skips a last line cut short by a kill; whole lines are copied as written
+    lines = (folder / "steps.jsonl").read_text(encoding="utf-8").splitlines(keepends=True)
+    kept = [line for line in lines if line.endswith("\n")
+            and json.loads(line).get("episode") in episodes]
+    found = {json.loads(line)["episode"] for line in kept}
+    if found != episodes:
+        raise SystemExit(f"{folder / 'steps.jsonl'}: no step records of episode(s) "
+                         f"{', '.join(map(str, sorted(episodes - found)))}")
+    return "".join(kept)
+
+
+def archive(src: Path, dst: Path, steps: dict[str, set[int]] | None = None,
+            roots: list[str] | tuple[str, ...] = ()) -> tuple[int, int]:
+    """Archive sweep ``src`` into the new folder ``dst``; returns (combinations with a
+    problem file, distinct problem files). ``steps`` maps a combination's folder under
+    ``runs/`` (``key_cells/0024``) to the episodes whose step records are kept too; ``roots``
+    are cut from paths besides the sweep's own folder and the current one."""
     steps = steps or {}
+    if not (src / "sweep.json").is_file():
+        raise SystemExit(f"{src}: not a sweep folder (no sweep.json)")
     for combo in steps:
         if not (src / "runs" / combo / "steps.jsonl").is_file():
             raise SystemExit(f"{src / 'runs' / combo}: no steps.jsonl to keep")
-    if not (src / "sweep.json").is_file():
-        raise SystemExit(f"{src}: not a sweep folder (no sweep.json)")
+    if dst.exists() and (not dst.is_dir() or any(dst.iterdir())):
+        raise SystemExit(f"{dst}: archive into a new or empty folder")
+    about = json.loads((src / "sweep.json").read_text(encoding="utf-8"))
+    cut = [about.get("started_in") or "", str(Path.cwd().resolve()), *roots]
+    about.pop("started_in", None)
     dst.mkdir(parents=True, exist_ok=True)
-    for name in ("sweep.json", "results.csv"):
-        if (src / name).is_file():
-            shutil.copy2(src / name, dst / name)
-    n = 0
-    for status in sorted((src / "runs").rglob("status.json")):
-        folder = status.parent
-        out = dst / folder.relative_to(src)
-        out.mkdir(parents=True, exist_ok=True)
+    if (src / "results.csv").is_file():
+        (dst / "results.csv").write_text(
+            portable((src / "results.csv").read_text(encoding="utf-8"), cut), encoding="utf-8")
+    distinct: set[str] = set()
+    with_problem = 0
+    for combo in about["combinations"]:
+        text = problem_text(src, combo)
+        if text is None:
+            combo["problem"] = None
+        else:
+            text = portable(text, cut)
+            rel = f"{PROBLEMS}/{hashlib.sha256(text.encode('utf-8')).hexdigest()[:12]}.toml"
+            if rel not in distinct:
+                (dst / PROBLEMS).mkdir(exist_ok=True)
+                (dst / rel).write_text(text, encoding="utf-8")
+                distinct.add(rel)
+            combo["problem"] = rel
+            with_problem += 1
+        folder, out = src / combo["folder"], dst / combo["folder"]
         for name in KEEP:
             if (folder / name).is_file():
-                shutil.copy2(folder / name, out / name)
-        keep = steps.get(folder.relative_to(src / "runs").as_posix())
+                out.mkdir(parents=True, exist_ok=True)
+                (out / name).write_text(portable((folder / name).read_text(encoding="utf-8"),
+                                                 cut), encoding="utf-8")
+        keep = steps.get(Path(combo["folder"]).relative_to("runs").as_posix())
         if keep:
-            # read_jsonl skips a last line cut short by a kill; whole lines are copied as written
-            lines = (folder / "steps.jsonl").read_text(encoding="utf-8").splitlines(keepends=True)
-            kept = [line for line in lines if line.endswith("\n")
-                    and json.loads(line).get("episode") in keep]
-            found = {json.loads(line)["episode"] for line in kept}
-            if found != keep:
-                raise SystemExit(f"{folder / 'steps.jsonl'}: no step records of episode(s) "
-                                 f"{', '.join(map(str, sorted(keep - found)))}")
-            (out / "steps.jsonl").write_text("".join(kept), encoding="utf-8")
-        n += 1
-    return n
+            out.mkdir(parents=True, exist_ok=True)
+            (out / "steps.jsonl").write_text(portable(_kept_steps(folder, keep), cut),
+                                             encoding="utf-8")
+    about = json.loads(portable(json.dumps(about), cut))
+    (dst / "sweep.json").write_text(json.dumps(about, indent=2) + "\n", encoding="utf-8")
+    return with_problem, len(distinct)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("src", type=Path, help="the sweep folder")
-    ap.add_argument("dst", type=Path, help="where the copy goes")
+    ap.add_argument("src", type=Path, help="the sweep folder (or an archive)")
+    ap.add_argument("dst", type=Path, help="where the archive goes (a new or empty folder)")
     ap.add_argument("--steps", action="append", default=[], metavar="COMBINATION:EPISODE",
                     help="also keep one episode's step records, e.g. key_cells/0024:2")
+    ap.add_argument("--root", action="append", default=[], metavar="FOLDER",
+                    help="also cut FOLDER/ from the paths the records hold (repeatable)")
     args = ap.parse_args()
     steps: dict[str, set[int]] = {}
     for spec in args.steps:
@@ -73,7 +137,10 @@ def main() -> None:
         if not sep or not episode.isdigit():
             ap.error(f"--steps {spec}: expected COMBINATION:EPISODE, e.g. key_cells/0024:2")
         steps.setdefault(combo.strip("/"), set()).add(int(episode))
-    print(f"{archive(args.src, args.dst, steps)} combinations copied to {args.dst}")
+    if args.src.resolve() == args.dst.resolve():
+        ap.error("archive into another folder than the sweep")
+    n, distinct = archive(args.src, args.dst, steps, args.root)
+    print(f"{n} combinations, {distinct} distinct problem files, archived in {args.dst}")
 
 
 if __name__ == "__main__":

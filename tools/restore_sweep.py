@@ -1,19 +1,21 @@
-"""Rebuild a sweep's per-combination folders from its ``sweep.json`` and ``results.csv``, so
-that the same ``pyoppt sweep`` command resumes it and keeps what it had finished.
+"""Rebuild a sweep folder from an archive of it (``tools/archive_sweep.py``), so that the same
+``pyoppt sweep`` command resumes it and keeps what it had finished.
 
-``tools/archive_sweep.py`` keeps each combination's small files, and an archive that has them
-resumes from a plain copy. The repository's archives made before December 2026 lost theirs (its
-``.gitignore`` dropped every ``runs/`` folder) and have only the table and, added since, each
-combination's ``problem.toml`` (``tools/archive_problem_files.py``). For each combination whose
-rows in ``results.csv`` are all ``done`` this writes ``episodes.jsonl`` (one line per row, its
-cells typed again), ``summary.json`` and a ``status.json`` that says ``done`` and
-``restored_from``, and copies the archive's ``problem.toml`` and ``versions.json`` where it has
-them. Failed and missing combinations are left out, so the sweep runs them again. A
+An archive keeps each distinct resolved problem file once (``problems/<hash>.toml``, named by
+each combination's ``problem`` in ``sweep.json``), and some archives keep nothing else of a
+combination but the table's rows (the repository's archives made before December 2026 lost
+their ``runs/`` folders). For each combination whose rows in ``results.csv`` are all ``done``
+this writes its folder back: its ``problem.toml`` from the archive, and the archive's own
+``status.json``, ``episodes.jsonl``, ``summary.json``, ``versions.json`` (and kept
+``steps.jsonl``) where it has them, else ``episodes.jsonl`` rebuilt from the table (one line
+per row, its cells typed again), ``summary.json`` and a ``status.json`` that says ``done`` and
+``restored_from``. ``sweep.json`` names each ``problem.toml`` in its folder again, as the sweep
+writes it. Failed and missing combinations are left out, so the sweep runs them again. A
 ``problem.toml`` is never made up: one resolved now would pass the sweep's "the problem file
-changed" check by construction, and ``pyoppt plot`` leaves out MOVO rows without one.
+changed" check by construction, and ``pyoppt plot`` cannot tell a MOVO variant without one.
 
-    python tools/restore_sweep.py docs/results/data/wall_behaviour/third_sweep runs/third --check
-    pyoppt sweep --experiment problems/experiments/wall_behaviour.toml --out runs/third
+    python tools/restore_sweep.py studies/wall_behaviour/data/third_sweep runs/third --check
+    pyoppt sweep --experiment studies/wall_behaviour/experiments/wall_behaviour.toml --out runs/third
 
 The rebuilt folders give back the table's ``done`` rows cell for cell; ``--check`` rewrites
 ``results.csv`` from them and compares. (Column order can differ when a failed combination came
@@ -82,23 +84,34 @@ def restore(src: Path, dst: Path) -> tuple[int, int]:
         by_combo[(row.get("part", ""), row["combination"])].append(row)
 
     dst.mkdir(parents=True, exist_ok=True)
-    shutil.copy2(src / "sweep.json", dst / "sweep.json")
     restored = left = 0
     for combo in about["combinations"]:
         got = by_combo.get((combo.get("part", ""), combo["id"]), [])
+        archived = src / combo["folder"]
+        problem = problem_file(src, combo)
+        combo["problem"] = f"{combo['folder']}/problem.toml"  # as the sweep names it
         if not got or any(r["status"] != "done" for r in got):
             left += 1
             continue
-        episodes = [{k: typed(r[k], k) for k in episode_fields if k in r} for r in got]
         folder = dst / combo["folder"]
         folder.mkdir(parents=True, exist_ok=True)
+        if problem is not None:
+            shutil.copy2(problem, folder / "problem.toml")
+        if (archived / "episodes.jsonl").is_file() and (
+                (_status(archived) or {}).get("state") == "done"):
+            for name in ("status.json", "episodes.jsonl", "summary.json", "versions.json",
+                         "steps.jsonl"):  # the run's own records, as the archive keeps them
+                if (archived / name).is_file():
+                    shutil.copy2(archived / name, folder / name)
+            restored += 1
+            continue
+        episodes = [{k: typed(r[k], k) for k in episode_fields if k in r} for r in got]
         write_jsonl_atomic(folder / "episodes.jsonl", episodes)
         summary = summarise(episodes)
         summary.update(run_id=episodes[0].get("run"), seed=combo["seed"])  # as runner.run adds
         write_json_atomic(folder / "summary.json", summary)
-        for name in ("problem.toml", "versions.json"):
-            if (src / combo["folder"] / name).is_file():
-                shutil.copy2(src / combo["folder"] / name, folder / name)
+        if (archived / "versions.json").is_file():
+            shutil.copy2(archived / "versions.json", folder / "versions.json")
         status = {"id": combo["id"], "values": combo["values"], "seed": combo["seed"],
                   "state": "done", "summary": summary,
                   "restored_from": str(src / "results.csv")}
@@ -106,7 +119,24 @@ def restore(src: Path, dst: Path) -> tuple[int, int]:
             status["part"] = combo["part"]
         write_json_atomic(folder / "status.json", status)
         restored += 1
+    write_json_atomic(dst / "sweep.json", about)
     return restored, left
+
+
+def problem_file(src: Path, combo: dict) -> Path | None:
+    """The archived problem file of one combination: the file sweep.json names for it
+    (``problems/<hash>.toml``), else ``problem.toml`` in its folder; None when there is none."""
+    for rel in (combo.get("problem"), f"{combo['folder']}/problem.toml"):
+        if isinstance(rel, str) and (src / rel).is_file():
+            return src / rel
+    return None
+
+
+def _status(folder: Path) -> dict | None:
+    try:
+        return json.loads((folder / "status.json").read_text(encoding="utf-8"))
+    except (FileNotFoundError, json.JSONDecodeError):
+        return None
 
 
 def same_done_rows(a: Path, b: Path) -> bool:

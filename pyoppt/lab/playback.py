@@ -20,6 +20,7 @@ Frames are written as one GIF or as one PNG per step (``step_000.png``, ...).
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterator, Protocol, Sequence, runtime_checkable
@@ -121,10 +122,31 @@ def load_run(run_dir: str | Path, registry: Any = None) -> Run:
     if not (path / "steps.jsonl").is_file():
         raise PlaybackError(f"{path} is not a run folder: it has no steps.jsonl "
                             "(made by `pyoppt run FILE --out DIR`)")
-    if not (path / "problem.toml").is_file():
+    problem = run_problem_file(path)
+    if problem is None:
         raise PlaybackError(f"{path} is not a run folder: it has no problem.toml")
-    loaded = load_problem(path / "problem.toml", registry=registry)
+    loaded = load_problem(problem, registry=registry)
     return Run(path, loaded, read_jsonl(path / "steps.jsonl"))
+
+
+def run_problem_file(path: Path) -> Path | None:
+    """A run folder's resolved problem file: its ``problem.toml``, else, for a combination of a
+    sweep archive (which keeps each distinct problem file once), the file the archive's
+    ``sweep.json`` names for it; None when there is neither."""
+    if (path / "problem.toml").is_file():
+        return path / "problem.toml"
+    path = path.resolve()
+    for root in path.parents[:3]:  # runs/<id>/ or runs/<part>/<id>/ of a sweep folder
+        try:
+            about = json.loads((root / "sweep.json").read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            continue
+        folder = path.relative_to(root).as_posix()
+        for c in about.get("combinations") or [] if isinstance(about, dict) else []:
+            if isinstance(c, dict) and c.get("folder") == folder and isinstance(
+                    c.get("problem"), str) and (root / c["problem"]).is_file():
+                return root / c["problem"]
+    return None
 
 
 def _num(x: Any) -> str:

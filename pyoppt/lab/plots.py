@@ -335,18 +335,24 @@ class SweepResults:
             seen.setdefault((r.get("part") or None, r.get("combination")), None)
         return list(seen)
 
+    def listed(self, combination: str, part: str | None = None) -> dict | None:
+        """The entry of one combination in sweep.json's ``combinations`` (its ``folder``,
+        ``problem`` and ``status``, relative to the sweep folder); None when it has none."""
+        listed = self.spec.get("combinations")
+        for c in listed if isinstance(listed, list) else []:
+            if (isinstance(c, dict) and c.get("id") == combination
+                    and (c.get("part") or None) == (part or None)):
+                return c
+        return None
+
     def combination_folder(self, combination: str, part: str | None = None) -> Path | None:
         """The records folder of one combination: the folder sweep.json names for it (when it
         lists ``combinations``), else ``runs/<part>/<id>/`` or ``runs/<id>/``, whichever
         exists; None when none does."""
         candidates = []
-        listed = self.spec.get("combinations")
-        if isinstance(listed, list):
-            for c in listed:
-                if (isinstance(c, dict) and c.get("id") == combination
-                        and (c.get("part") or None) == (part or None)
-                        and isinstance(c.get("folder"), str)):
-                    candidates.append(self.folder / c["folder"])
+        entry = self.listed(combination, part)
+        if entry is not None and isinstance(entry.get("folder"), str):
+            candidates.append(self.folder / entry["folder"])
         if part:
             candidates.append(self.folder / "runs" / str(part) / str(combination))
         candidates.append(self.folder / "runs" / str(combination))
@@ -355,19 +361,37 @@ class SweepResults:
                 return c
         return None
 
+    def problem_file(self, combination: str, part: str | None = None) -> Path | None:
+        """The resolved problem file of one combination: the file sweep.json names for it (its
+        ``problem``; an archive keeps each distinct file once, ``problems/<hash>.toml``), else
+        ``problem.toml`` in its folder; None when there is none."""
+        entry = self.listed(combination, part)
+        if entry is not None and isinstance(entry.get("problem"), str):
+            path = self.folder / entry["problem"]
+            if path.is_file():
+                return path
+        folder = self.combination_folder(combination, part)
+        if folder is not None and (folder / "problem.toml").is_file():
+            return folder / "problem.toml"
+        return None
+
     def problem(self, combination: str, part: str | None = None) -> dict | None:
-        """The resolved problem data (``problem.toml`` read with tomllib) of one combination,
-        read once and cached; None when its folder or problem file is missing or unreadable."""
+        """The resolved problem data (its problem file read with tomllib, see
+        :meth:`problem_file`) of one combination, read once and cached, and shared by the
+        combinations of one file (do not change it); None when the file is missing or
+        unreadable."""
         key = (part or None, combination)
         if key not in self._problems:
-            folder = self.combination_folder(combination, part)
-            data = None
-            if folder is not None:
-                try:
-                    data = tomllib.loads((folder / "problem.toml").read_text(encoding="utf-8"))
-                except (FileNotFoundError, tomllib.TOMLDecodeError, UnicodeDecodeError):
-                    data = None
-            self._problems[key] = data
+            path = self.problem_file(combination, part)
+            if path not in self._problems:
+                data = None
+                if path is not None:
+                    try:
+                        data = tomllib.loads(path.read_text(encoding="utf-8"))
+                    except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError):
+                        data = None
+                self._problems[path] = data
+            self._problems[key] = self._problems[path]
         return self._problems[key]
 
     def problem_of(self, row: dict) -> dict | None:
@@ -557,6 +581,112 @@ def grouping_figure(groups: list[dict], keys: tuple[str, ...], path: Path,
     return path
 
 
+def cell_map(ax, values: Sequence[Sequence[float]], texts: Sequence[Sequence[str]], *,
+             vmin: float, vmax: float, cmap: str = "viridis", x_ticks: Sequence[str] = (),
+             y_ticks: Sequence[str] = (), x_label: str = "", y_label: str = "",
+             title: str = "", fontsize: float = 7):
+    """Draw a map on ``ax``: ``values[r][c]`` (NaN where a cell has no episodes) coloured from
+    ``vmin`` to ``vmax``, ``texts[r][c]`` written in each cell (white on the darker colours),
+    row 0 at the top, the columns labelled ``x_ticks`` and the rows ``y_ticks``. Returns the
+    image, for a colour bar."""
+    import numpy as np
+
+    img = ax.imshow(np.array(values, dtype=float), vmin=vmin, vmax=vmax, cmap=cmap,
+                    origin="upper")
+    for r, row in enumerate(values):
+        for c, v in enumerate(row):
+            light = math.isnan(v) or (v - vmin) / ((vmax - vmin) or 1) < 0.55
+            ax.text(c, r, texts[r][c], ha="center", va="center", fontsize=fontsize,
+                    color="white" if (light and not math.isnan(v)) else "black")
+    ax.set_xticks(range(len(x_ticks)), list(x_ticks), fontsize=fontsize)
+    ax.set_yticks(range(len(y_ticks)), list(y_ticks), fontsize=fontsize)
+    ax.set_xlabel(x_label)
+    ax.set_ylabel(y_label)
+    ax.set_title(title, fontsize=9)
+    return img
+
+
+#: What :func:`measure_map` draws unless told otherwise: the success rate and the mean
+#: discounted return, as ``summary.csv`` has them.
+MAP_MEASURES = ("success", "discounted_return")
+
+
+def map_cells(results: SweepResults, x_key: str, y_key: str, measure: Any,
+              part: str | None = None) -> tuple[list[str], list[str], dict]:
+    """The numbers of a map of one per-episode ``measure`` over two grid keys: the values of
+    ``x_key`` and of ``y_key`` (as written in results.csv, in the order the sweep ran them)
+    and, per cell ``(y, x)``, :func:`rate_summary` of the measure when its values are
+    booleans, else :func:`mean_summary`. ``measure`` is an episode field's name or a function
+    of a typed row (``None``: the measure does not apply to that episode). Only finished
+    episodes count; with ``part``, only that part's."""
+    get = measure if callable(measure) else (lambda row: row.get(measure))
+    xs: dict[str, None] = {}
+    ys: dict[str, None] = {}
+    values: dict[tuple[str, str], list] = {}
+    for i, row in enumerate(results.rows):
+        if row.get("status") != "done" or (part is not None and row.get("part") != part):
+            continue
+        x, y = results.label(i, x_key), results.label(i, y_key)
+        if x is None or y is None:
+            continue
+        xs.setdefault(x, None)
+        ys.setdefault(y, None)
+        v = get(row)
+        if v is not None and not (isinstance(v, float) and math.isnan(v)):
+            values.setdefault((y, x), []).append(v)
+    rates = all(isinstance(v, bool) for vs in values.values() for v in vs)
+    cells = {k: rate_summary(vs) if rates else mean_summary(
+                 [float(v) for v in vs if isinstance(v, (int, float))]) for k, vs in values.items()}
+    return list(xs), list(ys), cells
+
+
+def measure_map(results: SweepResults, x_key: str, y_key: str, path: Path,
+                measures: Sequence[Any] = MAP_MEASURES, part: str | None = None,
+                title: str = "") -> Path | None:
+    """A figure of maps over two grid keys, one panel per measure (:func:`map_cells`): each
+    cell coloured by the rate (or mean) of its finished episodes, and labelled with it and its
+    n. Rates run from 0 to 1, means over their range. Any sweep with two grid keys has one;
+    ``pyoppt plot`` draws the success rate and mean discounted return of every part with two
+    varying keys. Returns ``path``, or None when no episode has both keys."""
+    panels = []
+    for m in measures:
+        xs, ys, cells = map_cells(results, x_key, y_key, m, part)
+        if not xs or not ys:
+            return None
+        rate = any("rate" in c for c in cells.values())
+        est = "rate" if rate else "mean"
+        got = [c[est] for c in cells.values() if c[est] is not None]
+        lo, hi = (0.0, 1.0) if rate else ((min(got), max(got)) if got else (0.0, 1.0))
+        if hi <= lo:
+            lo, hi = lo - 1.0, hi + 1.0
+        name = m if isinstance(m, str) else getattr(m, "__name__", "measure")
+        panels.append((xs, ys, cells, est, lo, hi,
+                       f"{name}: {'rate' if rate else 'mean'} (n per cell)"))
+    xs, ys = panels[0][0], panels[0][1]
+    fig = new_figure(min(40.0, len(panels) * (3.0 + 0.8 * len(xs))),
+                     min(40.0, 2.5 + 0.5 * len(ys)))
+    axes = fig.subplots(1, len(panels), squeeze=False)[0]
+    for ax, (xs, ys, cells, est, lo, hi, label) in zip(axes, panels):
+        vals = [[(cells[(y, x)][est] if (y, x) in cells and cells[(y, x)][est] is not None
+                  else math.nan) for x in xs] for y in ys]
+        texts = [[(_map_text(cells[(y, x)][est]) + f"\nn={cells[(y, x)]['n']}"
+                   if (y, x) in cells and cells[(y, x)][est] is not None else "n=0")
+                  for x in xs] for y in ys]
+        img = cell_map(ax, vals, texts, vmin=lo, vmax=hi, cmap="viridis" if est == "rate"
+                       else "cividis", x_ticks=xs, y_ticks=ys, x_label=x_key, y_label=y_key,
+                       title=label)
+        if max(len(x) for x in xs) > 6:
+            ax.tick_params(axis="x", labelrotation=45)
+        fig.colorbar(img, ax=ax, shrink=0.8)
+    fig.suptitle(title or f"{y_key} x {x_key}", fontsize=10)
+    fig.savefig(path, dpi=110)
+    return path
+
+
+def _map_text(v: float) -> str:
+    return f"{v:.2f}" if abs(v) < 10 else f"{v:.0f}"
+
+
 # The command ---------------------------------------------------------------------------------
 @dataclass
 class PlotReport:
@@ -605,6 +735,14 @@ def plot_sweep(folder: str | Path, out_dir: str | Path | None = None, hook: Any 
         title = (f"part {part}: " if part else "") + (
             "by " + " x ".join(keys) if keys else "all episodes")
         report.files.append(grouping_figure(groups, keys, out / f"{stem}.png", title))
+        if len(keys) == 2:  # two varying keys: maps over them too
+            name = (safe_name(part) + "__" if part else "") + "map_" + "__".join(
+                safe_name(k) for k in keys)
+            drawn = measure_map(results, keys[1], keys[0], out / f"{name}.png", part=part,
+                                title=(f"part {part}: " if part else "") + "map over "
+                                + " x ".join(keys))
+            if drawn:
+                report.files.append(drawn)
     if hook is None:
         from pyoppt.contracts.registry import default_manager
 
