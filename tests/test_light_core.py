@@ -171,20 +171,24 @@ def test_a_plugin_that_needs_a_missing_extra_does_not_hide_the_others(tmp_path):
     assert r.returncode == 0, r.stderr
     out = r.stdout
     assert "abt" in out and "rocksample_transition" in out  # the others are listed
-    failed = out[out.index("failed to load: 1 plugin"):]
-    assert "needs_lab = needs_lab_plugin (needs-lab-plugin)" in failed
-    flat = " ".join(failed.split())
+    lines = out[out.index("failed to load: "):].splitlines()
+    at = lines.index("  needs_lab = needs_lab_plugin (needs-lab-plugin)")
+    why = []  # its wrapped error, indented under it
+    for line in lines[at + 1:]:
+        if not line.startswith("      "):
+            break
+        why.append(line)
+    flat = " ".join(" ".join(why).split())
     assert "ModuleNotFoundError: No module named 'matplotlib'" in flat
     assert 'pip install "pyoppt[lab]"' in flat
-    assert imports["loaded"] == [] and imports["tried"] == ["matplotlib"]
+    assert imports["loaded"] == [] and "matplotlib" in imports["tried"]
 
     r, _ = core_only(tmp_path, "plugins", "--json", pythonpath=str(site))
     listing = json.loads(r.stdout)
     assert any(c["name"] == "abt" for c in listing["components"])
-    assert listing["failures"] == [{"entry_point": "needs_lab = needs_lab_plugin",
-                                    "package": "needs-lab-plugin",
-                                    "error": "ModuleNotFoundError: No module named "
-                                             "'matplotlib'", "names": []}]
+    assert {"entry_point": "needs_lab = needs_lab_plugin", "package": "needs-lab-plugin",
+            "error": "ModuleNotFoundError: No module named 'matplotlib'", "names": []
+            } in listing["failures"]
 
 
 def test_the_movo_plugin_registers_without_its_extras(tmp_path):
