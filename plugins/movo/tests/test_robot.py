@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -13,9 +15,8 @@ from pyoppt_movo.robot import geometry as geo
 from pyoppt_movo.robot import kinematics as kin
 from pyoppt_movo.robot import make_urdf
 
-REPO_ROOT = Path(__file__).resolve().parents[3]
-KINOVA_DIR = REPO_ROOT.parent / "shared" / "robots" / "movo"
-needs_kinova = pytest.mark.skipif(not KINOVA_DIR.is_dir(), reason=f"{KINOVA_DIR} not present")
+# The Kinova files the generator reads, shipped in the checkout beside it (not package data).
+KINOVA_DIR = Path(__file__).resolve().parents[1] / "pyoppt_movo" / "robot" / "source"
 
 TABLE_TOP = 0.74
 HOME = (1.5, 0.2, 2.0, -2.0, 1.2354, 1.1)
@@ -60,12 +61,19 @@ def lowest_point(frames, rot) -> float:
 # --------------------------------------------------------------------------- the URDF
 
 
-@needs_kinova
 def test_generator_reproduces_checked_in_urdf():
     assert make_urdf.generate(KINOVA_DIR) == robot.urdf_text()
 
 
-@needs_kinova
+def test_generator_script_defaults_to_the_shipped_source_and_finds_the_urdf_up_to_date():
+    script = KINOVA_DIR.parent / "make_urdf.py"
+    r = subprocess.run([sys.executable, str(script), "--check"], capture_output=True, text=True)
+    assert r.returncode == 0 and "up to date" in r.stdout, r.stdout + r.stderr
+    for name in ("LICENSE.kinova-movo", "LICENSE.kinova-ros", "PROVENANCE.md"):
+        assert (KINOVA_DIR / name).is_file()
+    assert (KINOVA_DIR / "LICENSE.kinova-movo").read_text() == robot.license_text()
+
+
 def test_generator_reads_the_expected_kinova_numbers():
     data = make_urdf.read_kinova(KINOVA_DIR)
     torso_z = 0.0762 + 0.3938763 + 0.20  # wheel radius + linear_joint origin + extension

@@ -1,11 +1,12 @@
 # Copyright (c) 2017, Kinova Robotics inc. All rights reserved. (kinematic data read by this
-# generator; BSD 3-clause, see LICENSE.kinova beside this file.)
+# generator; BSD 3-clause, see LICENSE.kinova beside this file and the licenses in source/.)
 """Generate ``movo_2arm.urdf``, the simplified two-arm Kinova MOVO, from the Kinova xacro files.
 
 Run as ``python -m pyoppt_movo.robot.make_urdf`` (with ``plugins/`` on the path) or as a script,
 ``python plugins/movo/pyoppt_movo/robot/make_urdf.py``. Options: ``--source DIR`` (default
-``<repo>/../shared/robots/movo``), ``--output FILE`` (default ``movo_2arm.urdf`` beside this file)
-and ``--check`` (exit 1 if the checked-in URDF differs from what would be generated).
+``source/`` beside this file: the Kinova files it reads, their licenses and a PROVENANCE note),
+``--output FILE`` (default ``movo_2arm.urdf`` beside this file) and ``--check`` (exit 1 if the
+checked-in URDF differs from what would be generated).
 
 Every kinematic number comes from the xacro files, which are read as XML and expanded by a small
 xacro subset implemented here (:class:`XacroReader`): ``xacro:property`` (and the legacy bare
@@ -61,8 +62,11 @@ else:
     from .kinematics import FRAME_NAMES, JOINT_NAMES, Mat, rpy_matrix
 
 ROBOT_DIR = Path(__file__).resolve().parent
-REPO_ROOT = ROBOT_DIR.parents[3]
-DEFAULT_SOURCE = REPO_ROOT.parent / "shared" / "robots" / "movo"
+# The Kinova files this generator reads, shipped in the checkout (source/PROVENANCE.md). They are
+# not package data: the generator is a developer tool run from a checkout to regenerate the
+# checked-in URDF, and the installed package needs only that URDF and its license at run time.
+# An installed copy of this module points at a folder that is not there: pass --source.
+DEFAULT_SOURCE = ROBOT_DIR / "source"
 DEFAULT_OUTPUT = ROBOT_DIR / "movo_2arm.urdf"
 URDF_NAME = "movo_2arm.urdf"
 
