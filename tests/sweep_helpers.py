@@ -3,9 +3,27 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 from pyoppt.running.recording import read_jsonl
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "plugins" / "example"
+TIGER = str(EXAMPLE / "problems" / "tiger.toml")  # the example package's Tiger: small and fast
+
+
+def example_env(tmp_path: Path) -> dict:
+    """The environment of a command whose processes, a sweep's workers too, find the example
+    package's Tiger through an entry point whether pyoppt-example is installed or not: a
+    dist-info naming its plugin module, and the package's source, on PYTHONPATH. (An installed
+    pyoppt-example names the same module, which is registered once.)"""
+    site = tmp_path / "example-site"
+    info = site / "pyoppt_example-0.2.0.dist-info"
+    info.mkdir(parents=True, exist_ok=True)
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: pyoppt-example\nVersion: 0.2.0\n")
+    (info / "entry_points.txt").write_text("[pyoppt]\nexample = pyoppt_example.plugin\n")
+    path = [str(site), str(EXAMPLE)] + [p for p in [os.environ.get("PYTHONPATH")] if p]
+    return dict(os.environ, PYTHONPATH=os.pathsep.join(path))
 
 
 def busy_worker(runs: Path) -> dict | None:

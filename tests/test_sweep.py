@@ -16,12 +16,15 @@ import pytest
 from pyoppt.contracts.errors import ProblemFileError
 from pyoppt.running.recording import read_jsonl
 from pyoppt.lab.sweep import combinations, parse_grid, split_values, sweep
-from sweep_helpers import busy_worker, sigint_blocked
+from sweep_helpers import TIGER, busy_worker, example_env, sigint_blocked
 
 ROOT = Path(__file__).resolve().parents[1]
 TAG = str(ROOT / "problems" / "tag.toml")
 FAST = ["problem.runs=2", "problem.steps=8", "solver.options.episodes=150"]
 TIMING = {"planning_cpu_s", "run"}
+# The sweeps that are stopped or lose a worker run the Tiger: a few seconds of work per
+# combination at these settings, long enough to stop in the middle of its first ones.
+SLOW_TIGER = ["problem.runs=12", "solver.options.episodes=5000"]
 
 
 def rows(path: Path) -> list[dict]:
@@ -200,24 +203,32 @@ def test_results_grow_as_the_sweep_goes(tmp_path):
     assert [{k: r[k] for k in final[0]} for r in partial[:2]] == final[:2]  # + an error column
 
 
+def busy_worker_of(proc: subprocess.Popen, runs: Path) -> dict:
+    """The status of a combination of the sweep ``proc`` a few steps into its run; fails at
+    once, with the sweep's own message, if the sweep ends before."""
+    deadline = time.monotonic() + 120
+    while proc.poll() is None and time.monotonic() < deadline:
+        busy = busy_worker(runs)
+        if busy is not None:
+            return busy
+        time.sleep(0.05)
+    if proc.poll() is None:
+        proc.kill()
+    pytest.fail(f"no worker got going (the sweep's exit status {proc.wait()}):\n"
+                f"{proc.stderr.read() if proc.stderr else ''}")
+
+
 def test_killing_a_worker_then_rerunning_gives_the_uninterrupted_results(tmp_path):
-    env = dict(os.environ)
-    slow = ["problem.runs=3", "problem.steps=20", "solver.options.episodes=1500"]
-    args = lambda out: ["sweep", TAG, "--grid", "solver.options.ucb_c=5,10", "--seeds", "2",  # noqa: E731
+    env = example_env(tmp_path)
+    args = lambda out: ["sweep", TIGER, "--grid", "solver.options.ucb_c=50,100", "--seeds", "2",  # noqa: E731
                         "--out", str(out), "--workers", "2", "--quiet"] + [
-        x for s in slow for x in ("--set", s)]
+        x for s in SLOW_TIGER for x in ("--set", s)]
     reference = tmp_path / "ref"
     assert cli(args(reference), env).returncode == 0
     out = tmp_path / "killed"
     proc = subprocess.Popen([sys.executable, "-m", "pyoppt.cli", *args(out)], env=env, cwd=ROOT,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    victim = None
-    deadline = time.monotonic() + 120
-    while victim is None and time.monotonic() < deadline:
-        st = busy_worker(out / "runs")
-        victim = st["pid"] if st else None
-        time.sleep(0.05)
-    assert victim is not None, "no worker got going"
+    victim = busy_worker_of(proc, out / "runs")["pid"]
     os.kill(victim, signal.SIGKILL)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 1 and "Run the same command again to resume" in err
@@ -403,30 +414,37 @@ sedes = 3
     assert "2 problems" in err and not out.exists()
 
 
+@pytest.fixture
+def ctrl_c_raises():
+    """Python's own Ctrl-C handler in this process for the test, as in a terminal, even when the
+    tests run with SIGINT ignored (a background job, ``(trap '' INT; pytest) &``: Python then
+    leaves it ignored, and so would every child). Children started meanwhile take Ctrl-C as
+    from a terminal (a handler, unlike an ignored signal, is reset by exec). Put back after."""
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, old)
+
+
 @pytest.mark.parametrize("how", ["SIGTERM to the sweep", "Ctrl-C", "SIGTERM to a Ray sweep"])
-def test_stopping_the_sweep_stops_its_workers_and_the_same_command_resumes_it(tmp_path, how):
+def test_stopping_the_sweep_stops_its_workers_and_the_same_command_resumes_it(tmp_path, how,
+                                                                             ctrl_c_raises):
     # Before, SIGTERM left the workers running on as orphans, and Ctrl-C let the pool run
     # every queued combination before the command returned; on Ray, SIGTERM met Ray's own
     # handler (sys.exit) and the command said nothing.
     if "Ray" in how:
         pytest.importorskip("ray")
-    env = dict(os.environ)
-    slow = ["problem.runs=3", "problem.steps=20", "solver.options.episodes=1500"]
-    args = lambda out: ["sweep", TAG, "--grid", "solver.options.ucb_c=5,10,15", "--seeds", "2",  # noqa: E731
-                        "--out", str(out), "--workers", "2"] + [
-        x for s in slow for x in ("--set", s)]
+    env = example_env(tmp_path)
+    args = lambda out: ["sweep", TIGER, "--grid", "solver.options.ucb_c=50,100,150",  # noqa: E731
+                        "--seeds", "2", "--out", str(out), "--workers", "2"] + [
+        x for s in SLOW_TIGER for x in ("--set", s)]
     out = tmp_path / "stopped"
     backend = ["--backend", "ray"] if "Ray" in how else []
+    # Its own session, as a command started from a terminal is its own process group.
     proc = subprocess.Popen([sys.executable, "-m", "pyoppt.cli", *args(out), *backend], env=env,
                             cwd=ROOT,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
-    busy = None
-    deadline = time.monotonic() + 120
-    while busy is None and time.monotonic() < deadline:
-        busy = busy_worker(out / "runs")
-        time.sleep(0.05)
-    assert busy is not None, "no worker got going"
+    busy_worker_of(proc, out / "runs")
     if how == "Ctrl-C":
         os.killpg(proc.pid, signal.SIGINT)  # a terminal sends it to the whole group
     else:
@@ -435,8 +453,11 @@ def test_stopping_the_sweep_stops_its_workers_and_the_same_command_resumes_it(tm
     assert proc.returncode == 130
     assert "interrupted:" in err and "the same command resumes the sweep" in err
     assert "Traceback" not in err
-    # The queued combinations did not run, and no worker is left running.
+    # The stop met running work (a combination takes about a second here, and the busy one had
+    # most of it left), which stays "running" for the resume; the queued combinations did not
+    # run, and no worker is left running.
     states = [json.loads(f.read_text()) for f in (out / "runs").rglob("status.json")]
+    assert any(st["state"] == "running" for st in states)
     assert sum(st["state"] == "done" for st in states) < 6
     time.sleep(0.5 if not backend else 5.0)  # Ray's forced cancel takes a moment
     for st in states:
@@ -460,7 +481,7 @@ def test_local_workers_start_with_ctrl_c_held_back_for_the_parent():
     assert signal.SIGINT not in signal.pthread_sigmask(signal.SIG_BLOCK, [])
 
 
-def test_a_second_ctrl_c_during_the_stop_does_not_cut_it_short():
+def test_a_second_ctrl_c_during_the_stop_does_not_cut_it_short(ctrl_c_raises):
     # The stop ends the workers; a Ctrl-C in the middle of it must not leave one running.
     from concurrent.futures import ProcessPoolExecutor
     from multiprocessing import get_context
