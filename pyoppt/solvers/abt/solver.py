@@ -24,6 +24,7 @@ from pyoppt.contracts.components import Options, Solver, overrides
 from pyoppt.contracts.model import Model
 from pyoppt.solvers.abt.belief_update import BeliefUpdate, particle_filter
 from pyoppt.solvers.abt.grouping import make_grouping
+from pyoppt.solvers.abt.history import History, backup, reroot
 from pyoppt.solvers.abt.tree import ACTION, CHILDREN, N, Node, Q, TreeView, count_nodes
 
 
@@ -86,6 +87,8 @@ class ABT(Solver[ABTOptions]):
         self.n_actions = context.action_space.n
         self.grouping = make_grouping(context.observation_space, options.max_observation_distance)
         self.root: Node | None = None
+        #: Every search episode below the root, as a history (:mod:`.history`).
+        self.histories: list[History] = []
         self.rand = random.Random(0)
         self.rng = np.random.default_rng(0)
         self._new_node = self._node_factory()
@@ -107,6 +110,7 @@ class ABT(Solver[ABTOptions]):
             particles = [tuple(p) for p in particles]
         self.root = self._new_node(particles[0])
         self.root.particles = particles
+        self.histories = []
         self._tree_size = 1  # kept up to date by the search: counting the tree costs a walk
 
     def _node_factory(self):
@@ -212,6 +216,10 @@ class ABT(Solver[ABTOptions]):
         created = 0
         max_backup = self.options.backup == "max"
 
+        histories = self.histories
+        keep = histories.append
+        add_history = backup
+
         count = 0
         while True:
             if n_episodes is not None:
@@ -221,9 +229,9 @@ class ABT(Solver[ABTOptions]):
                 break
             count += 1
 
-            s = particles[int(uniform() * n_particles)]
+            s = start = particles[int(uniform() * n_particles)]
             node = root
-            path = []
+            path: list = []
             depth = 0
             value = 0.0
             while True:
@@ -236,13 +244,12 @@ class ABT(Solver[ABTOptions]):
                     a = untried[i]
                     untried[i] = untried[-1]
                     untried.pop()
-                    entry = [0.0, 0, a, {}]
+                    entry: list = [0.0, 0, a, {}, 0.0, 0.0]
                     node.entries.append(entry)
                 else:
                     # UCB over the tried actions
                     ln_n = log(node.n) if node.n > 0 else 0.0
                     best_v = -math.inf
-                    entry = None
                     for e in node.entries:
                         v = e[0] + c * sqrt(ln_n / e[1])
                         if v > best_v:
@@ -250,9 +257,9 @@ class ABT(Solver[ABTOptions]):
                             entry = e
                     a = entry[2]
                 s2, o, r, term, _info = step(s, a, rand)
-                path.append((node, entry, r))
                 depth += 1
                 if term:
+                    path.append((node, entry, r, None, None))
                     value = 0.0
                     break
                 children = entry[3]
@@ -262,37 +269,35 @@ class ABT(Solver[ABTOptions]):
                     if child is None:
                         child = new_node(s2)
                         children[k] = child
-                        created += 1
-                        child.particles.append(s2)
-                        value = child.v = child.h = leaf(s2, depth)
-                        break
                 else:
                     child = find(children, o)
                     if child is None:
                         child = new_node(s2)
                         add(children, o, child)
-                        created += 1
-                        child.particles.append(s2)
-                        value = child.v = child.h = leaf(s2, depth)
-                        break
                 child.particles.append(s2)
+                path.append((node, entry, r, child, s2))
+                if not child.vin:  # a new leaf: the episode ends on its estimate
+                    created += 1
+                    value = child.v = child.h = (
+                        0.0 if horizon_cut and depth >= depth_limit else leaf(s2, depth))
+                    break
                 node = child
                 s = s2
             if depth > max_seen:
                 max_seen = depth
-            # Back up the discounted return into each action's running mean.
-            g = value
-            for node, entry, r in reversed(path):
-                g = r + discount * g
-                node.n += 1
-                n = entry[1] + 1
-                entry[1] = n
-                entry[0] += (g - entry[0]) / n
-                if max_backup:  # the parent sees this belief's value, not this return
-                    best = max([e[0] for e in node.entries])
-                    if node.untried and node.h > best:
-                        best = node.h
-                    g = node.v = best
+            keep([start, path, value])
+            if max_backup:
+                add_history(path, value, discount, True)
+            else:  # history.backup's mean case, inlined: this loop runs once per episode
+                g = value
+                for node, entry, r, child, _s2 in reversed(path):
+                    g = r + discount * g
+                    node.n += 1
+                    n = entry[1] + 1
+                    entry[1] = n
+                    entry[0] += (g - entry[0]) / n
+                    if child is not None:
+                        child.vin += 1
         self._max_depth_seen = max_seen
         self._tree_size += created
         return count
@@ -342,5 +347,6 @@ class ABT(Solver[ABTOptions]):
         new_root = child if reused else self._new_node(result.particles[0])
         new_root.particles = result.particles
         self.root = new_root
+        self.histories = reroot(self.histories, child) if reused else []
         self._tree_size = count_nodes(new_root) if reused else 1
         return {"reused_subtree": reused, **result.stats}

@@ -1,0 +1,139 @@
+"""Histories: every search episode kept as a sequence, so that its statistics can be taken out of
+the tree and put back (ABT's "adaptive": when the model changes, only the histories it touches
+are revised).
+
+A history is ``[start, steps, value]``:
+
+- ``start``: the state the episode started from at the root;
+- ``steps``: one tuple per action taken, ``(node, entry, reward, child, next_state)``, where
+  ``node`` is the belief node the action was taken from, ``entry`` its action entry, ``child``
+  the node the observation led to (``None`` after a terminal transition) and ``next_state`` the
+  state that entered it, one of ``child``'s particles;
+- ``value``: the estimate the episode ended on: the new leaf's estimate, the leaf estimate at the
+  depth limit, or 0 after a terminal transition or at the horizon.
+
+The statistics of the tree are a function of the set of histories in it, whatever their order:
+
+- ``backup = "mean"``: an action's value is the mean of the discounted returns of the histories
+  through it, each return taken from that action on;
+- ``backup = "max"``: an action's value is its mean immediate reward plus the discount times the
+  mean value of the beliefs it led to, weighted by how many histories went to each, where a
+  belief's value is that of its best action (its leaf estimate standing in while actions are
+  untried), as TAPIR computes it. Values are those of the children *now*, not as they were
+  when each history was sampled.
+
+:func:`backup` adds a history (``sign = 1``) or takes it out (``sign = -1``); :func:`prune`
+then drops the actions and nodes no history reaches any more, so that a deleted history leaves
+the tree as if it had never been sampled.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from pyoppt.solvers.abt.tree import CHILDREN, N, Q, REWARD, SUM, Node
+
+History = list  # [start, steps, value]; a list so that a revision can rewrite it in place
+Step = tuple  # (node, entry, reward, child, next_state)
+
+
+def node_value(node: Node) -> float:
+    """V(b) = max_a Q(b, a) over the tried actions; the leaf estimate stands in for the untried
+    ones, and alone for a node with no tried action."""
+    best = node.h if node.untried or not node.entries else -float("inf")
+    for e in node.entries:
+        if e[N] > 0 and e[Q] > best:
+            best = e[Q]
+    return best
+
+
+def backup(steps: list[Step], value: float, discount: float, max_backup: bool,
+           sign: int = 1) -> None:
+    """Add the history ``(steps, value)`` to the statistics it passes through, or take it out
+    (``sign = -1``), bottom up."""
+    if max_backup:
+        _backup_max(steps, discount, sign)
+        return
+    g = value
+    for node, entry, r, child, _s2 in reversed(steps):
+        g = r + discount * g
+        node.n += sign
+        n_old = entry[N]
+        n = n_old + sign
+        entry[N] = n
+        entry[Q] = (entry[Q] * n_old + sign * g) / n if n else 0.0
+        if child is not None:
+            child.vin += sign
+
+
+def _backup_max(steps: list[Step], discount: float, sign: int) -> None:
+    below_before = None  # V of the node below as it was before this history changed it
+    for node, entry, r, child, _s2 in reversed(steps):
+        n = entry[N] + sign
+        entry[N] = n
+        entry[REWARD] += sign * r
+        if child is not None:
+            before = child.v if below_before is None else below_before
+            vin_before = child.vin
+            child.vin = vin_before + sign
+            entry[SUM] += child.vin * child.v - vin_before * before
+        entry[Q] = (entry[REWARD] + discount * entry[SUM]) / n if n else 0.0
+        node.n += sign
+        below_before = node.v
+        node.v = node_value(node)
+
+
+def prune(steps: list[Step]) -> None:
+    """After a history was taken out: forget its actions that no history takes any more (they
+    are untried again) and its nodes that no history reaches, and the states it brought."""
+    for node, entry, _r, child, s2 in steps:
+        if child is not None and s2 is not None:
+            try:
+                child.particles.remove(s2)
+            except ValueError:
+                pass
+        if entry[N] == 0 and entry in node.entries:
+            node.entries.remove(entry)
+            node.untried.append(entry[2])
+        if child is not None and child.vin == 0:
+            _drop_child(entry[CHILDREN], child)
+
+
+def _drop_child(children: dict, child: Node) -> None:
+    for key, value in list(children.items()):
+        if value is child:
+            del children[key]
+            return
+        if isinstance(value, list):  # grouping by distance: [(representative, node), ...]
+            for i, (_rep, node) in enumerate(value):
+                if node is child:
+                    del value[i]
+                    if not value:
+                        del children[key]
+                    return
+
+
+def reroot(histories: list[History], child: Node) -> list[History]:
+    """The histories of the subtree below ``child`` once it is the root: each that went through
+    it, from there on."""
+    out = []
+    for start, steps, value in histories:
+        if steps and steps[0][3] is child:
+            out.append([steps[0][4], steps[1:], value])
+    return out
+
+
+def statistics(root: Node) -> dict[int, Any]:
+    """Every node's and entry's statistics below ``root``, keyed by identity: for tests that a
+    revision leaves the tree as a fresh search of the same histories would."""
+    out: dict[int, Any] = {}
+    stack = [root]
+    while stack:
+        node = stack.pop()
+        out[id(node)] = (node.n, node.vin, round(node.v, 9), sorted(node.untried))
+        for e in node.entries:
+            out[id(e)] = (e[2], e[N], round(e[Q], 9), round(e[REWARD], 9), round(e[SUM], 9))
+            for value in e[CHILDREN].values():
+                stack.extend(n for _rep, n in value) if isinstance(value, list) \
+                    else stack.append(value)
+    return out

@@ -1,0 +1,165 @@
+"""ABT's histories: every search episode is kept, its statistics can be taken out and put back,
+and the tree's values are those its remaining histories give, recomputed from scratch here."""
+
+from __future__ import annotations
+
+import random
+from collections import defaultdict
+
+import numpy as np
+import pytest
+
+from pyoppt.solvers.abt import ABT
+from pyoppt.solvers.abt.history import backup, node_value, prune, statistics
+from pyoppt.solvers.abt.tree import CHILDREN, N, Q, REWARD, SUM, child_nodes
+
+from tiger_model import build_tiger
+
+LISTEN = 0
+
+
+def searched(backup_mode: str, episodes: int = 1500, seed: int = 3, accuracy: float = 0.85,
+             plan_steps: int = 30) -> ABT:
+    s = ABT(ABT.Options(episodes=episodes, ucb_c=100.0, min_particles=300, backup=backup_mode),
+            build_tiger(accuracy=accuracy))
+    s.reset(np.random.default_rng(seed))
+    s.plan(plan_steps)
+    return s
+
+
+def expected_values(s: ABT) -> dict[int, float]:
+    """Every action entry's value as the histories in ``s`` give it, computed afresh."""
+    gamma = s.model.discount
+    if s.options.backup == "mean":
+        returns: dict[int, list[float]] = defaultdict(list)
+        for _start, steps, value in s.histories:
+            g = value
+            for node, entry, r, _child, _s2 in reversed(steps):
+                g = r + gamma * g
+                returns[id(entry)].append(g)
+        return {k: float(np.mean(v)) for k, v in returns.items()}
+    # max: Q(b, a) = mean reward + gamma * sum_c (histories to c / N) V(c), bottom up
+    rewards: dict[int, list[float]] = defaultdict(list)
+    to_child: dict[int, dict[int, int]] = defaultdict(lambda: defaultdict(int))
+    for _start, steps, _value in s.histories:
+        for _node, entry, r, child, _s2 in steps:
+            rewards[id(entry)].append(r)
+            if child is not None:
+                to_child[id(entry)][id(child)] += 1
+    out: dict[int, float] = {}
+
+    def value_of(node) -> float:
+        best = node.h if node.untried or not node.entries else -np.inf
+        for e in node.entries:
+            kids = {id(c): c for _k, c in child_nodes(e)}
+            n = len(rewards[id(e)])
+            q = (sum(rewards[id(e)]) + gamma * sum(
+                k * value_of(kids[c]) for c, k in to_child[id(e)].items())) / n
+            out[id(e)] = q
+            best = max(best, q)
+        return best
+
+    value_of(s.root)
+    return out
+
+
+def entries(s: ABT) -> list[list]:
+    out, stack = [], [s.root]
+    while stack:
+        node = stack.pop()
+        for e in node.entries:
+            out.append(e)
+            stack.extend(c for _k, c in child_nodes(e))
+    return out
+
+
+@pytest.mark.parametrize("mode", ["mean", "max"])
+def test_every_episode_is_a_history_and_the_values_are_what_the_histories_give(mode):
+    s = searched(mode)
+    assert len(s.histories) == 1500
+    assert s.root.n == 1500 == sum(e[N] for e in s.root.entries)
+    expected = expected_values(s)
+    for e in entries(s):
+        assert e[Q] == pytest.approx(expected[id(e)], abs=1e-9)
+    # a node's particles are the states its histories brought to it
+    brought: dict[int, int] = defaultdict(int)
+    for _start, steps, _v in s.histories:
+        for _n, _e, _r, child, s2 in steps:
+            if child is not None:
+                brought[id(child)] += 1
+                assert s2 in child.particles
+    for e in entries(s):
+        for _k, child in child_nodes(e):
+            assert len(child.particles) == child.vin == brought[id(child)]
+
+
+def test_max_backup_uses_the_childrens_values_now():
+    # Q(listen) is rebuilt from the current values of the beliefs below, so it equals
+    # -1 + gamma * (the weighted mean of their best action values) exactly, at any time.
+    s = searched("max", accuracy=1.0, episodes=3000)
+    e = s.root.entry(LISTEN)
+    kids = [c for _k, c in child_nodes(e)]
+    want = (e[REWARD] + s.model.discount * sum(c.vin * node_value(c) for c in kids)) / e[N]
+    assert e[Q] == pytest.approx(want, abs=1e-9)
+    assert e[SUM] == pytest.approx(sum(c.vin * c.v for c in kids), abs=1e-9)
+    assert e[Q] == pytest.approx(-1 + 0.95 * 10, abs=0.3)
+
+
+@pytest.mark.parametrize("mode", ["mean", "max"])
+def test_a_history_taken_out_and_put_back_leaves_the_tree_as_it_was(mode):
+    s = searched(mode)
+    before = statistics(s.root)
+    for i in random.Random(0).sample(range(len(s.histories)), 50):
+        _start, steps, value = s.histories[i]
+        backup(steps, value, s.model.discount, mode == "max", sign=-1)
+        backup(steps, value, s.model.discount, mode == "max", sign=1)
+    after = statistics(s.root)
+    assert after.keys() == before.keys()
+    for k in before:
+        assert after[k] == pytest.approx(before[k], abs=1e-6)
+
+
+@pytest.mark.parametrize("mode", ["mean", "max"])
+def test_deleting_histories_leaves_the_values_the_others_give(mode):
+    s = searched(mode)
+    rng = random.Random(1)
+    gone = set(rng.sample(range(len(s.histories)), 600))
+    for i in sorted(gone):
+        _start, steps, value = s.histories[i]
+        backup(steps, value, s.model.discount, mode == "max", sign=-1)
+        prune(steps)
+    s.histories = [h for i, h in enumerate(s.histories) if i not in gone]
+    assert s.root.n == 900 == sum(e[N] for e in s.root.entries)
+    expected = expected_values(s)
+    for e in entries(s):
+        assert e[N] > 0  # nothing untouched by any history is left over
+        assert e[Q] == pytest.approx(expected[id(e)], abs=1e-9)
+    for e in entries(s):
+        for _k, child in child_nodes(e):
+            assert child.vin > 0 and len(child.particles) == child.vin
+
+
+def test_deleting_every_history_leaves_a_fresh_root():
+    s = searched("max")
+    untried = sorted(s.root.untried + [e[2] for e in s.root.entries])
+    for _start, steps, value in s.histories:
+        backup(steps, value, s.model.discount, True, sign=-1)
+        prune(steps)
+    assert s.root.n == 0 and not s.root.entries and sorted(s.root.untried) == untried
+
+
+def test_the_new_root_keeps_the_histories_below_it():
+    s = searched("mean")
+    child = s.grouping.find_child(s.root.entry(LISTEN)[CHILDREN], (0,))
+    through = [h for h in s.histories if h[1] and h[1][0][3] is child]
+    s.update(LISTEN, (0,))
+    assert s.root is child and len(s.histories) == len(through)
+    assert all(not steps or steps[0][0] is child for _start, steps, _v in s.histories)
+    # the values below the new root are still what its histories give
+    expected = expected_values(s)
+    for e in entries(s):
+        assert e[Q] == pytest.approx(expected[id(e)], abs=1e-9)
+    s.plan(29)  # and the search goes on from there
+    expected = expected_values(s)
+    for e in entries(s):
+        assert e[Q] == pytest.approx(expected[id(e)], abs=1e-9)
