@@ -218,6 +218,14 @@ def busy_worker_of(proc: subprocess.Popen, runs: Path) -> dict:
                 f"{proc.stderr.read() if proc.stderr else ''}")
 
 
+def alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
 def test_killing_a_worker_then_rerunning_gives_the_uninterrupted_results(tmp_path):
     env = example_env(tmp_path)
     args = lambda out: ["sweep", TIGER, "--grid", "solver.options.ucb_c=50,100", "--seeds", "2",  # noqa: E731
@@ -459,10 +467,11 @@ def test_stopping_the_sweep_stops_its_workers_and_the_same_command_resumes_it(tm
     states = [json.loads(f.read_text()) for f in (out / "runs").rglob("status.json")]
     assert any(st["state"] == "running" for st in states)
     assert sum(st["state"] == "done" for st in states) < 6
-    time.sleep(0.5 if not backend else 5.0)  # Ray's forced cancel takes a moment
-    for st in states:
-        with pytest.raises(ProcessLookupError):
-            os.kill(st["pid"], 0)
+    # Gone within 0.5 s of the command's end (5 s on Ray: its forced cancel takes a moment).
+    deadline = time.monotonic() + (0.5 if not backend else 5.0)
+    while any(alive(st["pid"]) for st in states) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not [st["pid"] for st in states if alive(st["pid"])]
     reference = tmp_path / "ref"
     assert cli(args(reference) + ["--quiet"], env).returncode == 0
     assert cli(args(out) + ["--quiet"], env).returncode == 0
