@@ -4,6 +4,7 @@ earlier layout (a problem.toml in every folder) archives again into this one."""
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import shutil
 import tomllib
@@ -14,8 +15,32 @@ import pytest
 from pyoppt.lab.plots import SweepResults
 from pyoppt.running.recording import read_jsonl
 
-from test_sweep import rows
-from test_sweep_archive import _tool, finished  # noqa: F401 - the finished sweep fixture
+from test_sweep import _experiment, rows
+
+ROOT = Path(__file__).resolve().parents[1]
+PARTS = ('[[part]]\nname = "ucb"\nfile = "../problems/fast_tag.toml"\nseeds = 2\n'
+         '[part.grid]\n"solver.options.ucb_c" = [5, 10]\n'
+         '[[part]]\nname = "depth"\nfile = "../problems/fast_tag.toml"\nseed = 3\n'
+         'set = ["problem.runs=1"]\n[part.grid]\nsolver.options.max_depth = [4]\n')
+
+
+def _tool(name: str):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "tools" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    """A finished two-part experiment of five combinations: (its folder, the experiment file)."""
+    from pyoppt.lab.experiments import run_experiment
+
+    tmp = tmp_path_factory.mktemp("sweep")
+    exp = _experiment(tmp, PARTS)
+    out = tmp / "s"
+    assert run_experiment(exp, out, workers=2)["done"] == 5
+    return out, exp
 
 
 def _files(root: Path) -> dict[str, bytes]:
@@ -31,6 +56,10 @@ def test_each_distinct_problem_file_is_kept_once_and_named_by_sweep_json(finishe
     assert tool.archive(out, dst, roots=[there]) == (5, 3)
     about = json.loads((dst / "sweep.json").read_text())
     assert "started_in" not in about
+    # the table and the records as the sweep wrote them, byte for byte (the table's \r\n too)
+    assert (dst / "results.csv").read_bytes() == (out / "results.csv").read_bytes()
+    assert (dst / "runs/ucb/0002/episodes.jsonl").read_bytes() == (
+        out / "runs/ucb/0002/episodes.jsonl").read_bytes()
     problems = sorted(p.name for p in (dst / "problems").iterdir())
     assert len(problems) == 3 and all(len(p) == len("0123456789ab.toml") for p in problems)
     named = {(c["part"], c["id"]): c["problem"] for c in about["combinations"]}
@@ -92,3 +121,19 @@ def test_a_restored_archive_resumes_and_keeps_the_runs_own_records(finished, tmp
     counts = run_experiment(exp, rebuilt)
     assert counts["skipped"] == 5 and counts["done"] == 5
     assert rows(rebuilt) == rows(out)
+
+
+def test_no_tracked_file_holds_a_path_of_the_machine_it_was_made_on():
+    # Archives, problem files, docs and commands name paths relative to the checkout: a path
+    # under the machine's own folders means nothing in a fresh clone.
+    import subprocess
+
+    root = ROOT
+    if not (shutil.which("git") and (root / ".git").exists()):
+        pytest.skip("not a git checkout")
+    folders = "|".join(("wo" "rk", "tm" "p", "ro" "ot", "ho" "me"))  # not matching this line
+    found = subprocess.run(["git", "-C", str(root), "grep", "-n", "-I", "-E",
+                            f"(^|[^A-Za-z0-9_.~-])/({folders})/"], capture_output=True, text=True)
+    if found.returncode not in (0, 1):
+        pytest.skip(f"git grep failed: {found.stderr.strip()}")
+    assert found.stdout == "", found.stdout[:2000]

@@ -11,7 +11,7 @@ the mean and standard deviation of each later action's root value minus the firs
 were tried. The run's own problem file is used, with ``solver.options.episodes`` set to each
 budget (and any ``--set``), so only the search effort differs. The wall study used it to show
 that 16 times the search did not stop wall toggles from winning over waits
-(docs/results/wall_behaviour.md).
+(studies/wall_behaviour/report.md).
 """
 
 from __future__ import annotations

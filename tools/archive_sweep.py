@@ -49,18 +49,26 @@ def portable(text: str, roots: list[str]) -> str:
     return text
 
 
+def _read(path: Path) -> str:
+    return path.read_bytes().decode("utf-8")  # as written: line ends too (results.csv's \r\n)
+
+
+def _write(path: Path, text: str) -> None:
+    path.write_bytes(text.encode("utf-8"))
+
+
 def problem_text(src: Path, combo: dict) -> str | None:
     """The resolved problem file of one combination of sweep (or archive) ``src``: the file its
     sweep.json entry names, else ``problem.toml`` in its folder; None when there is none."""
     for rel in (combo.get("problem"), f"{combo['folder']}/problem.toml"):
         if isinstance(rel, str) and (src / rel).is_file():
-            return (src / rel).read_text(encoding="utf-8")
+            return _read(src / rel)
     return None
 
 
 def _kept_steps(folder: Path, episodes: set[int]) -> str:
     # read_jsonl skips a last line cut short by a kill; whole lines are copied as written
-    lines = (folder / "steps.jsonl").read_text(encoding="utf-8").splitlines(keepends=True)
+    lines = _read(folder / "steps.jsonl").splitlines(keepends=True)
     kept = [line for line in lines if line.endswith("\n")
             and json.loads(line).get("episode") in episodes]
     found = {json.loads(line)["episode"] for line in kept}
@@ -89,8 +97,7 @@ def archive(src: Path, dst: Path, steps: dict[str, set[int]] | None = None,
     about.pop("started_in", None)
     dst.mkdir(parents=True, exist_ok=True)
     if (src / "results.csv").is_file():
-        (dst / "results.csv").write_text(
-            portable((src / "results.csv").read_text(encoding="utf-8"), cut), encoding="utf-8")
+        _write(dst / "results.csv", portable(_read(src / "results.csv"), cut))
     distinct: set[str] = set()
     with_problem = 0
     for combo in about["combinations"]:
@@ -102,7 +109,7 @@ def archive(src: Path, dst: Path, steps: dict[str, set[int]] | None = None,
             rel = f"{PROBLEMS}/{hashlib.sha256(text.encode('utf-8')).hexdigest()[:12]}.toml"
             if rel not in distinct:
                 (dst / PROBLEMS).mkdir(exist_ok=True)
-                (dst / rel).write_text(text, encoding="utf-8")
+                _write(dst / rel, text)
                 distinct.add(rel)
             combo["problem"] = rel
             with_problem += 1
@@ -110,13 +117,11 @@ def archive(src: Path, dst: Path, steps: dict[str, set[int]] | None = None,
         for name in KEEP:
             if (folder / name).is_file():
                 out.mkdir(parents=True, exist_ok=True)
-                (out / name).write_text(portable((folder / name).read_text(encoding="utf-8"),
-                                                 cut), encoding="utf-8")
+                _write(out / name, portable(_read(folder / name), cut))
         keep = steps.get(Path(combo["folder"]).relative_to("runs").as_posix())
         if keep:
             out.mkdir(parents=True, exist_ok=True)
-            (out / "steps.jsonl").write_text(portable(_kept_steps(folder, keep), cut),
-                                             encoding="utf-8")
+            _write(out / "steps.jsonl", portable(_kept_steps(folder, keep), cut))
     about = json.loads(portable(json.dumps(about), cut))
     (dst / "sweep.json").write_text(json.dumps(about, indent=2) + "\n", encoding="utf-8")
     return with_problem, len(distinct)

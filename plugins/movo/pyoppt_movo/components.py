@@ -19,7 +19,6 @@ from .robot.kinematics import EE, arm
 from .scene import (CLOSE, GRASP, GRIPPER, HOME, OPEN, OX, OY, OZ, RIGHT_START, STATE_SIZE,
                     WALL, WALL_CONFIG, WALL_DOWN, WALL_UP, SceneOptions, WindowOptions)
 from .transition import StepInfo, single_info
-from .wall_context import wall_context
 
 
 # Observation ---------------------------------------------------------------------------------
@@ -32,9 +31,10 @@ class SensorOptions(SceneOptions):
     # that floor was +-2.4 cm for the object and more than the whole encoder box for the joints,
     # so waiting never sharpened the belief (docs/movo.md, 'Particle depletion'). Too small a
     # margin lets resampling lose the extremes until the truth falls outside. Measured over 30
-    # waits (tools/movo_belief_waits.py): 0.1 mm keeps the truth inside in 240 of 240 with a
-    # spread 1.4 times the exact posterior's (0.5 mm: 3.1 times); for the six joints 0.2 mrad
-    # keeps it inside in 238 of 240, 1.4 times (0.5 mrad: 239, 2.1 times; none: 135).
+    # waits (studies/wall_behaviour/tools/movo_belief_waits.py): 0.1 mm keeps the truth inside
+    # in 240 of 240 with a spread 1.4 times the exact posterior's (0.5 mm: 3.1 times); for the
+    # six joints 0.2 mrad keeps it inside in 238 of 240, 1.4 times (0.5 mrad: 239, 2.1 times;
+    # none: 135).
     object_margin: float = Field(0.0001, ge=0, description="consistent states: how far beyond "
                                  "the particles' own extent a redrawn object may lie (m)")
     joint_margin: float = Field(0.0002, ge=0, description="consistent states: the same for "
@@ -194,7 +194,10 @@ class MovoTerminal(Terminal):
         return bool(next_state[GRASP])
 
     def episode_metrics(self, trajectory: list[dict]) -> dict[str, Any]:
-        """The wall-behaviour fields of an episode record (steps numbered from 0)."""
+        """What any MOVO episode record says of the grasp, the collisions and the wall: the
+        first WALL-DOWN and CLOSE steps (numbered from 0), the wall at the first CLOSE, the
+        wall actions, grasped, out of bounds, collisions and the object's start. (The wall
+        study adds its claim-3 fields with its own package, ``studies/wall_behaviour``.)"""
         wall_down = next((i for i, t in enumerate(trajectory) if t["action"] == WALL_DOWN), None)
         first_close = next((i for i, t in enumerate(trajectory) if t["action"] == CLOSE), None)
         last = trajectory[-1] if trajectory else None
@@ -212,9 +215,6 @@ class MovoTerminal(Terminal):
                                   for t in trajectory)),
             "object_start_xy": [trajectory[0]["state"][OX], trajectory[0]["state"][OY]]
             if trajectory else None,
-            **wall_context([t["state"] for t in trajectory], [t["action"] for t in trajectory],
-                           [t["next_state"] for t in trajectory],
-                           [t.get("belief_mean") for t in trajectory]),
         }
 
 

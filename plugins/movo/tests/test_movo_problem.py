@@ -1,4 +1,5 @@
-"""The MOVO problem files, its world, its episode records and its heuristic-table command."""
+"""The MOVO problem files, its world, its episode records and its heuristic-table command.
+(The wall study's experiment files are tested with the study, studies/wall_behaviour/tests.)"""
 
 from __future__ import annotations
 
@@ -14,7 +15,6 @@ from pyoppt.cli import main
 from pyoppt.problem.config import load_problem
 from pyoppt.running.recording import read_jsonl
 from pyoppt_movo.scene import CLOSE, OPEN, WALL_DOWN
-from pyoppt_movo.wall_context import FIELDS
 
 ROOT = Path(__file__).resolve().parents[3]
 MOVO = ROOT / "problems" / "movo_2arm.toml"
@@ -38,9 +38,11 @@ def test_episode_metrics_number_steps_from_zero():
     assert m["wall_down_step"] == 2 and m["first_close_step"] == 4
     assert m["grasped"] is False and m["out_of_bounds"] is False
     assert m["object_start_xy"] == [0.9, -0.1] and m["collisions"] == 3
-    # claim 3's fields come along; no belief_mean in these steps, so no belief column
-    assert set(FIELDS) <= set(m) and m["object_column_at_wall"] == 2
-    assert m["belief_column_at_wall"] is None
+    # what any MOVO user reads of an episode; the wall study adds its own fields with its
+    # package (studies/wall_behaviour)
+    assert set(m) == {"wall_down_step", "first_close_step", "wall_at_first_close",
+                      "wall_actions", "grasped", "out_of_bounds", "collisions",
+                      "object_start_xy"}
     empty = te.episode_metrics([{"state": state(), "action": 0, "next_state": state(),
                                  "observation": None, "reward": 0.0,
                                  "info": tr.step(state(), 0, rand)[1]}])
@@ -105,41 +107,3 @@ def test_heuristic_table_command_prints_the_chain(capsys):
                  "json"]) == 0
     rows = json.loads(capsys.readouterr().out)
     assert np.allclose(rows, value_table(0.5, True)) and len(rows) == 5
-
-
-def test_the_wall_study_covers_every_cell_as_the_issue_asks():
-    # Issue 4: every start cell, both objects, at least 10 episodes; the three key cells at
-    # least 30 per object; the two ablations at the key cells with the tube, 30 each.
-    from pyoppt.lab.experiments import load_experiment
-    from pyoppt_movo import markov_chain as mc
-
-    study = load_experiment(ROOT / "problems" / "experiments" / "wall_behaviour.toml")
-    episodes: dict[tuple, int] = {}
-    seeds: dict[tuple, list[int]] = {}
-    for part in study.parts:
-        runs = int(next(s.split("=")[1] for s in part.sets if s.startswith("problem.runs=")))
-        for c in part.combinations():
-            values = dict(c.values)
-            x, y = json.loads(values["planning.initial_belief.options.object_xy"])
-            p = float(values.get("model.grasp_probability", 0.8))
-            key = (part.file.rsplit("/", 1)[-1], tuple(s for s in part.sets
-                                                       if not s.startswith("problem.runs")),
-                   p, mc.cell_of(x, y))
-            episodes[key] = episodes.get(key, 0) + runs
-            seeds.setdefault(key, []).append(c.seed)
-    # no two parts run the same seed at the same start cell: the episodes would repeat
-    assert all(len(set(v)) == len(v) for v in seeds.values())
-    main = {k[2:]: n for k, n in episodes.items() if k[:2] == ("movo_2arm.toml", ())}
-    cells = {(r, c) for r in range(mc.N) for c in range(mc.N)}
-    for p in (0.8, 0.5):
-        assert {cell for q, cell in main if q == p} == cells
-        assert min(n for (q, _), n in main.items() if q == p) >= 10
-    key_cells = {mc.cell_of(0.90, y) for y in (0.06, -0.10, -0.26)}
-    assert key_cells == {(2, 4), (2, 2), (2, 0)}
-    assert all(main[(p, cell)] >= 30 for p in (0.8, 0.5) for cell in key_cells)
-    for ablation in ("movo_2arm_nowall.toml", "movo_2arm_distance.toml"):
-        counts = {k[3]: n for k, n in episodes.items() if k[0] == ablation and k[2] == 0.8}
-        assert set(counts) == key_cells and min(counts.values()) >= 30
-        assert counts[(2, 4)] == main[(0.8, (2, 4))] == 90  # claim 5: the edge, 90 each
-    # claim 3: the centre column with the tube, 170 episodes for the pushes into column 3
-    assert sum(n for (q, (_, col)), n in main.items() if q == 0.8 and col == 2) == 170

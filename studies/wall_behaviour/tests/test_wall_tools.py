@@ -1,0 +1,75 @@
+"""The study's investigation tools (studies/wall_behaviour/tools/), on MOVO records and models
+made here: each says what the report quotes it for."""
+
+from __future__ import annotations
+
+import importlib.util
+import re
+
+import pytest
+
+from pyoppt.problem.config import load_problem
+from pyoppt.running.recording import read_jsonl
+from pyoppt.running.runner import run
+
+from wall_helpers import ROOT, STUDY
+
+MOVO = ROOT / "problems" / "movo_2arm.toml"
+
+
+def _tool(name: str):
+    spec = importlib.util.spec_from_file_location(name, STUDY / "tools" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_reachability_the_window_distance_leads_the_hand_where_the_spec_s_does_not():
+    tool = _tool("movo_reachability")
+    # the report's first round: from the centre cell the spec's grasp-point distance never
+    # reaches the window, the window distance does; next to the robot both do at once
+    assert tool.steps_to_window("window", (2, 2), beam=3, steps=25) == 12
+    assert tool.steps_to_window("grasp_point", (2, 2), beam=3, steps=25) is None
+    assert tool.steps_to_window("window", (0, 0), beam=3, steps=25) == 4
+    assert tool.steps_to_window("grasp_point", (0, 0), beam=3, steps=25) == 4
+    assert tool.steps_to_window("window", (2, 2), beam=3, steps=11) is None  # too few steps
+
+
+def test_reachability_prints_every_cell_for_both_distances(capsys):
+    _tool("movo_reachability").main(["--beam", "1", "--steps", "1"])
+    out = capsys.readouterr().out
+    assert "distance = grasp_point: window reached from 0 of 25 cells" in out
+    assert "distance = window: window reached from 0 of 25 cells" in out
+    assert len(re.findall(r"^  row \d", out, re.M)) == 10
+
+
+def test_belief_waits_the_shipped_margins_keep_the_truth_inside(capsys):
+    tool = _tool("movo_belief_waits")
+    tool.main([str(MOVO), "--waits", "6", "--seeds", "2"])
+    out = capsys.readouterr().out
+    assert out.startswith("2 seeds x 6 waits; object_margin 0.0001 m, joint_margin 0.0002 rad")
+    for part in ("joints", "object"):
+        line = next(x for x in out.splitlines() if x.strip().startswith(part))
+        inside, n = map(int, re.search(r"in (\d+)/(\d+) waits", line).groups())
+        ratio = float(re.search(r"last third: ([\d.]+)", line).group(1))
+        assert n == 12 and inside == 12, line
+        assert 0.5 < ratio < 2.0, line  # near the exact posterior's spread, no collapse
+
+
+def test_belief_trace_tells_each_recorded_step(tmp_path, capsys):
+    loaded = load_problem(MOVO, ["problem.steps=3", "solver.options.episodes=30",
+                                 "solver.options.min_particles=100",
+                                 "output.save_particles=true", "output.max_saved_particles=20"])
+    run(loaded, runs=1, seed=2, out=tmp_path)
+    steps = read_jsonl(tmp_path / "steps.jsonl")
+    _tool("movo_belief_trace").main([str(tmp_path), "--episode", "0", "--samples", "1"])
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith("step action")
+    assert len(lines) == 1 + len(steps)
+    for line, step in zip(lines[1:], steps):
+        fields = line.split()
+        assert int(fields[0]) == step["step"] and fields[1] == step["action"]
+        p_grasp = float(fields[10])  # after the true and believed offsets and the object's sd
+        assert 0.0 <= p_grasp <= 1.0
+    with pytest.raises(SystemExit, match="no episode 5"):
+        _tool("movo_belief_trace").main([str(tmp_path), "--episode", "5"])
