@@ -8,12 +8,17 @@ from collections import defaultdict
 
 import numpy as np
 import pytest
+from tiger_model import build_tiger
 
 from pyoppt.solvers.abt import ABT
-from pyoppt.solvers.abt.history import backup, node_value, prune, statistics
-from pyoppt.solvers.abt.tree import CHILDREN, N, Q, REWARD, SUM, child_nodes
-
-from tiger_model import build_tiger
+from pyoppt.solvers.abt.history import (
+    backup,
+    node_value,
+    prune,
+    statistics,
+    values_from_histories,
+)
+from pyoppt.solvers.abt.tree import CHILDREN, REWARD, SUM, N, Q, child_nodes
 
 LISTEN = 0
 
@@ -28,39 +33,7 @@ def searched(backup_mode: str, episodes: int = 1500, seed: int = 3, accuracy: fl
 
 
 def expected_values(s: ABT) -> dict[int, float]:
-    """Every action entry's value as the histories in ``s`` give it, computed afresh."""
-    gamma = s.model.discount
-    if s.options.backup == "mean":
-        returns: dict[int, list[float]] = defaultdict(list)
-        for _start, steps, value in s.histories:
-            g = value
-            for node, entry, r, _child, _s2 in reversed(steps):
-                g = r + gamma * g
-                returns[id(entry)].append(g)
-        return {k: float(np.mean(v)) for k, v in returns.items()}
-    # max: Q(b, a) = mean reward + gamma * sum_c (histories to c / N) V(c), bottom up
-    rewards: dict[int, list[float]] = defaultdict(list)
-    to_child: dict[int, dict[int, int]] = defaultdict(lambda: defaultdict(int))
-    for _start, steps, _value in s.histories:
-        for _node, entry, r, child, _s2 in steps:
-            rewards[id(entry)].append(r)
-            if child is not None:
-                to_child[id(entry)][id(child)] += 1
-    out: dict[int, float] = {}
-
-    def value_of(node) -> float:
-        best = node.h if node.untried or not node.entries else -np.inf
-        for e in node.entries:
-            kids = {id(c): c for _k, c in child_nodes(e)}
-            n = len(rewards[id(e)])
-            q = (sum(rewards[id(e)]) + gamma * sum(
-                k * value_of(kids[c]) for c, k in to_child[id(e)].items())) / n
-            out[id(e)] = q
-            best = max(best, q)
-        return best
-
-    value_of(s.root)
-    return out
+    return values_from_histories(s.root, s.histories, s.model.discount, s.options.backup == "max")
 
 
 def entries(s: ABT) -> list[list]:

@@ -318,3 +318,51 @@ def test_key_lines_follow_sub_tables_of_arrays_of_tables():
     assert lines[("part", 1, "grid", "y", 0)] == 12
     assert lines[("part", 1, "sub", "deep", "z")] == 14
     assert ("part", "grid") not in lines
+
+
+RS_CHANGES = """\
+extends = "{base}"
+
+[[changes]]
+step = 3
+add_obstacels = [[0, 4, 0, 4]]
+
+[[changes]]
+step = 5
+kinds = ["transition", "observation"]
+add_obstacles = [[1, 1, 1, 3]]
+"""
+
+
+def test_changes_are_checked_against_the_plugins_that_apply_them(tmp_path):
+    root = Path(__file__).resolve().parents[1] / "problems"
+    f = tmp_path / "changes.toml"
+    f.write_text(RS_CHANGES.format(base=(root / "rocksample_7_8.toml").as_posix()))
+    with pytest.raises(ProblemFileError) as exc:
+        load_problem(f)
+    text = str(exc.value)
+    assert (f'{f}:5: changes[0].add_obstacels: unknown change key "add_obstacels"; did you '
+            'mean "add_obstacles"?') in text
+    assert (f"{f}:9: changes[1].kinds: planning observation plugin rocksample_observation "
+            "cannot change at step 5: it declares no Change model with apply_change") in text
+
+
+def test_a_problem_whose_plugins_cannot_change_says_so(tmp_path):
+    root = Path(__file__).resolve().parents[1] / "problems"
+    f = tmp_path / "tag_changes.toml"
+    f.write_text(f'extends = "{(root / "tag.toml").as_posix()}"\n\n[[changes]]\nstep = 2\n'
+                 'add_obstacles = [[0, 0, 0, 0]]\n')
+    with pytest.raises(ProblemFileError, match=r"tag_changes.toml:3: changes\[0\]: the model "
+                       r"changes at step 2, but none of its plugins supports changes"):
+        load_problem(f)
+
+
+def test_the_changes_of_a_problem_file_are_resolved_in_step_order():
+    root = Path(__file__).resolve().parents[1] / "problems"
+    loaded = load_problem(root / "rocksample_7_8_changes.toml")
+    assert [c.step for c in loaded.changes] == [3, 5, 9, 12, 18]
+    first = loaded.changes[0]
+    assert set(first.parts) == {("planning", "transition"), ("planning", "reward"),
+                                ("planning", "heuristic"), ("execution", "transition"),
+                                ("execution", "reward")}
+    assert first.parts[("planning", "transition")].add_obstacles == [(0, 4, 0, 4)]

@@ -38,6 +38,7 @@ the core converts one into the other when it adapts a shape.
 
 from __future__ import annotations
 
+import enum
 import random
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, ClassVar, Generic, Mapping, TypeAlias, TypeVar
@@ -102,6 +103,23 @@ class ModelContext:
     components: dict[str, "Component"] = field(default_factory=dict)
 
 
+class ChangeFlag(enum.IntFlag):
+    """How a change of the model affects a state, in TAPIR's terms. A solver that keeps
+    histories revises each from its first affected entry."""
+
+    NONE = 0
+    #: the state is no longer possible (inside a new obstacle, say)
+    DELETED = 1
+    #: rewards of steps from the state changed
+    REWARD = 2
+    #: what the transition does from the state changed
+    TRANSITION = 4
+    #: what is observed on reaching the state changed
+    OBSERVATION = 8
+    #: the heuristic value of the state changed
+    HEURISTIC = 16
+
+
 class Component(Generic[OptionsT]):
     """Base of all components. Subclasses set ``kind``, ``name`` and usually ``Options``."""
 
@@ -111,9 +129,24 @@ class Component(Generic[OptionsT]):
     #: Filled in by the plugin manager: the distribution that registered the component.
     package: ClassVar[str] = ""
 
+    #: The pydantic model of the changes this component understands (a problem file's
+    #: ``[[changes]]`` tables, less ``step`` and ``kinds``), or None: it does not change.
+    Change: ClassVar[type[BaseModel] | None] = None
+
     def __init__(self, options: OptionsT, context: ModelContext) -> None:
         self.options: OptionsT = options
         self.context = context
+
+    def apply_change(self, change: BaseModel) -> None:
+        """Change this component as ``change`` (an instance of its ``Change``) says. Required
+        with ``Change``; the core calls it on the planning and the execution component alike,
+        at the step the problem file gives."""
+        raise NotImplementedError
+
+    def change_flags(self, change: BaseModel, states: np.ndarray) -> np.ndarray:
+        """After :meth:`apply_change`: how ``change`` affects each of ``states (B, d)``, as
+        ``(B,)`` int :class:`ChangeFlag` values. The default says nothing is affected."""
+        return np.zeros(len(states), dtype=np.int64)
 
     def episode_metrics(self, trajectory: list[dict]) -> dict[str, Any]:
         """Problem-specific metrics added to the episode record (execution components only).
@@ -294,6 +327,14 @@ class Solver(Component[OptionsT]):
     def tree(self) -> Any:
         """A read-only view of the search tree, for the ``pyoppt_after_plan`` hook."""
         return None
+
+    def model_changes(self, changes: list[tuple[Component, BaseModel]],
+                      steps_left: int) -> dict[str, Any]:
+        """The planning model changes before the next ``plan``: ``changes`` pairs each changing
+        component with its change. Apply them (or not) and revise what the solver knows;
+        return statistics for the step's record. Optional: a problem file with
+        ``[[changes]]`` needs a solver that implements it."""
+        raise NotImplementedError
 
     def warnings(self) -> list[str]:
         """Settings that will run but probably not as meant for this model (``pyoppt check``

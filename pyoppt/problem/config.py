@@ -30,7 +30,7 @@ from pyoppt.problem.files import Fatal, chain, read_file
 from pyoppt.problem.keys import KeyPath, walk
 from pyoppt.problem.merging import apply_sets, merge, parse_set
 from pyoppt.problem.messages import Locator, missing_key, pydantic_problems, unknown_key
-from pyoppt.problem.resolve import resolve_components
+from pyoppt.problem.resolve import ModelChange, resolve_changes, resolve_components
 from pyoppt.problem.schema import (
     ROLES,
     OutputSection,
@@ -64,6 +64,8 @@ class LoadedProblem:
     model: dict
     sources: list[Path]
     overrides: list[str] = field(default_factory=list)
+    #: The model's changes during an episode, by step (``[[changes]]``).
+    changes: list[ModelChange] = field(default_factory=list)
 
     def to_toml(self) -> str:
         """The resolved problem file: no extends, overrides applied, execution spelled out."""
@@ -117,6 +119,7 @@ def load_problem(path: str | Path, overrides: Sequence[str] = (),
         problems.extend(pydantic_problems(exc, data, (), where,
                                            lambda p: unknown_key(data, p), missing_key))
     comps = resolve_components(data, registry, where, problems)
+    changes = resolve_changes(data, comps, where, problems)
 
     # Execution tables inherit planning values: report an inherited mistake once.
     unique: dict[tuple[str, str, str], Problem] = {}
@@ -141,4 +144,4 @@ def load_problem(path: str | Path, overrides: Sequence[str] = (),
         path=path, data=data, problem=layout.problem, solver_class=solver.cls,
         solver_options=solver.options, classes=classes, options=options, output=layout.output,
         world=data.get("world"), model=data.get("model", {}),
-        sources=[layer.path for layer in layers], overrides=list(overrides))
+        sources=[layer.path for layer in layers], overrides=list(overrides), changes=changes)

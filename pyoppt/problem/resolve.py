@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Any
 
 from pydantic import ValidationError
 
-from pyoppt.contracts.components import MODEL_KINDS, Component
+from pyoppt.contracts.components import BASES, MODEL_KINDS, Component
 from pyoppt.contracts.errors import Problem
 from pyoppt.problem.keys import KeyPath, get_path
 from pyoppt.problem.merging import merge
@@ -134,3 +134,92 @@ def validate_options(c: ComponentEntry, where: Locator, problems: list[Problem])
         problems.append(Problem(where(base), dotted(base),
                                 f"options of {c.plugin} could not be checked: "
                                 f"{type(exc).__name__}: {exc}"))
+
+
+@dataclass
+class ModelChange:
+    """One ``[[changes]]`` table, resolved: the step, and for each role the components that
+    change with the validated change each receives."""
+
+    step: int
+    where: str
+    payload: dict
+    #: (role, kind) -> the component's Change instance
+    parts: dict[tuple[str, str], Any]
+
+
+def resolve_changes(data: dict, comps: list[ComponentEntry], where: Locator,
+                    problems: list[Problem]) -> list[ModelChange]:
+    """Check each change against the components that are to apply it."""
+    tables = data.get("changes")
+    if not isinstance(tables, list) or not all(c.cls for c in comps):
+        return []
+    model_comps = [c for c in comps if c.role in ("planning", "execution")]
+    solver = next((c for c in comps if c.role == "solver"), None)
+    if tables and solver is not None and solver.cls is not None and not overrides_method(
+            solver.cls, "model_changes"):
+        problems.append(Problem(where(("changes",)), "changes",
+                                f"solver {solver.plugin} does not support model changes "
+                                "(it implements no model_changes)"))
+        return []
+    out = []
+    for i, table in enumerate(tables):
+        if not isinstance(table, dict) or not isinstance(table.get("step"), int):
+            continue  # the layout check reported it
+        path: KeyPath = ("changes", i)
+        payload = {k: v for k, v in table.items() if k not in ("step", "kinds")}
+        kinds = table.get("kinds")
+        step = table["step"]
+        if kinds is None:
+            chosen = [c for c in model_comps if c.cls is not None and c.cls.Change is not None]
+            if not chosen:
+                names = ", ".join(sorted({str(c.plugin) for c in model_comps}))
+                problems.append(Problem(where(path), dotted(path),
+                                        f"the model changes at step {step}, but none of its "
+                                        f"plugins supports changes ({names}: none declares a "
+                                        "Change model with apply_change)"))
+                continue
+        else:
+            unknown = [k for k in kinds if k not in MODEL_KINDS]
+            for k in unknown:
+                problems.append(Problem(where(path + ("kinds",)), dotted(path + ("kinds",)),
+                                        f'unknown component kind "{k}"'
+                                        + listing(k, MODEL_KINDS, "kinds")))
+            chosen = [c for c in model_comps if c.kind in kinds]
+            lacking = [c for c in chosen if c.cls is None or c.cls.Change is None]
+            for c in lacking:
+                problems.append(Problem(where(path + ("kinds",)), dotted(path + ("kinds",)),
+                                        f"{c.role} {c.kind} plugin {c.plugin} cannot change "
+                                        f"at step {step}: it declares no Change model with "
+                                        "apply_change"))
+            if unknown or lacking:
+                continue
+        known = sorted({k for c in chosen for k in c.cls.Change.model_fields})  # type: ignore[union-attr]
+        bad = False
+        for key in payload:
+            if key not in known:
+                bad = True
+                problems.append(Problem(where(path + (key,)), dotted(path + (key,)),
+                                        f'unknown change key "{key}"'
+                                        + listing(key, known, "keys the changing plugins take")))
+        if bad:
+            continue
+        parts: dict[tuple[str, str], Any] = {}
+        for c in chosen:
+            model = c.cls.Change  # type: ignore[union-attr]
+            mine = {k: v for k, v in payload.items() if k in model.model_fields}
+            try:
+                parts[(c.role, c.kind)] = model.model_validate(mine)
+            except ValidationError as exc:
+                problems.extend(pydantic_problems(
+                    exc, mine, path, where, lambda p: f'unknown change key "{p[-1]}"',
+                    lambda p: f"missing; {c.plugin} needs it for a change"))
+                bad = True
+        if not bad:
+            out.append(ModelChange(step, where(path), payload, parts))
+    return sorted(out, key=lambda ch: ch.step)
+
+
+def overrides_method(cls: type[Component], method: str) -> bool:
+    """Whether the component class implements ``method`` itself, not its kind's stub."""
+    return getattr(cls, method) is not getattr(BASES[cls.kind], method)

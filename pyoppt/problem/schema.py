@@ -88,6 +88,20 @@ class ExecutionTables(_Section):
     initial_belief: ExecutionComponentTable | None = None
 
 
+class ChangeTable(BaseModel):
+    """``[[changes]]``: the model changes at a step of every episode. Besides ``step`` and
+    ``kinds`` its keys are the change itself, which the changing components validate with their
+    own ``Change`` models."""
+
+    model_config = ConfigDict(extra="allow", strict=True)
+
+    step: int = Field(ge=1, description="the change happens after this many steps, before "
+                                        "the next is planned")
+    kinds: list[str] | None = Field(
+        None, description="the component kinds that change; default: every component whose "
+                          "plugin supports changes")
+
+
 class ProblemFile(_Section):
     """A pyoppt problem file."""
 
@@ -102,6 +116,8 @@ class ProblemFile(_Section):
                                        description="the simulated world, where it differs")
     output: OutputSection = Field(default_factory=lambda: OutputSection())
     world: WorldSpec | None = Field(None, description="the pybullet scene: bodies by name")
+    changes: list[ChangeTable] = Field(default_factory=list,
+                                       description="changes of the model during an episode")
 
 
 def problem_schema() -> dict:

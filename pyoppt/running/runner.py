@@ -19,7 +19,7 @@ from typing import Any, Callable
 import numpy as np
 
 from pyoppt.problem.build import Built, build
-from pyoppt.contracts.components import Component, overrides
+from pyoppt.contracts.components import ChangeFlag, Component, overrides
 from pyoppt.contracts.errors import PluginError
 from pyoppt.running.recording import RunRecorder
 
@@ -120,9 +120,45 @@ def run(loaded: Any, *, runs: int | None = None, seed: int | None = None,
     return summary
 
 
+def _apply_changes(changes: list, planning: Any, world: Any, solver: Any,
+                   steps_left: int) -> dict:
+    """Changes reach the execution model and the planning model at the same step (as in
+    TAPIR's simulator); the solver applies the planning side, or not (``on_change``)."""
+    execution_parts, planning_parts = [], []
+    for change in changes:
+        for (role, kind), value in change.parts.items():
+            model = world if role == "execution" else planning
+            component = getattr(model, kind)
+            (execution_parts if role == "execution" else planning_parts).append(
+                (component, value))
+    for component, value in execution_parts:
+        try:
+            component.apply_change(value)
+        except Exception as exc:
+            raise PluginError(component.kind, component.name,
+                              f"apply_change failed: {type(exc).__name__}: {exc}") from exc
+    stats = solver.model_changes(planning_parts, steps_left)
+    return {"applied": [c.payload for c in changes], "solver": stats,
+            "flags": [(c, v) for c, v in execution_parts]}
+
+
+def _true_state_flags(parts: list, state: tuple, space: Any) -> int:
+    total = 0
+    for component, value in parts:
+        total |= int(np.asarray(component.change_flags(value, space.to_batch([state])))[0])
+    return total
+
+
 def _episode(ctx: RunContext, episode: int, recorder: RunRecorder, call, on_step) -> dict:
     loaded, built = ctx.loaded, ctx.built
+    if loaded.changes:
+        # changes alter the components: every episode starts from the model as written
+        built = build(loaded, world=built.planning.context.world)
     planning, world, solver = built.planning, built.execution, built.solver
+    changes_at: dict[int, list] = {}
+    for change in loaded.changes:
+        changes_at.setdefault(change.step, []).append(change)
+    invalidated = False
     names = planning.action_space.names
     p, output = loaded.problem, loaded.output
     start_rng, plan_rng, world_rand = episode_streams(ctx.seed, episode)
@@ -141,6 +177,17 @@ def _episode(ctx: RunContext, episode: int, recorder: RunRecorder, call, on_step
         # components' episode_metrics may read the belief each action was planned from
         has_belief = overrides(solver, "belief")
         for step_i in range(p.steps):
+            changed = None
+            if step_i in changes_at:
+                changed = _apply_changes(changes_at[step_i], planning, world, solver,
+                                         p.steps - step_i)
+                if _true_state_flags(changed.pop("flags"), state,
+                                     world.state_space) & ChangeFlag.DELETED:
+                    # TAPIR ends the run here; the episode ends, unsuccessful, and says why
+                    invalidated = True
+                    recorder.step({"run": ctx.run_id, "episode": episode, "step": step_i,
+                                   "state": state, "changes": changed, "invalidated": True})
+                    break
             particles = solver.belief() if has_belief or output.save_particles else None
             belief_mean = (tuple(float(v) for v in np.mean(particles, axis=0))
                            if particles is not None and len(particles) else None)
@@ -162,6 +209,8 @@ def _episode(ctx: RunContext, episode: int, recorder: RunRecorder, call, on_step
                 "reward": reward, "discounted_reward": weight * reward, "terminal": term,
                 "solver": stats, "belief_mean": belief_mean,
             }
+            if changed is not None:
+                line["changes"] = changed
             weight *= p.discount
             trajectory.append({"state": state, "action": action, "next_state": next_state,
                                "observation": obs, "reward": reward, "info": info,
@@ -187,6 +236,8 @@ def _episode(ctx: RunContext, episode: int, recorder: RunRecorder, call, on_step
             "terminated": terminated, "planning_cpu_s": round(cpu, 6),
             "search_episodes": searched, "start_state": start_state,
         }
+        if loaded.changes:
+            record["invalidated_by_change"] = invalidated
         for comp in world.components:
             record.update(comp.episode_metrics(trajectory))
         for extra in call("pyoppt_episode_end", run=ctx, episode=episode, record=record) or []:

@@ -74,11 +74,17 @@ class Tables:
     rock_arr: np.ndarray  # (n, n + 1)
 
 
+Cells = frozenset  # of (x, y)
+
+
 @lru_cache(maxsize=None)
-def tables(map_name: str) -> Tables:
+def tables(map_name: str, obstacles: Cells = frozenset(), buried: frozenset = frozenset()) -> Tables:
+    """The lookup tables of a map, with ``obstacles`` (cells a move into leaves the robot where
+    it is, as off the grid) and ``buried`` rocks (rocks an obstacle once covered: their cell is
+    empty ground for good, as in TAPIR)."""
     m = rocksample_map(map_name)
     n = m.n
-    rock_index = {pos: i for i, pos in enumerate(m.rocks)}
+    rock_index = {pos: i for i, pos in enumerate(m.rocks) if i not in buried}
     move, code = [], []
     for dx, dy in _DELTAS:
         mrows, crows = [], []
@@ -90,9 +96,9 @@ def tables(map_name: str) -> Tables:
                     mrow.append((x, y)), crow.append(MOVE_NONE)
                 elif nx == n:  # off the east edge: the exit
                     mrow.append((nx, y)), crow.append(MOVE_EXIT)
-                elif 0 <= nx and 0 <= ny < n:
+                elif 0 <= nx and 0 <= ny < n and (nx, ny) not in obstacles:
                     mrow.append((nx, ny)), crow.append(MOVE_OK)
-                else:  # off north, south or west: stay in place
+                else:  # off north, south or west, or into an obstacle: stay in place
                     mrow.append((x, y)), crow.append(MOVE_ILLEGAL)
             mrows.append(tuple(mrow)), crows.append(tuple(crow))
         move.append(tuple(mrows)), code.append(tuple(crows))
@@ -112,8 +118,73 @@ def _as_int_arrays(*arrays: np.ndarray) -> list[np.ndarray]:
     return [np.asarray(a, dtype=np.int64) for a in arrays]
 
 
+# Changes: obstacles that appear and disappear (TAPIR's RockSample changes) ------------------
+Rectangle = tuple[int, int, int, int]
+
+
+class RockSampleChange(Options):
+    """Obstacles added or removed, each a rectangle of cells given as in TAPIR's change files:
+    ``[row0, column0, row1, column1]``, both corners included (row 0 at the top)."""
+
+    add_obstacles: list[Rectangle] = Field(default_factory=list,
+                                           description="rectangles that become obstacles")
+    remove_obstacles: list[Rectangle] = Field(default_factory=list,
+                                              description="rectangles that become free again")
+
+
+def _cells(rect: Rectangle, grow: int = 0) -> set[tuple[int, int]]:
+    r0, c0, r1, c1 = rect
+    return {(x, y) for y in range(min(r0, r1) - grow, max(r0, r1) + grow + 1)
+            for x in range(min(c0, c1) - grow, max(c0, c1) + grow + 1)}
+
+
+class _Obstacles:
+    """What the components that read the map share about its changes: the obstacle cells and
+    the rocks they buried, the tables derived from them, and TAPIR's flags (states inside a new
+    obstacle are deleted; states next to a removed one move differently)."""
+
+    Change = RockSampleChange
+    options: Any
+    tables: Tables
+
+    def _map_tables(self) -> Tables:
+        return tables(self.options.map, getattr(self, "_obstacles", frozenset()),
+                      getattr(self, "_buried", frozenset()))
+
+    def apply_change(self, change: RockSampleChange) -> None:
+        obstacles = set(getattr(self, "_obstacles", frozenset()))
+        buried = set(getattr(self, "_buried", frozenset()))
+        rocks = self.tables.rocks
+        for rect in change.add_obstacles:
+            cells = _cells(rect)
+            obstacles |= cells
+            buried |= {i for i, pos in enumerate(rocks) if pos in cells}
+        for rect in change.remove_obstacles:
+            obstacles -= _cells(rect)
+        self._obstacles, self._buried = frozenset(obstacles), frozenset(buried)
+        self._derive(self._map_tables())
+
+    def _derive(self, t: Tables) -> None:
+        raise NotImplementedError
+
+    def change_flags(self, change: RockSampleChange, states: np.ndarray) -> np.ndarray:
+        from pyoppt.contracts.components import ChangeFlag
+
+        xy = np.asarray(states)[:, :2]
+        flags = np.zeros(len(xy), dtype=np.int64)
+
+        def inside(cells: set[tuple[int, int]]) -> np.ndarray:
+            return np.array([(int(x), int(y)) in cells for x, y in xy], dtype=bool)
+
+        for rect in change.add_obstacles:
+            flags[inside(_cells(rect))] |= int(ChangeFlag.DELETED)
+        for rect in change.remove_obstacles:
+            flags[inside(_cells(rect, grow=1))] |= int(ChangeFlag.TRANSITION)
+        return flags
+
+
 # Transition ----------------------------------------------------------------------------------
-class RockSampleTransition(Transition):
+class RockSampleTransition(_Obstacles, Transition):
     """Deterministic moves and sampling; checks leave the state unchanged."""
 
     name = "rocksample_transition"
@@ -125,6 +196,7 @@ class RockSampleTransition(Transition):
         super().__init__(options, context)
         t = self.tables = tables(options.map)
         self.n, self.k = t.n, t.k
+        self._derive(t)
         self.state_space = Space.of(
             Dimension("x", 0, t.n, discrete=True),  # x == n: exited
             Dimension("y", 0, t.n - 1, discrete=True),
@@ -132,6 +204,9 @@ class RockSampleTransition(Transition):
         )
         self.action_space = ActionSpace(
             ("north", "south", "east", "west", "sample") + tuple(f"check_{i}" for i in range(t.k)))
+
+    def _derive(self, t: Tables) -> None:
+        self.tables = t
         self._move = t.move
         self._rock_at = t.rock_at
         # TAPIR's "legal" action pool: no move off the north, south or west edge and no sample
@@ -246,7 +321,7 @@ class RockSampleObservation(Observation):
 
 
 # Reward --------------------------------------------------------------------------------------
-class RockSampleReward(Reward):
+class RockSampleReward(_Obstacles, Reward):
     """+sample_reward for a good rock, -sample_reward for a bad one, exit_reward for leaving."""
 
     name = "rocksample_reward"
@@ -262,8 +337,11 @@ class RockSampleReward(Reward):
 
     def __init__(self, options: Options, context: ModelContext) -> None:
         super().__init__(options, context)
-        t = self.tables = tables(options.map)
-        o = options
+        self._derive(tables(options.map))
+
+    def _derive(self, t: Tables) -> None:
+        self.tables = t
+        o = self.options
         by_code = {MOVE_OK: 0.0, MOVE_EXIT: float(o.exit_reward),
                    MOVE_ILLEGAL: float(o.illegal_penalty), MOVE_NONE: 0.0}
         self._move_r = tuple(tuple(tuple(by_code[c] for c in row) for row in rows)
@@ -345,7 +423,8 @@ class RockSampleInitialBelief(InitialBelief):
 # Heuristic: the fully observed (MDP) value ---------------------------------------------------
 @lru_cache(maxsize=8)
 def mdp_values(map_name: str, discount: float, sample_reward: float, exit_reward: float,
-               illegal_penalty: float) -> tuple[np.ndarray, list[float]]:
+               illegal_penalty: float, obstacles: Cells = frozenset(),
+               buried: frozenset = frozenset()) -> tuple[np.ndarray, list[float]]:
     """Optimal values with rock types known, as a ``(2^k, n, n)`` array ``[mask, y, x]`` and the
     same values flattened into a list (index ``(mask * n + y) * n + x``) for O(1) lookups.
 
@@ -356,7 +435,7 @@ def mdp_values(map_name: str, discount: float, sample_reward: float, exit_reward
     rise monotonically (every value is positive: exiting is always possible), so the loop stops
     at the exact floating-point fixed point.
     """
-    t = tables(map_name)
+    t = tables(map_name, obstacles, buried)
     n, k = t.n, t.k
     nn, n_masks = n * n, 1 << k
     size = n_masks * nn  # index size is the absorbing exit, value 0
@@ -399,7 +478,7 @@ def mdp_values(map_name: str, discount: float, sample_reward: float, exit_reward
     return frozen(values[:size].reshape(n_masks, n, n)), values[:size].tolist()
 
 
-class RockSampleMDP(Heuristic):
+class RockSampleMDP(_Obstacles, Heuristic):
     """The exact value of the fully observed problem (rock types known): an upper bound."""
 
     name = "rocksample_mdp"
@@ -419,9 +498,35 @@ class RockSampleMDP(Heuristic):
         self._n = t.n
         rw = {f: float(component_option(context, RockSampleReward, f, getattr(options, f)))
               for f in ("sample_reward", "exit_reward", "illegal_penalty")}
-        discount = float(context.discount if context.discount is not None else 0.95)
-        self.table, self._values = mdp_values(options.map, discount, rw["sample_reward"],
-                                              rw["exit_reward"], rw["illegal_penalty"])
+        self._rewards = rw
+        self.tables = t
+        self._derive(t)
+
+    def _derive(self, t: Tables) -> None:
+        discount = float(self.context.discount if self.context.discount is not None else 0.95)
+        rw = self._rewards
+        self.tables = t
+        self.table, self._values = mdp_values(
+            self.options.map, discount, rw["sample_reward"], rw["exit_reward"],
+            rw["illegal_penalty"], getattr(self, "_obstacles", frozenset()),
+            getattr(self, "_buried", frozenset()))
+
+    def apply_change(self, change: RockSampleChange) -> None:
+        self._before = self.table
+        super().apply_change(change)
+
+    def change_flags(self, change: RockSampleChange, states: np.ndarray) -> np.ndarray:
+        """TAPIR's flags, and HEURISTIC where a state's MDP value moved by more than 1e-5."""
+        from pyoppt.contracts.components import ChangeFlag
+
+        flags = super().change_flags(change, states)
+        states = np.asarray(states, dtype=np.int64)
+        x, y, r = states[:, 0], states[:, 1], states[:, 2]
+        inside = x < self._n
+        xc = np.where(inside, x, 0)
+        moved = inside & (np.abs(self.table[r, y, xc] - self._before[r, y, xc]) > 1e-5)
+        flags[moved] |= int(ChangeFlag.HEURISTIC)
+        return flags
 
     def value(self, state: tuple) -> float:
         x, y, r = state

@@ -31,7 +31,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from pyoppt.solvers.abt.tree import CHILDREN, N, Q, REWARD, SUM, Node
+from pyoppt.solvers.abt.tree import CHILDREN, REWARD, SUM, N, Node, Q, child_nodes
 
 History = list  # [start, steps, value]; a list so that a revision can rewrite it in place
 Step = tuple  # (node, entry, reward, child, next_state)
@@ -39,11 +39,18 @@ Step = tuple  # (node, entry, reward, child, next_state)
 
 def node_value(node: Node) -> float:
     """V(b) = max_a Q(b, a) over the tried actions; the leaf estimate stands in for the untried
-    ones, and alone for a node with no tried action."""
-    best = node.h if node.untried or not node.entries else -float("inf")
+    ones, and alone for a node with no tried action. An action no history takes any more
+    counts as untried (:func:`prune` makes it so)."""
+    best = -float("inf")
+    untried = bool(node.untried)
     for e in node.entries:
-        if e[N] > 0 and e[Q] > best:
-            best = e[Q]
+        if e[N] > 0:
+            if e[Q] > best:
+                best = e[Q]
+        else:
+            untried = True
+    if untried or best == -float("inf"):
+        return node.h if node.h > best else best
     return best
 
 
@@ -80,6 +87,23 @@ def _backup_max(steps: list[Step], discount: float, sign: int) -> None:
         entry[Q] = (entry[REWARD] + discount * entry[SUM]) / n if n else 0.0
         node.n += sign
         below_before = node.v
+        node.v = node_value(node)
+
+
+def refresh_values(root: Node, discount: float) -> None:
+    """Recompute every max-backup value below ``root`` from its counts, bottom up: after a
+    change altered what is untried or a leaf estimate, which the incremental backups do not
+    see."""
+    order, stack = [], [root]
+    while stack:
+        node = stack.pop()
+        order.append(node)
+        for e in node.entries:
+            stack.extend(c for _k, c in child_nodes(e))
+    for node in reversed(order):  # children before parents
+        for e in node.entries:
+            e[SUM] = sum(c.vin * c.v for _k, c in child_nodes(e))
+            e[Q] = (e[REWARD] + discount * e[SUM]) / e[N] if e[N] else 0.0
         node.v = node_value(node)
 
 
@@ -136,4 +160,43 @@ def statistics(root: Node) -> dict[int, Any]:
             for value in e[CHILDREN].values():
                 stack.extend(n for _rep, n in value) if isinstance(value, list) \
                     else stack.append(value)
+    return out
+
+
+def values_from_histories(root: Node, histories: list[History], discount: float,
+                          max_backup: bool) -> dict[int, float]:
+    """Every action entry's value below ``root`` computed afresh from ``histories`` alone, by
+    the definitions above rather than by the incremental backups: the reference the tests hold
+    the tree to after searches and revisions. Keyed by ``id(entry)``."""
+    from collections import defaultdict
+
+    if not max_backup:
+        returns: dict[int, list[float]] = defaultdict(list)
+        for _start, steps, value in histories:
+            g = value
+            for _node, entry, r, _child, _s2 in reversed(steps):
+                g = r + discount * g
+                returns[id(entry)].append(g)
+        return {k: sum(v) / len(v) for k, v in returns.items()}
+    rewards: dict[int, list[float]] = defaultdict(list)
+    to_child: dict[int, dict[int, int]] = defaultdict(lambda: defaultdict(int))
+    for _start, steps, _value in histories:
+        for _node, entry, r, child, _s2 in steps:
+            rewards[id(entry)].append(r)
+            if child is not None:
+                to_child[id(entry)][id(child)] += 1
+    out: dict[int, float] = {}
+
+    def value_of(node: Node) -> float:
+        best = node.h if node.untried or not node.entries else -float("inf")
+        for e in node.entries:
+            kids = {id(c): c for _k, c in child_nodes(e)}
+            n = len(rewards[id(e)])
+            q = (sum(rewards[id(e)]) + discount * sum(
+                k * value_of(kids[c]) for c, k in to_child[id(e)].items())) / n
+            out[id(e)] = q
+            best = max(best, q)
+        return best
+
+    value_of(root)
     return out

@@ -18,14 +18,21 @@ import time
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import Field
+from pydantic import BaseModel, Field
 
-from pyoppt.contracts.components import Options, Solver, overrides
+from pyoppt.contracts.components import (
+    ChangeFlag,
+    Component,
+    Options,
+    Solver,
+    overrides,
+)
 from pyoppt.contracts.model import Model
 from pyoppt.solvers.abt.belief_update import BeliefUpdate, particle_filter
 from pyoppt.solvers.abt.grouping import make_grouping
-from pyoppt.solvers.abt.history import History, backup, reroot
-from pyoppt.solvers.abt.tree import ACTION, CHILDREN, N, Node, Q, TreeView, count_nodes
+from pyoppt.solvers.abt.history import History, backup, prune, refresh_values, reroot
+from pyoppt.solvers.abt.tree import (ACTION, CHILDREN, N, Node, Q, TreeView, child_nodes,
+                                     count_nodes)
 
 
 class ABTOptions(Options):
@@ -71,6 +78,11 @@ class ABTOptions(Options):
         True, description="keep the executed branch's subtree as the next step's root (ABT); "
                           "off: every step searches from a fresh root, so no action's value "
                           "carries over from an earlier step's search")
+    on_change: Literal["adapt", "rebuild", "ignore"] = Field(
+        "adapt", description="when the model changes during an episode: adapt revises the "
+                             "histories the change affects and keeps the rest of the tree; "
+                             "rebuild keeps the belief's still possible particles and grows a "
+                             "new tree; ignore plans on with the old model (a baseline)")
     action_values_reported: int = Field(10, ge=1, description="root actions listed in the step "
                                                               "statistics")
 
@@ -191,9 +203,82 @@ class ABT(Solver[ABTOptions]):
         }
         return action, stats
 
+    def _descender(self, depth_limit: int, horizon_cut: bool):
+        """``descend(node, s, depth, path) -> (value, depth)``: one search episode on from
+        ``node`` in state ``s`` at ``depth``, appending its steps to ``path`` (a history's
+        steps) until it creates a node, ends or reaches the depth limit; ``value`` is the
+        estimate it ends on. The search and the revision of histories share it."""
+        step = self.model.simulate
+        rand = self.rand
+        uniform = rand.random
+        c = self.options.ucb_c
+        sqrt, log = math.sqrt, math.log
+        leaf = self._leaf_estimator()
+        key_of = self.grouping.key
+        find = self.grouping.find_child
+        add = self.grouping.add_child
+        exact = not self.grouping.continuous
+        new_node = self._new_node
+
+        def descend(node: Node, s: tuple, depth: int, path: list) -> tuple[float, int]:
+            while True:
+                if depth >= depth_limit:
+                    return (0.0 if horizon_cut else leaf(s, depth)), depth
+                untried = node.untried
+                if untried:
+                    i = int(uniform() * len(untried))
+                    a = untried[i]
+                    untried[i] = untried[-1]
+                    untried.pop()
+                    entry: list = [0.0, 0, a, {}, 0.0, 0.0]
+                    node.entries.append(entry)
+                else:
+                    # UCB over the tried actions; one a revision just took its only history
+                    # from counts as untried
+                    ln_n = log(node.n) if node.n > 0 else 0.0
+                    best_v = -math.inf
+                    for e in node.entries:
+                        if not e[1]:
+                            entry = e
+                            break
+                        v = e[0] + c * sqrt(ln_n / e[1])
+                        if v > best_v:
+                            best_v = v
+                            entry = e
+                    a = entry[2]
+                s2, o, r, term, _info = step(s, a, rand)
+                depth += 1
+                if term:
+                    path.append((node, entry, r, None, None))
+                    return 0.0, depth
+                children = entry[3]
+                if exact:
+                    k = key_of(o)
+                    child = children.get(k)
+                    if child is None:
+                        child = new_node(s2)
+                        children[k] = child
+                else:
+                    child = find(children, o)
+                    if child is None:
+                        child = new_node(s2)
+                        add(children, o, child)
+                child.particles.append(s2)
+                path.append((node, entry, r, child, s2))
+                if not child.vin:  # a new leaf: the episode ends on its estimate
+                    child.v = child.h = (
+                        0.0 if horizon_cut and depth >= depth_limit else leaf(s2, depth))
+                    return child.h, depth
+                node = child
+                s = s2
+        return descend
+
     def _search(self, n_episodes: int | None, depth_limit: int, horizon_cut: bool,
                 deadline: float | None) -> int:
-        """Run episodes from the root; returns how many ran."""
+        """Run episodes from the root, each kept as a history; returns how many ran.
+
+        The descent is :meth:`_descender`'s, inlined: a call per episode costs 5 % of the
+        search on RockSample. ``test_abt_histories`` holds the two to the same trees."""
         root = self.root
         particles = root.particles
         if not particles:
@@ -330,6 +415,133 @@ class ABT(Solver[ABTOptions]):
                     break
             return g
         return rollout
+
+    # Model changes -------------------------------------------------------------------------
+    def model_changes(self, changes: list[tuple[Component, BaseModel]],
+                      steps_left: int) -> dict[str, Any]:
+        """The planning model changes: apply each change to its component, then revise the
+        tree as ``on_change`` says (:mod:`.history` for what a history is)."""
+        cpu0 = time.process_time()
+        mode = self.options.on_change
+        stats: dict[str, Any] = {"on_change": mode, "histories_revised": 0,
+                                 "histories_deleted": 0, "particles_deleted": 0}
+        if mode == "ignore":
+            stats["change_cpu_s"] = round(time.process_time() - cpu0, 6)
+            return stats
+        for component, change in changes:
+            component.apply_change(change)
+        root = self.root
+        assert root is not None
+        space = self.model.state_space
+
+        def flags_of(states: list[tuple]) -> dict[tuple, int]:
+            unique = list(dict.fromkeys(states))
+            if not unique:
+                return {}
+            batch = space.to_batch(unique)
+            total = np.zeros(len(unique), dtype=np.int64)
+            for component, change in changes:
+                total |= np.asarray(component.change_flags(change, batch), dtype=np.int64)
+            return dict(zip(unique, total.tolist()))
+
+        kept_particles = root.particles
+        if mode == "rebuild":
+            flags = flags_of(root.particles)
+            kept_particles = [p for p in root.particles if not flags[p] & ChangeFlag.DELETED]
+        else:
+            states = list(root.particles)
+            for start, steps, _value in self.histories:
+                states.append(start)
+                states.extend(st[4] for st in steps if st[4] is not None)
+            flags = flags_of(states)
+            kept_particles = [p for p in root.particles if not flags[p] & ChangeFlag.DELETED]
+            revised, deleted = self._revise(flags, steps_left)
+            stats["histories_revised"], stats["histories_deleted"] = revised, deleted
+            self._refresh_nodes(flags, steps_left)
+            if self.options.backup == "max":
+                refresh_values(root, self.model.discount)
+        stats["particles_deleted"] = len(root.particles) - len(kept_particles)
+        if not kept_particles:
+            stats["belief_event"] = "every particle deleted by the change; the belief is kept"
+            kept_particles = root.particles
+        if mode == "rebuild":
+            self.root = self._new_node(kept_particles[0])
+            self.histories = []
+            self._tree_size = 1
+        self.root.particles = kept_particles
+        stats["change_cpu_s"] = round(time.process_time() - cpu0, 6)
+        return stats
+
+    def _refresh_nodes(self, flags: dict[tuple, int], steps_left: int) -> None:
+        """What a changed model changes in the nodes themselves. Legality (a move into a new
+        obstacle): each node's untried actions become the legal ones of its state not tried
+        yet, as TAPIR updates its legal-action pools; tried actions keep their histories. The
+        leaf estimate of a node whose state's heuristic value changed is taken anew."""
+        legal = (self.model.transition.legal_actions if self.options.legal_actions
+                 and overrides(self.model.transition, "legal_actions") else None)
+        depth_limit = min(self.options.max_depth, steps_left)
+        leaf = self._leaf_estimator()
+        stack: list[tuple[Node, int]] = [(self.root, 0)] if self.root is not None else []
+        while stack:
+            node, depth = stack.pop()
+            if node.particles:
+                state = node.particles[0]
+                if legal is not None:
+                    acts = legal(state)
+                    if acts is not None:
+                        tried = {e[ACTION] for e in node.entries}
+                        node.untried = [a for a in acts if a not in tried]
+                if flags.get(state, 0) & ChangeFlag.HEURISTIC and node is not self.root:
+                    node.h = 0.0 if depth >= depth_limit == steps_left else leaf(state, depth)
+            for e in node.entries:
+                stack.extend((child, depth + 1) for _k, child in child_nodes(e))
+
+    def _revise(self, flags: dict[tuple, int], steps_left: int) -> tuple[int, int]:
+        """Revise every history the changed states affect: delete those that start from a
+        deleted state, re-simulate the others from their first affected step. Returns how many
+        were revised and deleted."""
+        depth_limit = min(self.options.max_depth, steps_left)
+        descend = self._descender(depth_limit, depth_limit == steps_left)
+        discount, max_backup = self.model.discount, self.options.backup == "max"
+        moved_from = ChangeFlag.TRANSITION | ChangeFlag.REWARD
+        moved_into = ChangeFlag.DELETED | ChangeFlag.OBSERVATION
+        kept: list[History] = []
+        revised = deleted = 0
+        for history in self.histories:
+            start, steps, value = history
+            if flags.get(start, 0) & ChangeFlag.DELETED:
+                backup(steps, value, discount, max_backup, sign=-1)
+                prune(steps)
+                deleted += 1
+                continue
+            first = None
+            state = start
+            for k, (_node, _entry, _r, _child, s2) in enumerate(steps):
+                if flags.get(state, 0) & moved_from or (
+                        s2 is not None and flags.get(s2, 0) & moved_into):
+                    first = k
+                    break
+                state = s2
+            else:
+                if steps and flags.get(state, 0) & ChangeFlag.HEURISTIC and steps[-1][3]:
+                    first = len(steps) - 1  # the estimate it ended on: redo the last step
+                    state = start if first == 0 else steps[first - 1][4]
+            if first is None:
+                kept.append(history)
+                continue
+            # Out with the whole history, in with its unaffected part and a new episode on
+            # from there (the model's new answers), then forget what no history reaches.
+            backup(steps, value, discount, max_backup, sign=-1)
+            path = steps[:first]
+            node = steps[first][0]
+            value, _depth = descend(node, state, first, path)
+            backup(path, value, discount, max_backup, sign=1)
+            prune(steps[first:])
+            kept.append([start, path, value])
+            revised += 1
+        self.histories = kept
+        self._tree_size = count_nodes(self.root) if self.root is not None else 1
+        return revised, deleted
 
     # Belief update -------------------------------------------------------------------------
     def update(self, action: int, observation: tuple) -> dict[str, Any]:
