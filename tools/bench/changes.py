@@ -1,0 +1,99 @@
+"""A changing world: ABT's on_change = adapt, rebuild and ignore, and the same problem without
+changes, side by side at one fixed budget.
+
+    python tools/bench/changes.py --runs 25 --seed 7 --episodes 1000 [--out runs/changes]
+
+Each configuration is a `pyoppt run` of ``problems/rocksample_7_8_changes.toml`` (TAPIR's
+changes-7-8) with ``--set solver.options.on_change=...``, and of ``rocksample_7_8.toml``; two
+run at a time, one per core. The table gives the mean discounted return ± standard error over
+every episode and over the episodes no change invalidated (TAPIR ends a run whose true state a
+change made impossible), how many were invalidated, the CPU seconds spent on changes per
+episode and the histories revised and deleted per episode.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+CONFIGS = {
+    "adapt": ("rocksample_7_8_changes.toml", ["solver.options.on_change=adapt"]),
+    "rebuild": ("rocksample_7_8_changes.toml", ["solver.options.on_change=rebuild"]),
+    "ignore": ("rocksample_7_8_changes.toml", ["solver.options.on_change=ignore"]),
+    "without changes": ("rocksample_7_8.toml", []),
+}
+
+
+def mean_se(values: list[float]) -> tuple[float, float]:
+    n = len(values)
+    if n == 0:
+        return math.nan, math.nan
+    m = sum(values) / n
+    if n == 1:
+        return m, math.nan
+    var = sum((v - m) ** 2 for v in values) / (n - 1)
+    return m, math.sqrt(var / n)
+
+
+def summarise(folder: Path) -> dict:
+    episodes = [json.loads(x) for x in (folder / "episodes.jsonl").read_text().splitlines()]
+    steps = [json.loads(x) for x in (folder / "steps.jsonl").read_text().splitlines()]
+    valid = [e["discounted_return"] for e in episodes if not e.get("invalidated_by_change")]
+    changes = [s["changes"]["solver"] for s in steps if "changes" in s]
+    n = max(len(episodes), 1)
+    return {
+        "all": mean_se([e["discounted_return"] for e in episodes]),
+        "valid": mean_se(valid),
+        "invalidated": len(episodes) - len(valid),
+        "episodes": len(episodes),
+        "change_cpu_s": sum(c.get("change_cpu_s", 0.0) for c in changes) / n,
+        "revised": sum(c.get("histories_revised", 0) for c in changes) / n,
+        "deleted": sum(c.get("histories_deleted", 0) for c in changes) / n,
+    }
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=25)
+    ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--episodes", type=int, default=1000, help="search episodes per step")
+    ap.add_argument("--out", type=Path, help="keep the runs here")
+    args = ap.parse_args()
+    out = args.out or Path(tempfile.mkdtemp(prefix="pyoppt-changes-"))
+    names = list(CONFIGS)
+    for pair in (names[:2], names[2:]):
+        procs = []
+        for name in pair:
+            problem, sets = CONFIGS[name]
+            cmd = [sys.executable, "-m", "pyoppt.cli", "run", str(ROOT / "problems" / problem),
+                   "--runs", str(args.runs), "--seed", str(args.seed), "--quiet",
+                   "--out", str(out / name.replace(" ", "_")),
+                   "--set", f"solver.options.episodes={args.episodes}"]
+            cmd += [x for s in sets for x in ("--set", s)]
+            procs.append(subprocess.Popen(cmd, stdout=subprocess.DEVNULL))
+        for p in procs:
+            if p.wait():
+                print("a run failed:", p.args, file=sys.stderr)
+                return 1
+    print(f"RockSample(7,8), TAPIR's changes-7-8, {args.episodes} search episodes per step, "
+          f"{args.runs} episodes, seed {args.seed}")
+    print("| on_change | return ± s.e., every episode | episodes no change invalidated | "
+          "invalidated | change CPU s per episode | histories revised / deleted per episode |")
+    print("|---|---|---|---|---|---|")
+    for name in names:
+        s = summarise(out / name.replace(" ", "_"))
+        print(f"| {name} | {s['all'][0]:.2f} ± {s['all'][1]:.2f} | {s['valid'][0]:.2f} ± "
+              f"{s['valid'][1]:.2f} | {s['invalidated']} of {s['episodes']} | "
+              f"{s['change_cpu_s']:.3f} | {s['revised']:.0f} / {s['deleted']:.0f} |")
+    print(f"runs in {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
