@@ -63,7 +63,7 @@ def test_every_episode_is_a_history_and_the_values_are_what_the_histories_give(m
                 assert s2 in child.particles
     for e in entries(s):
         for _k, child in child_nodes(e):
-            assert len(child.particles) == child.vin == brought[id(child)]
+            assert len(child.particles) == brought[id(child)]
 
 
 def test_max_backup_uses_the_childrens_values_now():
@@ -72,9 +72,9 @@ def test_max_backup_uses_the_childrens_values_now():
     s = searched("max", accuracy=1.0, episodes=3000)
     e = s.root.entry(LISTEN)
     kids = [c for _k, c in child_nodes(e)]
-    want = (e[REWARD] + s.model.discount * sum(c.vin * node_value(c) for c in kids)) / e[N]
+    want = (e[REWARD] + s.model.discount * sum(len(c.particles) * node_value(c) for c in kids)) / e[N]
     assert e[Q] == pytest.approx(want, abs=1e-9)
-    assert e[SUM] == pytest.approx(sum(c.vin * c.v for c in kids), abs=1e-9)
+    assert e[SUM] == pytest.approx(sum(len(c.particles) * c.v for c in kids), abs=1e-9)
     assert e[Q] == pytest.approx(-1 + 0.95 * 10, abs=0.3)
 
 
@@ -109,7 +109,7 @@ def test_deleting_histories_leaves_the_values_the_others_give(mode):
         assert e[Q] == pytest.approx(expected[id(e)], abs=1e-9)
     for e in entries(s):
         for _k, child in child_nodes(e):
-            assert child.vin > 0 and len(child.particles) == child.vin
+            assert child.particles
 
 
 def test_deleting_every_history_leaves_a_fresh_root():

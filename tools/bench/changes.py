@@ -1,11 +1,12 @@
 """A changing world: ABT's on_change = adapt, rebuild and ignore, and the same problem without
 changes, side by side at one fixed budget.
 
-    python tools/bench/changes.py --runs 25 --seed 7 --episodes 1000 [--out runs/changes]
+    python tools/bench/changes.py [--problem rocksample|tag] --runs 25 --seed 7 --episodes 1000
 
 Each configuration is a `pyoppt run` of ``problems/rocksample_7_8_changes.toml`` (TAPIR's
-changes-7-8) with ``--set solver.options.on_change=...``, and of ``rocksample_7_8.toml``; two
-run at a time, one per core. The table gives the mean discounted return ± standard error over
+changes-7-8) or ``problems/tag_changes.toml`` (TAPIR's tag-changes) with
+``--set solver.options.on_change=...``, and of the same problem without changes; two run at a
+time, one per core. The table gives the mean discounted return ± standard error over
 every episode and over the episodes no change invalidated (TAPIR ends a run whose true state a
 change made impossible), how many were invalidated, the CPU seconds spent on changes per
 episode and the histories revised and deleted per episode.
@@ -22,12 +23,20 @@ import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
-CONFIGS = {
-    "adapt": ("rocksample_7_8_changes.toml", ["solver.options.on_change=adapt"]),
-    "rebuild": ("rocksample_7_8_changes.toml", ["solver.options.on_change=rebuild"]),
-    "ignore": ("rocksample_7_8_changes.toml", ["solver.options.on_change=ignore"]),
-    "without changes": ("rocksample_7_8.toml", []),
+PROBLEMS = {  # name: (with changes, without), and TAPIR's change file
+    "rocksample": ("rocksample_7_8_changes.toml", "rocksample_7_8.toml", "changes-7-8"),
+    "tag": ("tag_changes.toml", "tag.toml", "tag-changes"),
 }
+
+
+def configs(problem: str) -> dict[str, tuple[str, list[str]]]:
+    changing, static, _ = PROBLEMS[problem]
+    return {
+        "adapt": (changing, ["solver.options.on_change=adapt"]),
+        "rebuild": (changing, ["solver.options.on_change=rebuild"]),
+        "ignore": (changing, ["solver.options.on_change=ignore"]),
+        "without changes": (static, []),
+    }
 
 
 def mean_se(values: list[float]) -> tuple[float, float]:
@@ -64,8 +73,10 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--episodes", type=int, default=1000, help="search episodes per step")
     ap.add_argument("--out", type=Path, help="keep the runs here")
+    ap.add_argument("--problem", choices=sorted(PROBLEMS), default="rocksample")
     args = ap.parse_args()
     out = args.out or Path(tempfile.mkdtemp(prefix="pyoppt-changes-"))
+    CONFIGS = configs(args.problem)
     names = list(CONFIGS)
     for pair in (names[:2], names[2:]):
         procs = []
@@ -81,8 +92,8 @@ def main() -> int:
             if p.wait():
                 print("a run failed:", p.args, file=sys.stderr)
                 return 1
-    print(f"RockSample(7,8), TAPIR's changes-7-8, {args.episodes} search episodes per step, "
-          f"{args.runs} episodes, seed {args.seed}")
+    print(f"{args.problem}, TAPIR's {PROBLEMS[args.problem][2]}, {args.episodes} search "
+          f"episodes per step, {args.runs} episodes, seed {args.seed}")
     print("| on_change | return ± s.e., every episode | episodes no change invalidated | "
           "invalidated | change CPU s per episode | histories revised / deleted per episode |")
     print("|---|---|---|---|---|---|")

@@ -5,8 +5,9 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from pydantic import Field
 
-from pyoppt.contracts.components import ModelContext
+from pyoppt.contracts.components import ModelContext, Options
 
 
 def frozen(a: np.ndarray) -> np.ndarray:
@@ -26,3 +27,25 @@ def component_option(context: ModelContext, cls: type, field: str, default: Any)
         if isinstance(comp, cls):
             return getattr(comp.options, field)
     return default
+
+
+#: A rectangle of grid cells as TAPIR's change files give it: ``[row0, column0, row1,
+#: column1]``, both corners included, row 0 at the top.
+Rectangle = tuple[int, int, int, int]
+
+
+class ObstacleChange(Options):
+    """Obstacles (walls) added or removed, each a rectangle of cells given as in TAPIR's change
+    files: ``[row0, column0, row1, column1]``, both corners included (row 0 at the top)."""
+
+    add_obstacles: list[Rectangle] = Field(default_factory=list,
+                                           description="rectangles that become obstacles")
+    remove_obstacles: list[Rectangle] = Field(default_factory=list,
+                                              description="rectangles that become free again")
+
+
+def rectangle_cells(rect: Rectangle, grow: int = 0) -> set[tuple[int, int]]:
+    """The ``(col, row)`` cells of ``rect``, widened by ``grow`` cells on every side."""
+    r0, c0, r1, c1 = rect
+    return {(x, y) for y in range(min(r0, r1) - grow, max(r0, r1) + grow + 1)
+            for x in range(min(c0, c1) - grow, max(c0, c1) + grow + 1)}

@@ -69,15 +69,28 @@ def rocksample_map(name: str) -> RockSampleMap:
 
 @dataclass(frozen=True)
 class GridMap:
-    """Free cells of a walled grid, indexed ``0..len(cells)-1`` in reading order."""
+    """A walled grid. Its free cells are indexed ``0..len(cells)-1`` in reading order, and its
+    walls after them, also in reading order, so that every cell has an index (a wall may be
+    removed during a run) while the free cells keep theirs."""
 
     n_rows: int
     n_cols: int
-    cells: tuple[tuple[int, int], ...]  # cell index -> (col, row)
+    cells: tuple[tuple[int, int], ...]  # free cell index -> (col, row)
+
+    @property
+    def walls(self) -> tuple[tuple[int, int], ...]:
+        free = set(self.cells)
+        return tuple((c, r) for r in range(self.n_rows) for c in range(self.n_cols)
+                     if (c, r) not in free)
+
+    @property
+    def all_cells(self) -> tuple[tuple[int, int], ...]:
+        """Every cell: the free ones first, then the walls."""
+        return self.cells + self.walls
 
     @property
     def index(self) -> dict[tuple[int, int], int]:
-        return {c: i for i, c in enumerate(self.cells)}
+        return {c: i for i, c in enumerate(self.all_cells)}
 
 
 def parse_grid(rows: list[str]) -> GridMap:

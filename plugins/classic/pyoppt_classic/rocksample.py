@@ -35,7 +35,7 @@ from pyoppt.contracts.components import (
 )
 from pyoppt.contracts.spaces import ActionSpace, Dimension, Space
 
-from .common import component_option, frozen
+from .common import ObstacleChange, component_option, frozen, rectangle_cells
 from .maps import rocksample_map
 
 MapName = Literal["7_8", "11_11"]
@@ -119,23 +119,8 @@ def _as_int_arrays(*arrays: np.ndarray) -> list[np.ndarray]:
 
 
 # Changes: obstacles that appear and disappear (TAPIR's RockSample changes) ------------------
-Rectangle = tuple[int, int, int, int]
-
-
-class RockSampleChange(Options):
-    """Obstacles added or removed, each a rectangle of cells given as in TAPIR's change files:
-    ``[row0, column0, row1, column1]``, both corners included (row 0 at the top)."""
-
-    add_obstacles: list[Rectangle] = Field(default_factory=list,
-                                           description="rectangles that become obstacles")
-    remove_obstacles: list[Rectangle] = Field(default_factory=list,
-                                              description="rectangles that become free again")
-
-
-def _cells(rect: Rectangle, grow: int = 0) -> set[tuple[int, int]]:
-    r0, c0, r1, c1 = rect
-    return {(x, y) for y in range(min(r0, r1) - grow, max(r0, r1) + grow + 1)
-            for x in range(min(c0, c1) - grow, max(c0, c1) + grow + 1)}
+RockSampleChange = ObstacleChange
+_cells = rectangle_cells
 
 
 class _Obstacles:
@@ -170,11 +155,16 @@ class _Obstacles:
     def change_flags(self, change: RockSampleChange, states: np.ndarray) -> np.ndarray:
         from pyoppt.contracts.components import ChangeFlag
 
-        xy = np.asarray(states)[:, :2]
+        xy = np.asarray(states, dtype=np.int64)[:, :2]
         flags = np.zeros(len(xy), dtype=np.int64)
+        n = self.tables.n
 
         def inside(cells: set[tuple[int, int]]) -> np.ndarray:
-            return np.array([(int(x), int(y)) in cells for x, y in xy], dtype=bool)
+            grid = np.zeros((n + 1, n), dtype=bool)  # [x, y], x == n: exited
+            for x, y in cells:
+                if 0 <= x < n and 0 <= y < n:
+                    grid[x, y] = True
+            return grid[xy[:, 0], xy[:, 1]]
 
         for rect in change.add_obstacles:
             flags[inside(_cells(rect))] |= int(ChangeFlag.DELETED)

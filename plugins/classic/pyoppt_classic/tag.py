@@ -38,7 +38,7 @@ from pyoppt.contracts.components import (
 )
 from pyoppt.contracts.spaces import ActionSpace, Dimension, Space
 
-from .common import component_option, frozen
+from .common import ObstacleChange, component_option, frozen, rectangle_cells
 from .maps import tag_map
 
 NORTH, SOUTH, EAST, WEST, TAG = 0, 1, 2, 3, 4
@@ -47,10 +47,14 @@ _DELTAS = ((0, -1), (0, 1), (1, 0), (-1, 0), (0, 0))  # (dcol, drow); tag does n
 
 @dataclass(frozen=True)
 class Grid:
-    """Moves, opponent candidates and distances over the free cells of the Tag map."""
+    """Moves, opponent candidates and distances over the cells of the Tag map, with ``walls``
+    (the map's own, or as changes made them). Cells are indexed as :class:`GridMap` does: the
+    map's free cells first (the start distribution's), then its walls."""
 
-    n_cells: int
-    cells: tuple[tuple[int, int], ...]
+    n_cells: int  # every cell of the grid
+    n_free: int  # the free cells of the map as written, indices 0..n_free-1
+    cells: tuple[tuple[int, int], ...]  # every cell, (col, row)
+    walls: frozenset
     move: tuple[tuple[int, ...], ...]  # [a][cell] -> cell, walls and edges leave it in place
     candidates: tuple[tuple[tuple[int, ...], ...], ...]  # [robot][opponent] -> 4 next cells
     distance: tuple[tuple[int, ...], ...]  # [a][b] shortest path on free cells
@@ -80,15 +84,24 @@ def opponent_moves(robot: tuple[int, int], opponent: tuple[int, int]) -> tuple[i
 
 
 @lru_cache(maxsize=None)
-def grid() -> Grid:
+def grid(walls: frozenset | None = None) -> Grid:
+    """The grid of the Tag map with ``walls`` as ``(col, row)`` cells (default: the map's).
+    A move into a wall or off the grid leaves the mover where it is; distances between cells
+    no path joins are -1."""
     m = tag_map()
+    walls = frozenset(m.walls) if walls is None else walls
+    cells = m.all_cells
     index = m.index
-    n = len(m.cells)
-    move = tuple(
-        tuple(index.get((c + dc, r + dr), i) for i, (c, r) in enumerate(m.cells))
-        for dc, dr in _DELTAS)
+    n = len(cells)
+
+    def target(i: int, dc: int, dr: int) -> int:
+        c, r = cells[i]
+        j = index.get((c + dc, r + dr))
+        return i if j is None or cells[j] in walls else j
+
+    move = tuple(tuple(target(i, dc, dr) for i in range(n)) for dc, dr in _DELTAS)
     candidates = tuple(
-        tuple(tuple(move[a][o] for a in opponent_moves(m.cells[r], m.cells[o])) for o in range(n))
+        tuple(tuple(move[a][o] for a in opponent_moves(cells[r], cells[o])) for o in range(n))
         for r in range(n))
     distance = []
     for src in range(n):  # BFS from every cell
@@ -103,7 +116,8 @@ def grid() -> Grid:
                     dist[nb] = dist[c] + 1
                     queue.append(nb)
         distance.append(tuple(dist))
-    return Grid(n_cells=n, cells=m.cells, move=move, candidates=candidates,
+    return Grid(n_cells=n, n_free=len(m.cells), cells=cells, walls=walls, move=move,
+                candidates=candidates,
                 distance=tuple(distance), move_arr=frozen(np.array(move, dtype=np.int64)),
                 candidates_arr=frozen(np.array(candidates, dtype=np.int64)))
 
@@ -112,8 +126,47 @@ STAY_FIELD = Field(0.2, ge=0.0, le=1.0,
                    description="Probability that the opponent stays put in a step.")
 
 
+# Changes: walls that appear and disappear (TAPIR's Tag changes) ------------------------------
+class _Walls:
+    """What the components that read the walls share about their changes, with TAPIR's flags:
+    states with the robot or the opponent inside a new wall are deleted; states with either
+    next to a changed cell move differently."""
+
+    Change = ObstacleChange
+    grid: Grid
+
+    def apply_change(self, change: ObstacleChange) -> None:
+        walls = set(self.grid.walls)
+        for rect in change.add_obstacles:
+            walls |= rectangle_cells(rect)
+        for rect in change.remove_obstacles:
+            walls -= rectangle_cells(rect)
+        inside = set(tag_map().all_cells)
+        self._derive(grid(frozenset(w for w in walls if w in inside)))
+
+    def _derive(self, g: Grid) -> None:
+        raise NotImplementedError
+
+    def change_flags(self, change: ObstacleChange, states: np.ndarray) -> np.ndarray:
+        from pyoppt.contracts.components import ChangeFlag
+
+        cells = self.grid.cells
+        states = np.asarray(states, dtype=np.int64)
+        flags = np.zeros(len(states), dtype=np.int64)
+
+        def either_in(area: set[tuple[int, int]]) -> np.ndarray:
+            mask = np.array([c in area for c in cells], dtype=bool)
+            return mask[states[:, 0]] | mask[states[:, 1]]
+
+        for rect in change.add_obstacles:
+            flags[either_in(rectangle_cells(rect))] |= int(ChangeFlag.DELETED)
+        for rect in change.add_obstacles + change.remove_obstacles:
+            flags[either_in(rectangle_cells(rect, grow=1))] |= int(ChangeFlag.TRANSITION)
+        return flags
+
+
 # Transition ----------------------------------------------------------------------------------
-class TagTransition(Transition):
+class TagTransition(_Walls, Transition):
     """Robot moves deterministically; the opponent stays or runs away at random."""
 
     name = "tag_transition"
@@ -123,7 +176,7 @@ class TagTransition(Transition):
 
     def __init__(self, options: Options, context: ModelContext) -> None:
         super().__init__(options, context)
-        g = self.grid = grid()
+        g = grid()
         n = g.n_cells
         self.state_space = Space.of(
             Dimension("robot", 0, n - 1, discrete=True),
@@ -134,6 +187,11 @@ class TagTransition(Transition):
         self._stay = stay = float(options.stay_probability)
         # u ~ U[0, 1): u < stay keeps the opponent; else candidate int((u - stay) * scale).
         self._scale = 4.0 / (1.0 - stay) if stay < 1.0 else 0.0
+        self._derive(g)
+
+    def _derive(self, g: Grid) -> None:
+        self.grid = g
+        n = g.n_cells
         # Every outcome of every (state, action), as shared tuples: the single-state step is
         # then one dict lookup and one random number. outcomes[s][a] = (stayed, c0, c1, c2, c3,
         # c3); the last entry repeats c3 in case rounding gives index 4.
@@ -271,7 +329,7 @@ class TagInitialBelief(InitialBelief):
     name = "tag_initial_belief"
 
     def draw_batch(self, n: int, rng: np.random.Generator) -> np.ndarray:
-        cells = grid().n_cells
+        cells = grid().n_free
         out = np.zeros((n, 3), dtype=np.int64)
         out[:, 0] = rng.integers(0, cells, size=n)
         out[:, 1] = rng.integers(0, cells, size=n)
@@ -287,6 +345,8 @@ def tapir_value(distance: int, discount: float, stay_probability: float,
     """
     if distance == 0:
         steps = 0.0
+    elif distance < 0:  # no path: never tagged
+        steps = math.inf
     elif stay_probability > 0:
         steps = distance / stay_probability
     else:
@@ -296,7 +356,7 @@ def tapir_value(distance: int, discount: float, stay_probability: float,
     return move_cost * moving + final * tag_reward
 
 
-class TagDistance(Heuristic):
+class TagDistance(_Walls, Heuristic):
     """TAPIR's default Tag heuristic from the robot-opponent shortest-path distance."""
 
     name = "tag_distance"
@@ -310,12 +370,18 @@ class TagDistance(Heuristic):
 
     def __init__(self, options: Options, context: ModelContext) -> None:
         super().__init__(options, context)
-        g = grid()
-        stay = float(component_option(context, TagTransition, "stay_probability",
-                                       options.stay_probability))
-        tag_reward = float(component_option(context, TagReward, "tag_reward", options.tag_reward))
-        move_cost = float(component_option(context, TagReward, "move_cost", options.move_cost))
-        discount = float(context.discount if context.discount is not None else 0.95)
+        self._stay = float(component_option(context, TagTransition, "stay_probability",
+                                            options.stay_probability))
+        self._tag_reward = float(component_option(context, TagReward, "tag_reward",
+                                                  options.tag_reward))
+        self._move_cost = float(component_option(context, TagReward, "move_cost",
+                                                 options.move_cost))
+        self._derive(grid())
+
+    def _derive(self, g: Grid) -> None:
+        self.grid = g
+        stay, tag_reward, move_cost = self._stay, self._tag_reward, self._move_cost
+        discount = float(self.context.discount if self.context.discount is not None else 0.95)
         n = g.n_cells
         self._table = np.array(
             [[tapir_value(g.distance[r][o], discount, stay, tag_reward, move_cost)
@@ -323,6 +389,21 @@ class TagDistance(Heuristic):
         # One dict lookup per call; tagged states are worth 0.
         self._values = {(r, o, 0): float(self._table[r, o]) for r in range(n) for o in range(n)}
         self._values.update({(r, o, 1): 0.0 for r in range(n) for o in range(n)})
+
+    def apply_change(self, change: ObstacleChange) -> None:
+        self._before = self._table
+        super().apply_change(change)
+
+    def change_flags(self, change: ObstacleChange, states: np.ndarray) -> np.ndarray:
+        """TAPIR's flags, and HEURISTIC where a state's value moved by more than 1e-5."""
+        from pyoppt.contracts.components import ChangeFlag
+
+        flags = super().change_flags(change, states)
+        s = np.asarray(states, dtype=np.int64)
+        moved = (s[:, 2] == 0) & (np.abs(self._table[s[:, 0], s[:, 1]]
+                                         - self._before[s[:, 0], s[:, 1]]) > 1e-5)
+        flags[moved] |= int(ChangeFlag.HEURISTIC)
+        return flags
 
     def value(self, state: tuple) -> float:
         return self._values[state]

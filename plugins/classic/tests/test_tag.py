@@ -54,17 +54,18 @@ def p() -> Parts:
 
 
 def test_map(p: Parts) -> None:
-    assert G.n_cells == 29
+    # the 29 free cells first, in reading order, then the 21 walls (a change may open one)
+    assert G.n_free == 29 and G.n_cells == 50
     assert G.cells[:3] == ((5, 0), (6, 0), (7, 0)) and G.cells[9] == (0, 3)
-    assert G.cells[-1] == (9, 4)
-    assert p.tr.state_space.high.tolist() == [28, 28, 1]
+    assert G.cells[28] == (9, 4) and G.cells[29] == (0, 0) and G.cells[-1] == (9, 2)
+    assert p.tr.state_space.high.tolist() == [49, 49, 1]
     assert p.tr.action_space.names == ("north", "south", "east", "west", "tag")
     assert p.ob.observation_space.names == ("robot", "seen")
 
 
 def test_shortest_paths_are_manhattan_on_this_map() -> None:
-    for a, (ca, ra) in enumerate(G.cells):
-        for b, (cb, rb) in enumerate(G.cells):
+    for a, (ca, ra) in enumerate(G.cells[:G.n_free]):
+        for b, (cb, rb) in enumerate(G.cells[:G.n_free]):
             assert G.distance[a][b] == abs(ca - cb) + abs(ra - rb)
 
 
@@ -243,3 +244,32 @@ def test_options_are_validated() -> None:
         tg.TagTransition.Options(tag_reward=1)
     for cls in tg.COMPONENTS:
         assert all(f.description for f in cls.Options.model_fields.values()), cls
+
+
+def test_a_new_wall_blocks_and_a_removed_one_opens_tapirs_way() -> None:
+    from pyoppt.contracts.components import ChangeFlag
+    from pyoppt_classic.common import ObstacleChange
+
+    parts = Parts()
+    tr, h = parts.tr, parts.h
+    index = tg.tag_map().index
+    east_of = index[(5, 3)]  # row 3, column 5: the new wall (rows 3-4, column 6) is east of it
+    wall = index[(6, 3)]
+    assert tr.step((east_of, 0, 0), 2, random.Random(0))[0][0] == wall
+    add = ObstacleChange(add_obstacles=[(3, 6, 4, 6)])
+    for c in (tr, h):
+        c.apply_change(add)
+    assert tr.step((east_of, 0, 0), 2, random.Random(0))[0][0] == east_of  # blocked
+    flags = tr.change_flags(add, np.array([(wall, 0, 0), (0, wall, 0), (east_of, 0, 0),
+                                           (0, 1, 0)]))
+    deleted_and_moved = ChangeFlag.DELETED | ChangeFlag.TRANSITION
+    assert flags.tolist() == [deleted_and_moved, deleted_and_moved, ChangeFlag.TRANSITION, 0]
+    # a wall removed: (0, 0) becomes a cell one can reach from below, and the heuristic knows
+    corner, below = index[(0, 0)], index[(0, 3)]
+    assert tr.step((below, 0, 0), 0, random.Random(0))[0][0] == below
+    remove = ObstacleChange(remove_obstacles=[(0, 0, 2, 0)])
+    for c in (tr, h):
+        c.apply_change(remove)
+    assert tr.step((below, 0, 0), 0, random.Random(0))[0][0] == index[(0, 2)]
+    assert h.value((corner, below, 0)) == pytest.approx(tg.tapir_value(3, GAMMA, 0.2))
+    assert h.change_flags(remove, np.array([(corner, below, 0)]))[0] & ChangeFlag.HEURISTIC

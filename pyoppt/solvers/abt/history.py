@@ -8,7 +8,8 @@ A history is ``[start, steps, value]``:
 - ``steps``: one tuple per action taken, ``(node, entry, reward, child, next_state)``, where
   ``node`` is the belief node the action was taken from, ``entry`` its action entry, ``child``
   the node the observation led to (``None`` after a terminal transition) and ``next_state`` the
-  state that entered it, one of ``child``'s particles;
+  state that entered it, one of ``child``'s particles: below the root, a node's particles are
+  the states of the histories that reached it, so their count is how many did;
 - ``value``: the estimate the episode ended on: the new leaf's estimate, the leaf estimate at the
   depth limit, or 0 after a terminal transition or at the horizon.
 
@@ -69,8 +70,6 @@ def backup(steps: list[Step], value: float, discount: float, max_backup: bool,
         n = n_old + sign
         entry[N] = n
         entry[Q] = (entry[Q] * n_old + sign * g) / n if n else 0.0
-        if child is not None:
-            child.vin += sign
 
 
 def _backup_max(steps: list[Step], discount: float, sign: int) -> None:
@@ -80,10 +79,12 @@ def _backup_max(steps: list[Step], discount: float, sign: int) -> None:
         entry[N] = n
         entry[REWARD] += sign * r
         if child is not None:
+            # A node's particles are its histories' states: one was appended before this
+            # history is added, and is removed (prune) after it is taken out.
             before = child.v if below_before is None else below_before
-            vin_before = child.vin
-            child.vin = vin_before + sign
-            entry[SUM] += child.vin * child.v - vin_before * before
+            count = len(child.particles)
+            after = count if sign > 0 else count - 1
+            entry[SUM] += after * child.v - (after - sign) * before
         entry[Q] = (entry[REWARD] + discount * entry[SUM]) / n if n else 0.0
         node.n += sign
         below_before = node.v
@@ -102,7 +103,7 @@ def refresh_values(root: Node, discount: float) -> None:
             stack.extend(c for _k, c in child_nodes(e))
     for node in reversed(order):  # children before parents
         for e in node.entries:
-            e[SUM] = sum(c.vin * c.v for _k, c in child_nodes(e))
+            e[SUM] = sum(len(c.particles) * c.v for _k, c in child_nodes(e))
             e[Q] = (e[REWARD] + discount * e[SUM]) / e[N] if e[N] else 0.0
         node.v = node_value(node)
 
@@ -119,7 +120,7 @@ def prune(steps: list[Step]) -> None:
         if entry[N] == 0 and entry in node.entries:
             node.entries.remove(entry)
             node.untried.append(entry[2])
-        if child is not None and child.vin == 0:
+        if child is not None and not child.particles:
             _drop_child(entry[CHILDREN], child)
 
 
@@ -154,7 +155,7 @@ def statistics(root: Node) -> dict[int, Any]:
     stack = [root]
     while stack:
         node = stack.pop()
-        out[id(node)] = (node.n, node.vin, round(node.v, 9), sorted(node.untried))
+        out[id(node)] = (node.n, len(node.particles), round(node.v, 9), sorted(node.untried))
         for e in node.entries:
             out[id(e)] = (e[2], e[N], round(e[Q], 9), round(e[REWARD], 9), round(e[SUM], 9))
             for value in e[CHILDREN].values():

@@ -258,14 +258,18 @@ class ABT(Solver[ABTOptions]):
                     if child is None:
                         child = new_node(s2)
                         children[k] = child
+                        fresh = True
+                    else:
+                        fresh = False
                 else:
                     child = find(children, o)
-                    if child is None:
+                    fresh = child is None
+                    if fresh:
                         child = new_node(s2)
                         add(children, o, child)
                 child.particles.append(s2)
                 path.append((node, entry, r, child, s2))
-                if not child.vin:  # a new leaf: the episode ends on its estimate
+                if fresh:  # a new leaf: the episode ends on its estimate
                     child.v = child.h = (
                         0.0 if horizon_cut and depth >= depth_limit else leaf(s2, depth))
                     return child.h, depth
@@ -351,21 +355,28 @@ class ABT(Solver[ABTOptions]):
                 if exact:
                     k = key_of(o)
                     child = children.get(k)
-                    if child is None:
+                    if child is None:  # a new leaf: the episode ends on its estimate
                         child = new_node(s2)
                         children[k] = child
+                        child.particles.append(s2)
+                        path.append((node, entry, r, child, s2))
+                        created += 1
+                        value = child.v = child.h = (
+                            0.0 if horizon_cut and depth >= depth_limit else leaf(s2, depth))
+                        break
                 else:
                     child = find(children, o)
                     if child is None:
                         child = new_node(s2)
                         add(children, o, child)
+                        child.particles.append(s2)
+                        path.append((node, entry, r, child, s2))
+                        created += 1
+                        value = child.v = child.h = (
+                            0.0 if horizon_cut and depth >= depth_limit else leaf(s2, depth))
+                        break
                 child.particles.append(s2)
                 path.append((node, entry, r, child, s2))
-                if not child.vin:  # a new leaf: the episode ends on its estimate
-                    created += 1
-                    value = child.v = child.h = (
-                        0.0 if horizon_cut and depth >= depth_limit else leaf(s2, depth))
-                    break
                 node = child
                 s = s2
             if depth > max_seen:
@@ -381,8 +392,6 @@ class ABT(Solver[ABTOptions]):
                     n = entry[1] + 1
                     entry[1] = n
                     entry[0] += (g - entry[0]) / n
-                    if child is not None:
-                        child.vin += 1
         self._max_depth_seen = max_seen
         self._tree_size += created
         return count

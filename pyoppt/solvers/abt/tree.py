@@ -1,8 +1,8 @@
 """The belief tree of ABT, kept in compact plain-Python structures.
 
-A belief node holds the particles (states) that search episodes brought to it, how many
-episodes went on from it (``n``) and how many reached it (``vin``), the actions not yet tried
-(in a random order) and one *entry* per tried action. An entry is a list
+A belief node holds the particles (states) that search episodes brought to it (below the root,
+one per episode that reached it), how many episodes went on from it (``n``), the actions not
+yet tried (in a random order) and one *entry* per tried action. An entry is a list
 ``[q, n, action, children, reward_sum, child_value_sum]`` rather than an object: the
 descend-and-back-up loop reads and writes these fields millions of times per step, and list
 indexing is the cheapest access Python has. ``children`` maps an observation key to the next
@@ -20,12 +20,11 @@ Q, N, ACTION, CHILDREN, REWARD, SUM = 0, 1, 2, 3, 4, 5
 class Node:
     """One belief node."""
 
-    __slots__ = ("particles", "n", "vin", "entries", "untried", "v", "h")
+    __slots__ = ("particles", "n", "entries", "untried", "v", "h")
 
     def __init__(self, untried: list[int]) -> None:
         self.particles: list[tuple] = []
         self.n = 0
-        self.vin = 0
         self.entries: list[list] = []
         self.untried = untried
         # Max backup only: v = max_a Q(b, a), where the leaf estimate h stands in for the
