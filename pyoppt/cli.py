@@ -18,8 +18,8 @@ import signal
 import sys
 import textwrap
 import time
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 from pyoppt.contracts.errors import PluginError, ProblemFileError, did_you_mean
 
@@ -79,9 +79,12 @@ def _manager():
 # optional extras ------------------------------------------------------------------------------
 #: The extra that brings each optional top-level module, and the name pip knows it by.
 EXTRAS: dict[str, tuple[str, str]] = {
-    "matplotlib": ("lab", "matplotlib"), "PIL": ("lab", "Pillow"),
-    "pybullet": ("world", "pybullet"), "trimesh": ("world", "trimesh"),
-    "fcl": ("world", "python-fcl"), "ray": ("ray", "ray"),
+    "matplotlib": ("lab", "matplotlib"),
+    "PIL": ("lab", "Pillow"),
+    "pybullet": ("world", "pybullet"),
+    "trimesh": ("world", "trimesh"),
+    "fcl": ("world", "python-fcl"),
+    "ray": ("ray", "ray"),
 }
 
 
@@ -132,12 +135,20 @@ def cmd_run(args) -> int:
         runs = len(args.episode)
     manager = _manager()
     console = _console()
-    console.print(f"[bold]{loaded.problem.name}[/]: {runs} episode(s), seed "
-                  f"{args.seed if args.seed is not None else loaded.problem.seed}, "
-                  f"records in {out}")
-    progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                        TextColumn("{task.fields[info]}"), TimeElapsedColumn(),
-                        console=console, disable=args.quiet)
+    console.print(
+        f"[bold]{loaded.problem.name}[/]: {runs} episode(s), seed "
+        f"{args.seed if args.seed is not None else loaded.problem.seed}, "
+        f"records in {out}"
+    )
+    progress = Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("{task.fields[info]}"),
+        TimeElapsedColumn(),
+        console=console,
+        disable=args.quiet,
+    )
     with progress:
         task = progress.add_task("episodes", total=runs, info="")
 
@@ -145,15 +156,29 @@ def cmd_run(args) -> int:
             progress.update(task, info=f"episode {ep} step {step} return {ret:.2f}")
 
         def on_episode(ep: int, record: dict, summary: dict) -> None:
-            progress.update(task, advance=1,
-                            info=f"mean discounted return {summary['mean_discounted_return']:.2f}")
+            progress.update(
+                task,
+                advance=1,
+                info=f"mean discounted return {summary['mean_discounted_return']:.2f}",
+            )
             if not console.is_terminal and not args.quiet:
-                console.print(f"episode {ep}: discounted return {record['discounted_return']:.3f}"
-                              f", {record['steps']} steps, success {record['success']}")
+                console.print(
+                    f"episode {ep}: discounted return {record['discounted_return']:.3f}"
+                    f", {record['steps']} steps, success {record['success']}"
+                )
+
         try:
-            summary = run(loaded, runs=runs, seed=args.seed, episodes=args.episode, out=out, hook=manager.hook,
-                          versions=manager.registry.versions, on_step=on_step,
-                          on_episode=on_episode)
+            summary = run(
+                loaded,
+                runs=runs,
+                seed=args.seed,
+                episodes=args.episode,
+                out=out,
+                hook=manager.hook,
+                versions=manager.registry.versions,
+                on_step=on_step,
+                on_episode=on_episode,
+            )
         except RunError as err:
             progress.stop()
             print(f"error: {err}\nrecords so far are in {out}", file=sys.stderr)
@@ -169,8 +194,10 @@ def print_summary(console, title: str, s: dict) -> None:
     t.add_column("measure")
     t.add_column("value", justify="right")
     if s.get("n_episodes"):
-        t.add_row("mean discounted return",
-                  f"{s['mean_discounted_return']:.3f} ± {s['stderr_discounted_return']:.3f} (s.e.)")
+        t.add_row(
+            "mean discounted return",
+            f"{s['mean_discounted_return']:.3f} ± {s['stderr_discounted_return']:.3f} (s.e.)",
+        )
         t.add_row("mean return", f"{s['mean_return']:.3f}")
         t.add_row("success rate", f"{s['success_rate']:.1%}")
         t.add_row("mean steps", f"{s['mean_steps']:.2f}")
@@ -200,15 +227,20 @@ class PlainProgress:
         if self.finished is None:
             self.finished = self.first = finished
             if finished:
-                self.console.print(f"combinations {finished}/{c['total']}: {c['skipped']} "
-                                   f"finished by an earlier call", soft_wrap=True)
+                self.console.print(
+                    f"combinations {finished}/{c['total']}: {c['skipped']} "
+                    f"finished by an earlier call",
+                    soft_wrap=True,
+                )
             return
         if finished == self.finished:
             return
         self.finished = finished
         elapsed = self.clock() - self.start
-        line = (f"combinations {finished}/{c['total']}: done {c['done']}, running "
-                f"{c['running']}, failed {c['failed']}; {_duration(elapsed)} elapsed")
+        line = (
+            f"combinations {finished}/{c['total']}: done {c['done']}, running "
+            f"{c['running']}, failed {c['failed']}; {_duration(elapsed)} elapsed"
+        )
         if finished < c["total"]:
             pace = elapsed / (finished - self.first)
             left = _duration(pace * (c["total"] - finished))
@@ -220,6 +252,7 @@ class PlainProgress:
 def _sigterm_as_interrupt():
     """SIGTERM (kill, a batch system's stop) raises KeyboardInterrupt here, so that a sweep
     stops its workers and says where it got to, as for Ctrl-C."""
+
     def handler(signum, frame):
         raise KeyboardInterrupt
 
@@ -235,19 +268,29 @@ def _sigterm_as_interrupt():
 
 
 def cmd_sweep(args) -> int:
-    from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn,
-                               TimeElapsedColumn, TimeRemainingColumn)
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
 
-    from pyoppt.lab.sweep import SweepInterrupted, sweep
     from pyoppt.lab.backends import BackendUnavailable, make_backend
+    from pyoppt.lab.sweep import SweepInterrupted, sweep
 
-    if args.experiment and (args.file or args.grid or args.seeds is not None
-                            or args.seed is not None):
-        args.sweep_parser.error("--experiment names the problem files, grids and seeds: give "
-                                "no FILE, --grid, --seeds or --seed with it")
+    if args.experiment and (
+        args.file or args.grid or args.seeds is not None or args.seed is not None
+    ):
+        args.sweep_parser.error(
+            "--experiment names the problem files, grids and seeds: give "
+            "no FILE, --grid, --seeds or --seed with it"
+        )
     if not args.experiment and not args.file:
-        args.sweep_parser.error("give a problem FILE (with --grid KEY=V1,V2,...) or "
-                                "--experiment EXPERIMENT.toml")
+        args.sweep_parser.error(
+            "give a problem FILE (with --grid KEY=V1,V2,...) or --experiment EXPERIMENT.toml"
+        )
     _sweep_needs_world(args)
     try:
         backend = make_backend(args.backend, args.workers, args.address)
@@ -258,31 +301,54 @@ def cmd_sweep(args) -> int:
     # A bar redraws in place on a terminal; into a log file (nohup, CI) it would print nothing
     # until the end, so there each finished combination gets a line of its own instead.
     plain = None if args.quiet or console.is_terminal else PlainProgress(console)
-    progress = Progress(TextColumn("combinations"), BarColumn(), MofNCompleteColumn(),
-                        TextColumn("{task.fields[info]}"), TimeElapsedColumn(),
-                        TextColumn("left"), TimeRemainingColumn(), console=console,
-                        disable=args.quiet or plain is not None)
+    progress = Progress(
+        TextColumn("combinations"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("{task.fields[info]}"),
+        TimeElapsedColumn(),
+        TextColumn("left"),
+        TimeRemainingColumn(),
+        console=console,
+        disable=args.quiet or plain is not None,
+    )
     last: dict = {}
     with progress, _sigterm_as_interrupt():
         task = progress.add_task("sweep", total=None, info="")
 
         def on_progress(c: dict) -> None:
             last.update(c)
-            progress.update(task, total=c["total"], completed=c["done"] + c["failed"],
-                            info=f"done {c['done']}, running {c['running']}, failed "
-                                 f"{c['failed']}")
+            progress.update(
+                task,
+                total=c["total"],
+                completed=c["done"] + c["failed"],
+                info=f"done {c['done']}, running {c['running']}, failed {c['failed']}",
+            )
             if plain is not None:
                 plain.update(c)
+
         try:
             if args.experiment:
                 from pyoppt.lab.experiments import run_experiment
 
-                counts = run_experiment(args.experiment, args.out, backend=backend,
-                                        sets=args.set or [], on_progress=on_progress)
+                counts = run_experiment(
+                    args.experiment,
+                    args.out,
+                    backend=backend,
+                    sets=args.set or [],
+                    on_progress=on_progress,
+                )
             else:
-                counts = sweep(args.file, args.grid or [], args.seeds or 1, args.out,
-                               base_seed=1 if args.seed is None else args.seed,
-                               sets=args.set or [], on_progress=on_progress, backend=backend)
+                counts = sweep(
+                    args.file,
+                    args.grid or [],
+                    args.seeds or 1,
+                    args.out,
+                    base_seed=1 if args.seed is None else args.seed,
+                    sets=args.set or [],
+                    on_progress=on_progress,
+                    backend=backend,
+                )
         except SweepInterrupted as err:
             progress.stop()
             print(f"error: {err}", file=sys.stderr)
@@ -290,20 +356,27 @@ def cmd_sweep(args) -> int:
         except KeyboardInterrupt:
             progress.stop()
             if last:
-                print(f"interrupted: {last['done']} of {last['total']} combinations finished "
-                      f"and kept; the same command resumes the sweep (records in {args.out})",
-                      file=sys.stderr)
+                print(
+                    f"interrupted: {last['done']} of {last['total']} combinations finished "
+                    f"and kept; the same command resumes the sweep (records in {args.out})",
+                    file=sys.stderr,
+                )
             else:
-                print(f"interrupted before the sweep started; combinations finished earlier in "
-                      f"{args.out} are kept", file=sys.stderr)
+                print(
+                    f"interrupted before the sweep started; combinations finished earlier in "
+                    f"{args.out} are kept",
+                    file=sys.stderr,
+                )
             return 130
         except BackendUnavailable as err:
             progress.stop()
             print(f"error: {err}", file=sys.stderr)
             return 2
-    console.print(f"{counts['done']} of {counts['total']} combinations done "
-                  f"({counts['skipped']} from an earlier call), {counts['failed']} failed; "
-                  f"results in {Path(args.out) / 'results.csv'}")
+    console.print(
+        f"{counts['done']} of {counts['total']} combinations done "
+        f"({counts['skipped']} from an earlier call), {counts['failed']} failed; "
+        f"results in {Path(args.out) / 'results.csv'}"
+    )
     return 1 if counts["failed"] else 0
 
 
@@ -323,8 +396,7 @@ def _sweep_needs_world(args) -> None:
             files = [(part.file, list(part.sets)) for part in parts]
         else:
             files = [(args.file, list(args.set or []))]
-        worlds = [file for file, sets in files
-                  if load_problem(file, sets, registry=registry).world]
+        worlds = [file for file, sets in files if load_problem(file, sets, registry=registry).world]
     except (ProblemFileError, PluginError, OSError):
         return  # the sweep itself reports what is wrong with the files
     if worlds:
@@ -368,8 +440,10 @@ def cmd_check(args) -> int:
     t.add_row("", "solver", built.solver.name, type(built.solver).package)
     console.print(t)
     sp = built.planning
-    console.print(f"state: {sp.state_space.size} dims ({', '.join(sp.state_space.names)}); "
-                  f"actions: {sp.action_space.n}; observation: {sp.observation_space.size} dims")
+    console.print(
+        f"state: {sp.state_space.size} dims ({', '.join(sp.state_space.names)}); "
+        f"actions: {sp.action_space.n}; observation: {sp.observation_space.size} dims"
+    )
     if args.deep:
         from pyoppt.running.checker import check_model
 
@@ -391,8 +465,13 @@ def cmd_plugins(args) -> int:
         if not name:
             matches = [(k, n) for k, n, _ in reg.all() if n == kind]
             if not matches:
-                raise ProblemFileError([_cli_problem(f'no plugin "{kind}"' + did_you_mean(
-                    kind, [n for _, n, _ in reg.all()]))])
+                raise ProblemFileError(
+                    [
+                        _cli_problem(
+                            f'no plugin "{kind}"' + did_you_mean(kind, [n for _, n, _ in reg.all()])
+                        )
+                    ]
+                )
             kind, name = matches[0]
         try:
             cls = reg.get(kind, name)
@@ -400,13 +479,22 @@ def cmd_plugins(args) -> int:
             raise ProblemFileError([_cli_problem(exc.args[0])]) from None
         print(json.dumps(cls.Options.model_json_schema(), indent=2))
         return 0
-    rows = [{"kind": k, "name": n, "package": c.package,
-             "version": reg.versions.get(c.package, "unknown"),
-             "description": (c.__doc__ or "").strip().splitlines()[0] if c.__doc__ else ""}
-            for k, n, c in reg.all()]
+    rows = [
+        {
+            "kind": k,
+            "name": n,
+            "package": c.package,
+            "version": reg.versions.get(c.package, "unknown"),
+            "description": (c.__doc__ or "").strip().splitlines()[0] if c.__doc__ else "",
+        }
+        for k, n, c in reg.all()
+    ]
     if args.json:
-        print(json.dumps({"components": rows,
-                          "failures": [f.__dict__ for f in reg.failures]}, indent=2))
+        print(
+            json.dumps(
+                {"components": rows, "failures": [f.__dict__ for f in reg.failures]}, indent=2
+            )
+        )
         return 0
     summaries = [_summary(c) for _, _, c in reg.all()]
     console = _console()
@@ -438,12 +526,14 @@ def _plain_width() -> int:
 
 
 def _wrapped(text: str, width: int, indent: str) -> list[str]:
-    return textwrap.wrap(text, width=width, initial_indent=indent, subsequent_indent=indent,
-                         break_on_hyphens=False) or [indent.rstrip()]
+    return textwrap.wrap(
+        text, width=width, initial_indent=indent, subsequent_indent=indent, break_on_hyphens=False
+    ) or [indent.rstrip()]
 
 
-def plugin_listing(rows: list[dict], summaries: list[str], failures: list, width: int
-                   ) -> list[tuple[str, str]]:
+def plugin_listing(
+    rows: list[dict], summaries: list[str], failures: list, width: int
+) -> list[tuple[str, str]]:
     """The lines of ``pyoppt plugins``, each with a rich style: components grouped by kind,
     each name with its package and version, its description wrapped under it; then the plugins
     that failed to load, each with why. No line is wider than ``width`` (a name line only when
@@ -451,9 +541,12 @@ def plugin_listing(rows: list[dict], summaries: list[str], failures: list, width
     width = max(40, width)
     packages = sorted({r["package"] for r in rows})
     lines: list[tuple[str, str]] = []
-    title = (f"installed pyoppt components: {len(rows)} from {len(packages)} "
-             f"package{'s' if len(packages) != 1 else ''} ({', '.join(packages)})"
-             if rows else "no pyoppt components installed")
+    title = (
+        f"installed pyoppt components: {len(rows)} from {len(packages)} "
+        f"package{'s' if len(packages) != 1 else ''} ({', '.join(packages)})"
+        if rows
+        else "no pyoppt components installed"
+    )
     lines += [(t, "bold") for t in _wrapped(title, width, "")]
     name_w = max([len(r["name"]) for r in rows] + [0])
     kind = None
@@ -469,8 +562,13 @@ def plugin_listing(rows: list[dict], summaries: list[str], failures: list, width
             lines += [(h, "") for h in _wrapped(f"{r['name']}  {origin}", width, "  ")]
         lines += [(d, "dim") for d in _wrapped(summary or "(no description)", width, "      ")]
     if failures:
-        lines += [("", ""), (f"failed to load: {len(failures)} plugin"
-                             f"{'s' if len(failures) != 1 else ''}", "bold red")]
+        lines += [
+            ("", ""),
+            (
+                f"failed to load: {len(failures)} plugin{'s' if len(failures) != 1 else ''}",
+                "bold red",
+            ),
+        ]
         for f in failures:
             lines += [(h, "") for h in _wrapped(f"{f.entry_point} ({f.package})", width, "  ")]
             lines += [(d, "red") for d in _wrapped(_failure_text(f.error), width, "      ")]
@@ -505,8 +603,9 @@ def _size(text: str) -> tuple[int, int]:
     """argparse type: WIDTHxHEIGHT in pixels, e.g. 480x360."""
     m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text)
     if not m or min(int(m.group(1)), int(m.group(2))) < 16:
-        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT in pixels (each >= 16), "
-                                         f"e.g. 480x360, got {text!r}")
+        raise argparse.ArgumentTypeError(
+            f"expected WIDTHxHEIGHT in pixels (each >= 16), e.g. 480x360, got {text!r}"
+        )
     return int(m.group(1)), int(m.group(2))
 
 
@@ -518,20 +617,27 @@ def cmd_playback(args) -> int:
     from pyoppt.lab.playback import PlaybackError, open_playback
 
     try:
-        pb = open_playback(args.run_dir, args.episode, size=args.size, top=args.top,
-                           registry=_manager().registry)
+        pb = open_playback(
+            args.run_dir, args.episode, size=args.size, top=args.top, registry=_manager().registry
+        )
     except PlaybackError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     console = _console()
-    progress = Progress(TextColumn(f"episode {pb.episode}: frames"), BarColumn(),
-                        MofNCompleteColumn(), TimeElapsedColumn(), console=console,
-                        disable=args.quiet)
+    progress = Progress(
+        TextColumn(f"episode {pb.episode}: frames"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=console,
+        disable=args.quiet,
+    )
     with progress:
         task = progress.add_task("frames", total=len(pb))
 
         def on_frame(done: int, n: int) -> None:
             progress.update(task, completed=done)
+
         if args.gif:
             written = [pb.write_gif(args.gif, frame_ms=args.frame_ms, on_frame=on_frame)]
         else:
@@ -544,61 +650,101 @@ def cmd_playback(args) -> int:
 
 # main -----------------------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="pyoppt", description="Online POMDP planning: run, check and list "
-                                                "problems and plugins.")
+    parser = _Parser(
+        prog="pyoppt",
+        description="Online POMDP planning: run, check and list problems and plugins.",
+    )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     def problem_args(p):
         p.add_argument("file", help="the TOML problem file")
-        p.add_argument("--set", action="append", metavar="KEY.PATH=VALUE",
-                       help="override one value of the problem file (repeatable)")
+        p.add_argument(
+            "--set",
+            action="append",
+            metavar="KEY.PATH=VALUE",
+            help="override one value of the problem file (repeatable)",
+        )
 
     p = sub.add_parser("run", help="run the episodes of a problem and record them")
     problem_args(p)
     p.add_argument("--runs", type=_positive, help="episodes to run (default: problem.runs)")
     p.add_argument("--seed", type=_count, help="base seed (default: problem.seed)")
-    p.add_argument("--episode", type=_count, action="append", metavar="I",
-                   help="run only episode I (repeatable): replays it exactly, since episode I "
-                        "depends on the seed and I alone")
+    p.add_argument(
+        "--episode",
+        type=_count,
+        action="append",
+        metavar="I",
+        help="run only episode I (repeatable): replays it exactly, since episode I "
+        "depends on the seed and I alone",
+    )
     p.add_argument("--out", help="folder for the records (default: runs/NAME/TIMESTAMP)")
     p.add_argument("--quiet", action="store_true", help="no progress display")
     p.set_defaults(func=cmd_run)
 
-    p = sub.add_parser("sweep", help="run every combination of grid values and seeds, "
-                                     "resumably, each with its own records (docs/sweeps.md)")
+    p = sub.add_parser(
+        "sweep",
+        help="run every combination of grid values and seeds, "
+        "resumably, each with its own records (docs/sweeps.md)",
+    )
     p.add_argument("file", nargs="?", help="the TOML problem file (or give --experiment)")
-    p.add_argument("--set", action="append", metavar="KEY.PATH=VALUE",
-                   help="override one value of the problem file (repeatable)")
-    p.add_argument("--experiment", metavar="EXPERIMENT.toml",
-                   help="run every part of an experiment file, each a problem file with its "
-                        "own grid and seeds, as one sweep")
-    p.add_argument("--grid", action="append", metavar="KEY=V1,V2,...",
-                   help="a key of the problem file and its values (repeatable); values are "
-                        "TOML, commas inside [...] belong to the value")
+    p.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY.PATH=VALUE",
+        help="override one value of the problem file (repeatable)",
+    )
+    p.add_argument(
+        "--experiment",
+        metavar="EXPERIMENT.toml",
+        help="run every part of an experiment file, each a problem file with its "
+        "own grid and seeds, as one sweep",
+    )
+    p.add_argument(
+        "--grid",
+        action="append",
+        metavar="KEY=V1,V2,...",
+        help="a key of the problem file and its values (repeatable); values are "
+        "TOML, commas inside [...] belong to the value",
+    )
     p.add_argument("--seeds", type=_positive, help="seeds per grid point (default 1)")
     p.add_argument("--seed", type=_count, help="the first seed (default 1)")
     p.add_argument("--out", required=True, help="the sweep's folder; the same command resumes")
-    p.add_argument("--backend", choices=("local", "ray"), default="local",
-                   help="where combinations run: local worker processes, or Ray tasks "
-                        "(pip install 'pyoppt[ray]'); default local")
-    p.add_argument("--address", metavar="ADDR",
-                   help="ray: join this Ray cluster (e.g. auto) instead of starting a local Ray")
-    p.add_argument("--workers", type=_positive,
-                   help="combinations at a time (default 1; with --address, the cluster's CPUs)")
+    p.add_argument(
+        "--backend",
+        choices=("local", "ray"),
+        default="local",
+        help="where combinations run: local worker processes, or Ray tasks "
+        "(pip install 'pyoppt[ray]'); default local",
+    )
+    p.add_argument(
+        "--address",
+        metavar="ADDR",
+        help="ray: join this Ray cluster (e.g. auto) instead of starting a local Ray",
+    )
+    p.add_argument(
+        "--workers",
+        type=_positive,
+        help="combinations at a time (default 1; with --address, the cluster's CPUs)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress display")
     p.set_defaults(func=cmd_sweep, sweep_parser=p)
 
-    p = sub.add_parser("plot", help="figures and tables of a sweep: success and return by grid "
-                                    "value with 95%% intervals, and plugins' figures")
+    p = sub.add_parser(
+        "plot",
+        help="figures and tables of a sweep: success and return by grid "
+        "value with 95%% intervals, and plugins' figures",
+    )
     p.add_argument("sweep_dir", metavar="SWEEP_DIR", help="a sweep folder (pyoppt sweep --out)")
-    p.add_argument("--out", metavar="DIR", help="folder for the figures (default "
-                                                "SWEEP_DIR/figures)")
+    p.add_argument(
+        "--out", metavar="DIR", help="folder for the figures (default SWEEP_DIR/figures)"
+    )
     p.set_defaults(func=cmd_plot)
 
     p = sub.add_parser("check", help="validate a problem file and construct every component")
     problem_args(p)
-    p.add_argument("--deep", action="store_true",
-                   help="also run the component checker on the planning model")
+    p.add_argument(
+        "--deep", action="store_true", help="also run the component checker on the planning model"
+    )
     p.set_defaults(func=cmd_check)
 
     p = sub.add_parser("plugins", help="list installed components by kind")
@@ -609,20 +755,42 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("schema", help="print the JSON schema of problem files")
     p.set_defaults(func=cmd_schema)
 
-    p = sub.add_parser("playback", help="replay a recorded episode as pictures, from the "
-                                        "records alone (needs output.save_particles = true)")
+    p = sub.add_parser(
+        "playback",
+        help="replay a recorded episode as pictures, from the "
+        "records alone (needs output.save_particles = true)",
+    )
     p.add_argument("run_dir", metavar="RUN_DIR", help="a run folder (pyoppt run ... --out DIR)")
-    p.add_argument("--episode", type=_count, metavar="E",
-                   help="the episode to replay (default: the first recorded)")
+    p.add_argument(
+        "--episode",
+        type=_count,
+        metavar="E",
+        help="the episode to replay (default: the first recorded)",
+    )
     to = p.add_mutually_exclusive_group(required=True)
     to.add_argument("--gif", metavar="FILE", help="write one animated GIF")
     to.add_argument("--png-dir", metavar="DIR", help="write one PNG per step into DIR")
-    p.add_argument("--size", type=_size, default=(480, 360), metavar="WxH",
-                   help="scene picture in pixels (default 480x360); the belief panel is as tall")
-    p.add_argument("--top", type=_positive, default=5, metavar="N",
-                   help="root actions of the planner to list per step (default 5)")
-    p.add_argument("--frame-ms", type=_positive, default=800, metavar="MS",
-                   help="GIF: milliseconds per frame (default 800)")
+    p.add_argument(
+        "--size",
+        type=_size,
+        default=(480, 360),
+        metavar="WxH",
+        help="scene picture in pixels (default 480x360); the belief panel is as tall",
+    )
+    p.add_argument(
+        "--top",
+        type=_positive,
+        default=5,
+        metavar="N",
+        help="root actions of the planner to list per step (default 5)",
+    )
+    p.add_argument(
+        "--frame-ms",
+        type=_positive,
+        default=800,
+        metavar="MS",
+        help="GIF: milliseconds per frame (default 800)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress display")
     p.set_defaults(func=cmd_playback)
 
@@ -654,8 +822,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error: {extra_message(module, who)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("interrupted" + ("; records so far are kept" if args is not None else ""),
-              file=sys.stderr)
+        print(
+            "interrupted" + ("; records so far are kept" if args is not None else ""),
+            file=sys.stderr,
+        )
         return 130
     except BrokenPipeError:  # the reader went away (`pyoppt plugins | head`): end quietly
         # Python flushes stdout again at exit: point it at devnull, where that cannot fail

@@ -6,7 +6,14 @@ import pytest
 from pydantic import Field
 
 from pyoppt.contracts.components import (
-    Heuristic, InitialBelief, NoOptions, Observation, Options, Reward, Solver, Terminal,
+    Heuristic,
+    InitialBelief,
+    NoOptions,
+    Observation,
+    Options,
+    Reward,
+    Solver,
+    Terminal,
     Transition,
 )
 from pyoppt.contracts.registry import Registry
@@ -77,8 +84,17 @@ class Abt(Solver):
         ucb_c: float = Field(2.0, ge=0, description="exploration constant")
 
 
-FAKES = [GridTransition, GridObservation, NoisyObservation, GridReward, GridTerminal,
-         GridBelief, GridDistance, TagDistance, Abt]
+FAKES = [
+    GridTransition,
+    GridObservation,
+    NoisyObservation,
+    GridReward,
+    GridTerminal,
+    GridBelief,
+    GridDistance,
+    TagDistance,
+    Abt,
+]
 
 
 def make_registry() -> Registry:
@@ -86,7 +102,8 @@ def make_registry() -> Registry:
     for cls in FAKES:
         reg.components[cls.kind][cls.name] = cls
     reg.conflicts[("reward", "shared_reward")] = (
-        'reward plugin "shared_reward" is registered twice: by pkg_a and by pkg_b')
+        'reward plugin "shared_reward" is registered twice: by pkg_a and by pkg_b'
+    )
     return reg
 
 

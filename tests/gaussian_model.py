@@ -13,8 +13,15 @@ import random
 import numpy as np
 from pydantic import Field
 
-from pyoppt.contracts.components import (InitialBelief, ModelContext, Observation, Options, Reward,
-                               Terminal, Transition)
+from pyoppt.contracts.components import (
+    InitialBelief,
+    ModelContext,
+    Observation,
+    Options,
+    Reward,
+    Terminal,
+    Transition,
+)
 from pyoppt.contracts.model import Model
 from pyoppt.contracts.spaces import ActionSpace, Dimension, Space
 
@@ -90,5 +97,12 @@ def build_gaussian(noise: float = 1.0) -> Model:
     ctx.state_space, ctx.action_space = tr.state_space, tr.action_space
     ob = Sensor(NoiseOptions(noise=noise), ctx)
     ctx.observation_space = ob.observation_space
-    return Model(ctx, tr, ob, Cost(Cost.Options(), ctx), Never(Never.Options(), ctx),
-                 Prior(Prior.Options(), ctx), None)
+    return Model(
+        ctx,
+        tr,
+        ob,
+        Cost(Cost.Options(), ctx),
+        Never(Never.Options(), ctx),
+        Prior(Prior.Options(), ctx),
+        None,
+    )

@@ -7,16 +7,16 @@ import random
 
 import numpy as np
 import pytest
+from tiger_model import build_tiger
 
 from pyoppt.solvers.abt import ABT
 from pyoppt.solvers.abt.tree import N, Q
-
-from tiger_model import build_tiger
 
 
 @pytest.fixture
 def tiger():
     return build_tiger()
+
 
 LISTEN, OPEN_LEFT, OPEN_RIGHT = 0, 1, 2
 
@@ -63,6 +63,7 @@ def test_same_seed_same_budget_same_results(tiger):
             s.update(a, o)
             state = state2
         return out
+
     assert trace() == trace()
 
 
@@ -162,8 +163,12 @@ def test_belief_update_is_bayes_for_a_continuous_observation():
     model = build_gaussian(noise=1.0)
     mean_err, var_ratio = [], []
     for seed in range(20):
-        s = ABT(ABT.Options(episodes=4000, max_observation_distance=0.3, min_particles=200,
-                            leaf_estimate="zero"), model)
+        s = ABT(
+            ABT.Options(
+                episodes=4000, max_observation_distance=0.3, min_particles=200, leaf_estimate="zero"
+            ),
+            model,
+        )
         s.reset(np.random.default_rng(seed))
         x0 = s.belief()[:, 0]
         w = np.exp(-0.5 * (x0 - 1.0) ** 2)
@@ -238,16 +243,16 @@ def test_tree_size_statistic_matches_a_count_of_the_tree(tiger):
 
 
 def test_nodes_offer_only_the_legal_actions_when_asked():
+    from pathlib import Path
+
     from pyoppt.problem.build import build_model
     from pyoppt.problem.config import load_problem
-    from pathlib import Path
 
     rs = Path(__file__).resolve().parents[1] / "problems" / "rocksample_7_8.toml"
     model = build_model(load_problem(rs), "planning")
     names = model.action_space.names
     for legal, expect_west in ((True, False), (False, True)):
-        s = ABT(ABT.Options(episodes=200, ucb_c=5.0, min_particles=100,
-                            legal_actions=legal), model)
+        s = ABT(ABT.Options(episodes=200, ucb_c=5.0, min_particles=100, legal_actions=legal), model)
         s.reset(np.random.default_rng(0))  # the start cell is on the west edge, with no rock
         s.plan(90)
         tried = {names[e[2]] for e in s.root.entries}
@@ -287,8 +292,9 @@ def test_continuous_observations_without_a_distance_are_warned_about():
     model = build_gaussian()
     (warning,) = ABT(ABT.Options(leaf_estimate="zero"), model).warnings()
     assert "o are continuous and max_observation_distance = 0" in warning
-    assert ABT(ABT.Options(max_observation_distance=0.5, leaf_estimate="zero"),
-               model).warnings() == []
+    assert (
+        ABT(ABT.Options(max_observation_distance=0.5, leaf_estimate="zero"), model).warnings() == []
+    )
     assert ABT(ABT.Options(), build_tiger()).warnings() == []  # discrete: exact grouping
 
 
@@ -301,8 +307,7 @@ def test_at_distance_zero_a_continuous_observation_tree_is_one_level_deep():
     model = build_gaussian()
     sizes = {}
     for d in (0.0, 0.5):
-        s = ABT(ABT.Options(episodes=2000, max_observation_distance=d, leaf_estimate="zero"),
-                model)
+        s = ABT(ABT.Options(episodes=2000, max_observation_distance=d, leaf_estimate="zero"), model)
         s.reset(np.random.default_rng(0))
         _, stats = s.plan(10)
         sizes[d] = stats["depth"]

@@ -23,10 +23,17 @@ from pyoppt.solvers.abt.tree import CHILDREN, REWARD, SUM, N, Q, child_nodes
 LISTEN = 0
 
 
-def searched(backup_mode: str, episodes: int = 1500, seed: int = 3, accuracy: float = 0.85,
-             plan_steps: int = 30) -> ABT:
-    s = ABT(ABT.Options(episodes=episodes, ucb_c=100.0, min_particles=300, backup=backup_mode),
-            build_tiger(accuracy=accuracy))
+def searched(
+    backup_mode: str,
+    episodes: int = 1500,
+    seed: int = 3,
+    accuracy: float = 0.85,
+    plan_steps: int = 30,
+) -> ABT:
+    s = ABT(
+        ABT.Options(episodes=episodes, ucb_c=100.0, min_particles=300, backup=backup_mode),
+        build_tiger(accuracy=accuracy),
+    )
     s.reset(np.random.default_rng(seed))
     s.plan(plan_steps)
     return s
@@ -72,7 +79,9 @@ def test_max_backup_uses_the_childrens_values_now():
     s = searched("max", accuracy=1.0, episodes=3000)
     e = s.root.entry(LISTEN)
     kids = [c for _k, c in child_nodes(e)]
-    want = (e[REWARD] + s.model.discount * sum(len(c.particles) * node_value(c) for c in kids)) / e[N]
+    want = (e[REWARD] + s.model.discount * sum(len(c.particles) * node_value(c) for c in kids)) / e[
+        N
+    ]
     assert e[Q] == pytest.approx(want, abs=1e-9)
     assert e[SUM] == pytest.approx(sum(len(c.particles) * c.v for c in kids), abs=1e-9)
     assert e[Q] == pytest.approx(-1 + 0.95 * 10, abs=0.3)

@@ -11,17 +11,18 @@ import tomllib
 from pathlib import Path
 
 import pytest
+from test_sweep import _experiment, rows
 
 from pyoppt.lab.plots import SweepResults
 from pyoppt.running.recording import read_jsonl
 
-from test_sweep import _experiment, rows
-
 ROOT = Path(__file__).resolve().parents[1]
-PARTS = ('[[part]]\nname = "ucb"\nfile = "../problems/fast_tag.toml"\nseeds = 2\n'
-         '[part.grid]\n"solver.options.ucb_c" = [5, 10]\n'
-         '[[part]]\nname = "depth"\nfile = "../problems/fast_tag.toml"\nseed = 3\n'
-         'set = ["problem.runs=1"]\n[part.grid]\nsolver.options.max_depth = [4]\n')
+PARTS = (
+    '[[part]]\nname = "ucb"\nfile = "../problems/fast_tag.toml"\nseeds = 2\n'
+    '[part.grid]\n"solver.options.ucb_c" = [5, 10]\n'
+    '[[part]]\nname = "depth"\nfile = "../problems/fast_tag.toml"\nseed = 3\n'
+    'set = ["problem.runs=1"]\n[part.grid]\nsolver.options.max_depth = [4]\n'
+)
 
 
 def _tool(name: str):
@@ -44,8 +45,11 @@ def finished(tmp_path_factory):
 
 
 def _files(root: Path) -> dict[str, bytes]:
-    return {p.relative_to(root).as_posix(): p.read_bytes()
-            for p in sorted(root.rglob("*")) if p.is_file()}
+    return {
+        p.relative_to(root).as_posix(): p.read_bytes()
+        for p in sorted(root.rglob("*"))
+        if p.is_file()
+    }
 
 
 def test_each_distinct_problem_file_is_kept_once_and_named_by_sweep_json(finished, tmp_path):
@@ -59,7 +63,8 @@ def test_each_distinct_problem_file_is_kept_once_and_named_by_sweep_json(finishe
     # the table and the records as the sweep wrote them, byte for byte (the table's \r\n too)
     assert (dst / "results.csv").read_bytes() == (out / "results.csv").read_bytes()
     assert (dst / "runs/ucb/0002/episodes.jsonl").read_bytes() == (
-        out / "runs/ucb/0002/episodes.jsonl").read_bytes()
+        out / "runs/ucb/0002/episodes.jsonl"
+    ).read_bytes()
     problems = sorted(p.name for p in (dst / "problems").iterdir())
     assert len(problems) == 3 and all(len(p) == len("0123456789ab.toml") for p in problems)
     named = {(c["part"], c["id"]): c["problem"] for c in about["combinations"]}
@@ -95,8 +100,11 @@ def test_an_archive_of_the_earlier_layout_archives_into_this_one(finished, tmp_p
         shutil.copy2(p, old / p.relative_to(out))
     new = tmp_path / "new"
     assert _tool("archive_sweep").archive(old, new) == (5, 3)
-    assert sorted(p.relative_to(new).as_posix() for p in new.rglob("*") if p.is_file()
-                  and p.parent.name != "problems") == ["results.csv", "sweep.json"]
+    assert sorted(
+        p.relative_to(new).as_posix()
+        for p in new.rglob("*")
+        if p.is_file() and p.parent.name != "problems"
+    ) == ["results.csv", "sweep.json"]
     res, ran = SweepResults.load(new), SweepResults.load(out)
     assert all(res.problem(c, p) == ran.problem(c, p) for p, c in ran.combinations())
 
@@ -113,7 +121,8 @@ def test_a_restored_archive_resumes_and_keeps_the_runs_own_records(finished, tmp
         assert combo["problem"] == f"{combo['folder']}/problem.toml"
         folder, ran = rebuilt / combo["folder"], out / combo["folder"]
         assert tomllib.loads((folder / "problem.toml").read_text()) == tomllib.loads(
-            (ran / "problem.toml").read_text())
+            (ran / "problem.toml").read_text()
+        )
         for name in ("status.json", "episodes.jsonl", "summary.json", "versions.json"):
             assert (folder / name).read_text() == (ran / name).read_text(), name
     kept = read_jsonl(rebuilt / "runs" / "ucb" / "0001" / "steps.jsonl")
@@ -131,9 +140,12 @@ def test_no_tracked_file_holds_a_path_of_the_machine_it_was_made_on():
     root = ROOT
     if not (shutil.which("git") and (root / ".git").exists()):
         pytest.skip("not a git checkout")
-    folders = "|".join(("wo" "rk", "tm" "p", "ro" "ot", "ho" "me"))  # not matching this line
-    found = subprocess.run(["git", "-C", str(root), "grep", "-n", "-I", "-E",
-                            f"(^|[^A-Za-z0-9_.~-])/({folders})/"], capture_output=True, text=True)
+    folders = "|".join(("work", "tmp", "root", "home"))  # not matching this line
+    found = subprocess.run(
+        ["git", "-C", str(root), "grep", "-n", "-I", "-E", f"(^|[^A-Za-z0-9_.~-])/({folders})/"],
+        capture_output=True,
+        text=True,
+    )
     if found.returncode not in (0, 1):
         pytest.skip(f"git grep failed: {found.stderr.strip()}")
     assert found.stdout == "", found.stdout[:2000]

@@ -24,8 +24,9 @@ FAST = ["--set", "solver.options.episodes=200", "--quiet"]
 
 
 def pyoppt(*args: str, **kw) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "pyoppt.cli", *args], capture_output=True,
-                          text=True, cwd=ROOT, **kw)
+    return subprocess.run(
+        [sys.executable, "-m", "pyoppt.cli", *args], capture_output=True, text=True, cwd=ROOT, **kw
+    )
 
 
 def strip_timing(lines: list[dict]) -> list[dict]:
@@ -57,7 +58,8 @@ def test_run_writes_every_record(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["n_episodes"] == 2
     assert summary["mean_discounted_return"] == pytest.approx(
-        sum(e["discounted_return"] for e in episodes) / 2)
+        sum(e["discounted_return"] for e in episodes) / 2
+    )
     for key in ("stderr_discounted_return", "success_rate", "mean_steps"):
         assert key in summary
     resolved = tomllib.loads((out / "problem.toml").read_text())
@@ -67,15 +69,32 @@ def test_run_writes_every_record(tmp_path):
 
 def test_each_step_records_the_mean_of_the_belief_it_was_planned_from(tmp_path):
     out = tmp_path / "run"
-    assert main(["run", RS, "--runs", "1", "--out", str(out), *FAST, "--set",
-                 "output.save_particles=true", "--set", "output.max_saved_particles=100000"]) == 0
+    assert (
+        main(
+            [
+                "run",
+                RS,
+                "--runs",
+                "1",
+                "--out",
+                str(out),
+                *FAST,
+                "--set",
+                "output.save_particles=true",
+                "--set",
+                "output.max_saved_particles=100000",
+            ]
+        )
+        == 0
+    )
     steps = read_jsonl(out / "steps.jsonl")
     # every particle is saved, so the mean of the saved ones is the belief's mean; RockSample's
     # rock flags make it move as the robot senses
     means = [s["belief_mean"] for s in steps]
     for s, mean in zip(steps, means):
-        assert mean == pytest.approx([sum(col) / len(s["particles"]) for col in
-                                      zip(*s["particles"])])
+        assert mean == pytest.approx(
+            [sum(col) / len(s["particles"]) for col in zip(*s["particles"])]
+        )
     assert len({tuple(m) for m in means}) > 1
     # step 0's is the initial belief's, drawn as the run draws it: the mean is read before the
     # step's update, not after
@@ -91,29 +110,51 @@ def test_each_step_records_the_mean_of_the_belief_it_was_planned_from(tmp_path):
 
 def test_same_seed_and_budget_give_the_same_run(tmp_path):
     for name in ("a", "b"):
-        assert main(["run", TAG, "--runs", "2", "--seed", "5", "--out", str(tmp_path / name),
-                     *FAST]) == 0
+        assert (
+            main(["run", TAG, "--runs", "2", "--seed", "5", "--out", str(tmp_path / name), *FAST])
+            == 0
+        )
     a = strip_timing(read_jsonl(tmp_path / "a" / "steps.jsonl"))
     b = strip_timing(read_jsonl(tmp_path / "b" / "steps.jsonl"))
     assert a == b
 
 
 def test_one_episode_replays_by_itself(tmp_path):
-    assert main(["run", TAG, "--runs", "3", "--seed", "2", "--out", str(tmp_path / "all"),
-                 *FAST]) == 0
-    assert main(["run", TAG, "--episode", "2", "--seed", "2", "--out", str(tmp_path / "one"),
-                 *FAST]) == 0
-    whole = [s for s in strip_timing(read_jsonl(tmp_path / "all" / "steps.jsonl"))
-             if s["episode"] == 2]
+    assert (
+        main(["run", TAG, "--runs", "3", "--seed", "2", "--out", str(tmp_path / "all"), *FAST]) == 0
+    )
+    assert (
+        main(["run", TAG, "--episode", "2", "--seed", "2", "--out", str(tmp_path / "one"), *FAST])
+        == 0
+    )
+    whole = [
+        s for s in strip_timing(read_jsonl(tmp_path / "all" / "steps.jsonl")) if s["episode"] == 2
+    ]
     alone = strip_timing(read_jsonl(tmp_path / "one" / "steps.jsonl"))
     assert whole == alone and len(alone) > 0
 
 
 def test_a_killed_run_leaves_every_completed_line_readable(tmp_path):
     out = tmp_path / "killed"
-    proc = subprocess.Popen([sys.executable, "-m", "pyoppt.cli", "run", TAG, "--runs", "100",
-                             "--out", str(out), "--quiet", "--set", "solver.options.episodes=300"],
-                            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "pyoppt.cli",
+            "run",
+            TAG,
+            "--runs",
+            "100",
+            "--out",
+            str(out),
+            "--quiet",
+            "--set",
+            "solver.options.episodes=300",
+        ],
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     steps = out / "steps.jsonl"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
@@ -132,8 +173,9 @@ def test_a_killed_run_leaves_every_completed_line_readable(tmp_path):
 
 def test_bad_file_gives_status_2_and_no_traceback(tmp_path):
     bad = tmp_path / "bad.toml"
-    bad.write_text(Path(RS).read_text().replace('plugin = "rocksample_reward"',
-                                                'plugin = "rocksample_rewad"'))
+    bad.write_text(
+        Path(RS).read_text().replace('plugin = "rocksample_reward"', 'plugin = "rocksample_rewad"')
+    )
     r = pyoppt("run", str(bad))
     assert r.returncode == 2
     assert "Traceback" not in r.stderr
@@ -143,7 +185,7 @@ def test_bad_file_gives_status_2_and_no_traceback(tmp_path):
 
 def test_unknown_subcommand_and_option_suggest_close_matches():
     r = pyoppt("rnu")
-    assert r.returncode == 2 and "did you mean \"run\"" in r.stderr
+    assert r.returncode == 2 and 'did you mean "run"' in r.stderr
     r = pyoppt("run", RS, "--seeds", "3")
     assert r.returncode == 2 and "--seed" in r.stderr
 
@@ -158,8 +200,15 @@ def test_plugins_lists_every_kind_with_its_package():
     r = pyoppt("plugins", "--json")
     listing = json.loads(r.stdout)
     kinds = {c["kind"] for c in listing["components"]}
-    assert kinds == {"transition", "observation", "reward", "terminal", "initial_belief",
-                     "heuristic", "solver"}
+    assert kinds == {
+        "transition",
+        "observation",
+        "reward",
+        "terminal",
+        "initial_belief",
+        "heuristic",
+        "solver",
+    }
     abt = next(c for c in listing["components"] if c["name"] == "abt")
     assert abt["package"] == "pyoppt" and abt["version"] != "unknown"
     rs = next(c for c in listing["components"] if c["name"] == "rocksample_transition")
@@ -190,8 +239,13 @@ def test_plugins_at_80_columns_cuts_no_description(monkeypatch, capsys):
     descriptions = _descriptions()
     # on a terminal 80 columns wide
     buf = io.StringIO()
-    monkeypatch.setattr(cli, "_console", lambda stderr=False: Console(
-        file=buf, width=80, force_terminal=True, color_system=None, highlight=False))
+    monkeypatch.setattr(
+        cli,
+        "_console",
+        lambda stderr=False: Console(
+            file=buf, width=80, force_terminal=True, color_system=None, highlight=False
+        ),
+    )
     assert main(["plugins"]) == 0
     out = buf.getvalue()
     assert max(map(len, out.splitlines())) <= 80
@@ -222,8 +276,13 @@ def test_piped_plugins_is_plain_text_of_a_fixed_width():
 
 
 def test_plugins_into_a_pipe_closed_early_ends_quietly():
-    proc = subprocess.Popen([sys.executable, "-m", "pyoppt.cli", "plugins"], cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "pyoppt.cli", "plugins"],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     proc.stdout.close()  # before it writes (discovery takes most of a second), as `| head` can
     err = proc.stderr.read()
     assert (proc.wait(), err) == (141, "")
@@ -244,6 +303,7 @@ def test_a_ctrl_c_before_the_command_starts_ends_with_a_line(monkeypatch, capsys
 
     def interrupted():
         raise KeyboardInterrupt
+
     monkeypatch.setattr(pyoppt.cli, "build_parser", interrupted)
     assert main(["plugins"]) == 130
     assert capsys.readouterr().err == "interrupted\n"  # no command had started: no records
@@ -255,6 +315,7 @@ def test_a_ctrl_c_before_the_command_starts_ends_with_a_line(monkeypatch, capsys
     class Importing(types.ModuleType):
         def __getattr__(self, name):
             raise KeyboardInterrupt
+
     monkeypatch.setitem(sys.modules, "pyoppt.cli", Importing("pyoppt.cli"))
     assert console.main() == 130
     assert capsys.readouterr().err == "interrupted\n"

@@ -6,12 +6,16 @@ import tomllib
 from pathlib import Path
 
 import pytest
-
 from conftest import GridBelief, GridObservation, GridTransition, NoisyObservation, TagDistance
-from pyoppt.problem.config import (
-    LoadedProblem, component_options_schema, key_lines, load_problem, problem_schema,
-)
+
 from pyoppt.contracts.errors import ProblemFileError
+from pyoppt.problem.config import (
+    LoadedProblem,
+    component_options_schema,
+    key_lines,
+    load_problem,
+    problem_schema,
+)
 
 BAD = Path(__file__).parent / "bad_problems"
 EXPECTED = tomllib.loads((BAD / "expected.toml").read_text())
@@ -126,8 +130,9 @@ def test_extends_overrides(base, tmp_path, registry):
 
 
 def test_arrays_replace(base, tmp_path, registry):
-    lp = load_problem(child(tmp_path, "[planning.transition.options]\nstart = [4, 4]\n"),
-                      registry=registry)
+    lp = load_problem(
+        child(tmp_path, "[planning.transition.options]\nstart = [4, 4]\n"), registry=registry
+    )
     assert lp.options["planning"]["transition"].start == (4, 4)
 
 
@@ -141,28 +146,35 @@ def test_extends_chain(base, tmp_path, registry):
 
 def test_plugin_swap_drops_base_options(base, tmp_path, registry):
     # half_efficiency_distance belonged to grid_observation: noisy_observation must not see it.
-    lp = load_problem(child(tmp_path, '[planning.observation]\nplugin = "noisy_observation"\n'),
-                      registry=registry)
+    lp = load_problem(
+        child(tmp_path, '[planning.observation]\nplugin = "noisy_observation"\n'), registry=registry
+    )
     assert lp.classes["planning"]["observation"] is NoisyObservation
     assert lp.data["planning"]["observation"]["options"] == {}
 
 
 def test_plugin_swap_with_options_keeps_only_the_childs(base, tmp_path, registry):
-    path = child(tmp_path, '[planning.observation]\nplugin = "noisy_observation"\n'
-                           "options = { sigma = 0.5 }\n")
+    path = child(
+        tmp_path,
+        '[planning.observation]\nplugin = "noisy_observation"\noptions = { sigma = 0.5 }\n',
+    )
     lp = load_problem(path, registry=registry)
     assert lp.data["planning"]["observation"]["options"] == {"sigma": 0.5}
 
 
 def test_same_plugin_keeps_base_options(base, tmp_path, registry):
-    lp = load_problem(child(tmp_path, '[planning.observation]\nplugin = "grid_observation"\n'),
-                      registry=registry)
+    lp = load_problem(
+        child(tmp_path, '[planning.observation]\nplugin = "grid_observation"\n'), registry=registry
+    )
     assert lp.options["planning"]["observation"].half_efficiency_distance == 5.0
 
 
 def test_model_merges_where_declared(base, tmp_path, registry):
-    path = child(tmp_path, '[planning.initial_belief.options]\nmap = "own"\n'
-                           '[planning.observation]\nplugin = "noisy_observation"\n')
+    path = child(
+        tmp_path,
+        '[planning.initial_belief.options]\nmap = "own"\n'
+        '[planning.observation]\nplugin = "noisy_observation"\n',
+    )
     lp = load_problem(path, registry=registry)
     assert lp.model == {"map": "5_5"}
     assert lp.options["planning"]["transition"].map == "5_5"
@@ -187,8 +199,9 @@ def test_execution_defaults_to_planning(base, registry):
 
 
 def test_execution_partial_options(base, tmp_path, registry):
-    lp = load_problem(child(tmp_path, "[execution.transition.options]\nnoise = 0.3\n"),
-                      registry=registry)
+    lp = load_problem(
+        child(tmp_path, "[execution.transition.options]\nnoise = 0.3\n"), registry=registry
+    )
     ex, plan = lp.options["execution"]["transition"], lp.options["planning"]["transition"]
     assert (ex.noise, ex.start, ex.map) == (0.3, (2, 3), "5_5")
     assert plan.noise == 0.1
@@ -203,21 +216,28 @@ def test_execution_other_plugin_starts_fresh(base, tmp_path, registry):
 
 
 def test_heuristic_is_planning_only(base, tmp_path, registry):
-    lp = load_problem(child(tmp_path, '[planning.heuristic]\nplugin = "grid_distance"\n'),
-                      registry=registry)
+    lp = load_problem(
+        child(tmp_path, '[planning.heuristic]\nplugin = "grid_distance"\n'), registry=registry
+    )
     assert "heuristic" in lp.classes["planning"] and "heuristic" not in lp.classes["execution"]
 
 
-@pytest.mark.parametrize("arg, key, value", [
-    ("problem.steps=12", ("problem", "steps"), 12),
-    ("problem.discount=0.5", ("problem", "discount"), 0.5),
-    ('problem.name="a b"', ("problem", "name"), "a b"),
-    ("problem.name=plain", ("problem", "name"), "plain"),
-    ("planning.transition.options.start=[5,6]",
-     ("planning", "transition", "options", "start"), [5, 6]),
-    ("output.save_particles=true", ("output", "save_particles"), True),
-    ("solver.options.episodes = 7", ("solver", "options", "episodes"), 7),
-])
+@pytest.mark.parametrize(
+    "arg, key, value",
+    [
+        ("problem.steps=12", ("problem", "steps"), 12),
+        ("problem.discount=0.5", ("problem", "discount"), 0.5),
+        ('problem.name="a b"', ("problem", "name"), "a b"),
+        ("problem.name=plain", ("problem", "name"), "plain"),
+        (
+            "planning.transition.options.start=[5,6]",
+            ("planning", "transition", "options", "start"),
+            [5, 6],
+        ),
+        ("output.save_particles=true", ("output", "save_particles"), True),
+        ("solver.options.episodes = 7", ("solver", "options", "episodes"), 7),
+    ],
+)
 def test_set_values(base, registry, arg, key, value):
     data = load_problem(base, [arg], registry).data
     for part in key:
@@ -226,8 +246,9 @@ def test_set_values(base, registry, arg, key, value):
 
 
 def test_set_bare_word_plugin_swaps(base, tmp_path, registry):
-    path = child(tmp_path, '[planning.heuristic]\nplugin = "grid_distance"\n'
-                           "options = { scale = 2.0 }\n")
+    path = child(
+        tmp_path, '[planning.heuristic]\nplugin = "grid_distance"\noptions = { scale = 2.0 }\n'
+    )
     lp = load_problem(path, ["planning.heuristic.plugin=tag_distance"], registry)
     assert lp.classes["planning"]["heuristic"] is TagDistance
     assert lp.data["planning"]["heuristic"]["options"] == {}
@@ -241,8 +262,11 @@ def test_set_extends_is_relative_to_the_main_file(base, tmp_path, registry):
 
 
 def test_to_toml_round_trips(base, tmp_path, registry):
-    path = child(tmp_path, "[execution.transition.options]\nnoise = 0.3\n"
-                           "[world.bodies.cup]\ncylinder = { radius = 0.03, height = 0.1 }\n")
+    path = child(
+        tmp_path,
+        "[execution.transition.options]\nnoise = 0.3\n"
+        "[world.bodies.cup]\ncylinder = { radius = 0.03, height = 0.1 }\n",
+    )
     lp = load_problem(path, ["problem.runs=3"], registry)
     text = lp.to_toml()
     assert text.startswith("# Resolved problem file") and "--set problem.runs=3" in text
@@ -262,8 +286,14 @@ def test_world_table_is_validated_with_lines(base, tmp_path, registry):
 
 def test_problem_defaults_are_written_out(base, registry):
     lp = load_problem(base, registry=registry)
-    assert lp.data["problem"] == {"name": "grid", "description": "", "discount": 0.95,
-                                  "steps": 50, "runs": 1, "seed": 0}
+    assert lp.data["problem"] == {
+        "name": "grid",
+        "description": "",
+        "discount": 0.95,
+        "steps": 50,
+        "runs": 1,
+        "seed": 0,
+    }
 
 
 # ------------------------------------------------------------------ line scanner and schema
@@ -310,8 +340,10 @@ def test_schemas():
 def test_key_lines_follow_sub_tables_of_arrays_of_tables():
     # One reader serves problem and experiment files: [part.grid] after the second [[part]]
     # belongs to that part.
-    text = ('[experiment]\nname = "x"\n\n[[part]]\nname = "a"\n[part.grid]\n"k.x" = [1, 2]\n\n'
-            '[[part]]\nname = "b"\n[part.grid]\ny = [3]\n[part.sub.deep]\nz = 1\n')
+    text = (
+        '[experiment]\nname = "x"\n\n[[part]]\nname = "a"\n[part.grid]\n"k.x" = [1, 2]\n\n'
+        '[[part]]\nname = "b"\n[part.grid]\ny = [3]\n[part.sub.deep]\nz = 1\n'
+    )
     lines = key_lines(text)
     assert lines[("part", 0, "grid", "k.x")] == 7
     assert lines[("part", 1, "name")] == 10
@@ -341,19 +373,28 @@ def test_changes_are_checked_against_the_plugins_that_apply_them(tmp_path):
     with pytest.raises(ProblemFileError) as exc:
         load_problem(f)
     text = str(exc.value)
-    assert (f'{f}:5: changes[0].add_obstacels: unknown change key "add_obstacels"; did you '
-            'mean "add_obstacles"?') in text
-    assert (f"{f}:9: changes[1].kinds: planning observation plugin rocksample_observation "
-            "cannot change at step 5: it declares no Change model with apply_change") in text
+    assert (
+        f'{f}:5: changes[0].add_obstacels: unknown change key "add_obstacels"; did you '
+        'mean "add_obstacles"?'
+    ) in text
+    assert (
+        f"{f}:9: changes[1].kinds: planning observation plugin rocksample_observation "
+        "cannot change at step 5: it declares no Change model with apply_change"
+    ) in text
 
 
 def test_a_problem_whose_plugins_cannot_change_says_so(tmp_path):
     root = Path(__file__).resolve().parents[1] / "problems"
-    f = tmp_path / "tag_changes.toml"
-    f.write_text(f'extends = "{(root / "tag.toml").as_posix()}"\n\n[[changes]]\nstep = 2\n'
-                 'add_obstacles = [[0, 0, 0, 0]]\n')
-    with pytest.raises(ProblemFileError, match=r"tag_changes.toml:3: changes\[0\]: the model "
-                       r"changes at step 2, but none of its plugins supports changes"):
+    f = tmp_path / "movo_changes.toml"
+    f.write_text(
+        f'extends = "{(root / "movo_2arm.toml").as_posix()}"\n\n[[changes]]\nstep = 2\n'
+        "box = [0.9, -0.1]\n"
+    )
+    with pytest.raises(
+        ProblemFileError,
+        match=r"movo_changes.toml:3: changes\[0\]: the model "
+        r"changes at step 2, but none of its plugins supports changes",
+    ):
         load_problem(f)
 
 
@@ -362,7 +403,11 @@ def test_the_changes_of_a_problem_file_are_resolved_in_step_order():
     loaded = load_problem(root / "rocksample_7_8_changes.toml")
     assert [c.step for c in loaded.changes] == [3, 5, 9, 12, 18]
     first = loaded.changes[0]
-    assert set(first.parts) == {("planning", "transition"), ("planning", "reward"),
-                                ("planning", "heuristic"), ("execution", "transition"),
-                                ("execution", "reward")}
+    assert set(first.parts) == {
+        ("planning", "transition"),
+        ("planning", "reward"),
+        ("planning", "heuristic"),
+        ("execution", "transition"),
+        ("execution", "reward"),
+    }
     assert first.parts[("planning", "transition")].add_obstacles == [(0, 4, 0, 4)]

@@ -43,8 +43,13 @@ def pyoppt(args: list[str], cwd: Path, sites: list[Path] = ()) -> subprocess.Com
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYOPPT_EXAMPLE_SITES")}
     if sites:
         env["PYTHONPATH"] = env["PYOPPT_EXAMPLE_SITES"] = os.pathsep.join(map(str, sites))
-    return subprocess.run([sys.executable, "-c", WITHOUT_INSTALLED_EXAMPLE, *args], env=env,
-                          capture_output=True, text=True, cwd=cwd)
+    return subprocess.run(
+        [sys.executable, "-c", WITHOUT_INSTALLED_EXAMPLE, *args],
+        env=env,
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+    )
 
 
 def test_installed_example_plugin_runs_its_problem(tmp_path):
@@ -52,19 +57,45 @@ def test_installed_example_plugin_runs_its_problem(tmp_path):
     # Install a copy into a folder of its own, so that the test leaves the environment and the
     # checkout (where a build writes build/ and *.egg-info) as they were.
     source = tmp_path / "pyoppt-example"
-    shutil.copytree(EXAMPLE, source, ignore=shutil.ignore_patterns(
-        "build", "*.egg-info", "__pycache__", "tests"))
-    subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps",
-                    "--target", str(target), str(source)],
-                   check=True, capture_output=True)
+    shutil.copytree(
+        EXAMPLE,
+        source,
+        ignore=shutil.ignore_patterns("build", "*.egg-info", "__pycache__", "tests"),
+    )
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--no-deps",
+            "--target",
+            str(target),
+            str(source),
+        ],
+        check=True,
+        capture_output=True,
+    )
     listing = pyoppt(["plugins", "--json"], tmp_path, [target])
     assert listing.returncode == 0, listing.stderr
     comps = {c["name"]: c for c in json.loads(listing.stdout)["components"]}
     assert comps["tiger_transition"]["package"] == "pyoppt-example"
     assert comps["tiger_transition"]["version"] == "0.2.0"
     out = tmp_path / "tiger"
-    r = pyoppt(["run", str(EXAMPLE / "problems" / "tiger.toml"), "--runs", "6", "--out", str(out),
-                "--quiet"], tmp_path, [target])
+    r = pyoppt(
+        [
+            "run",
+            str(EXAMPLE / "problems" / "tiger.toml"),
+            "--runs",
+            "6",
+            "--out",
+            str(out),
+            "--quiet",
+        ],
+        tmp_path,
+        [target],
+    )
     assert r.returncode == 0, r.stderr
     episodes = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
     steps = [json.loads(line) for line in (out / "steps.jsonl").read_text().splitlines()]

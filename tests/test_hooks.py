@@ -36,8 +36,15 @@ class Recorder:
     def pyoppt_after_plan(self, run, episode, step, tree, stats):
         self.calls.append(("after_plan", episode, step))
         root = tree.root
-        self.trees.append((step, root.visits, stats["episodes"], root.actions[0].name,
-                           stats["action_values"][0]["action"]))
+        self.trees.append(
+            (
+                step,
+                root.visits,
+                stats["episodes"],
+                root.actions[0].name,
+                stats["action_values"][0]["action"],
+            )
+        )
 
     @hookimpl
     def pyoppt_step_end(self, run, episode, record):
@@ -64,8 +71,22 @@ def recorder():
 
 def test_lifecycle_hooks_fire_in_order(tmp_path, recorder):
     out = tmp_path / "r"
-    assert main(["run", str(RS), "--runs", "2", "--out", str(out), "--quiet",
-                 "--set", "solver.options.episodes=150"]) == 0
+    assert (
+        main(
+            [
+                "run",
+                str(RS),
+                "--runs",
+                "2",
+                "--out",
+                str(out),
+                "--quiet",
+                "--set",
+                "solver.options.episodes=150",
+            ]
+        )
+        == 0
+    )
     calls = recorder.calls
     assert calls[0][0] == "run_start" and calls[-1] == ("run_end", 2)
     episodes = read_jsonl(out / "episodes.jsonl")
@@ -88,6 +109,7 @@ def test_register_commands_adds_a_subcommand(capsys):
         p = subparsers.add_parser("hello", help="say hello")
         p.add_argument("--name", default="world")
         p.set_defaults(func=lambda args: print(f"hello {args.name}") or 0)
+
     mod = types.ModuleType("hello_plugin")
     mod.pyoppt_register_commands = hookimpl(add)
     pm = default_manager().pm
@@ -137,16 +159,32 @@ def bad_plugins():
         manager.registry.components["reward"].pop(name, None)
 
 
-@pytest.mark.parametrize("plugin,message", [
-    ("nan_reward_test", "returned NaN"),
-    ("crash_reward_test", "ZeroDivisionError: division by zero in my model"),
-])
-def test_failing_plugin_is_named_with_run_episode_step(tmp_path, capsys, bad_plugins, plugin,
-                                                        message):
+@pytest.mark.parametrize(
+    "plugin,message",
+    [
+        ("nan_reward_test", "returned NaN"),
+        ("crash_reward_test", "ZeroDivisionError: division by zero in my model"),
+    ],
+)
+def test_failing_plugin_is_named_with_run_episode_step(
+    tmp_path, capsys, bad_plugins, plugin, message
+):
     out = tmp_path / "f"
-    status = main(["run", str(RS), "--runs", "3", "--out", str(out), "--quiet",
-                   "--set", "solver.options.episodes=100",
-                   "--set", f"execution.reward.plugin={plugin}"])
+    status = main(
+        [
+            "run",
+            str(RS),
+            "--runs",
+            "3",
+            "--out",
+            str(out),
+            "--quiet",
+            "--set",
+            "solver.options.episodes=100",
+            "--set",
+            f"execution.reward.plugin={plugin}",
+        ]
+    )
     err = capsys.readouterr().err
     assert status == 1
     assert f"reward plugin '{plugin}'" in err and message in err
@@ -159,8 +197,20 @@ def test_failing_plugin_is_named_with_run_episode_step(tmp_path, capsys, bad_plu
 
 
 def test_nan_failure_reports_the_exact_step(tmp_path, capsys, bad_plugins):
-    main(["run", str(RS), "--runs", "1", "--out", str(tmp_path / "n"), "--quiet",
-          "--set", "solver.options.episodes=100", "--set",
-          "execution.reward.plugin=nan_reward_test"])
+    main(
+        [
+            "run",
+            str(RS),
+            "--runs",
+            "1",
+            "--out",
+            str(tmp_path / "n"),
+            "--quiet",
+            "--set",
+            "solver.options.episodes=100",
+            "--set",
+            "execution.reward.plugin=nan_reward_test",
+        ]
+    )
     assert "episode 0, step 3" in capsys.readouterr().err
     assert len(read_jsonl(tmp_path / "n" / "steps.jsonl")) == 3

@@ -57,10 +57,12 @@ def test_no_module_imports_a_higher_layer_or_a_plugin(path):
             continue
         assert LAYERS[target] <= rank, (
             f"pyoppt/{path.relative_to(PACKAGE)}:{line}: {part} (layer {rank}) imports {name} "
-            f"({target}, layer {LAYERS[target]})")
+            f"({target}, layer {LAYERS[target]})"
+        )
         assert {part, target} != {"solvers", "world"}, (
             f"pyoppt/{path.relative_to(PACKAGE)}:{line}: {part} imports {name}: solvers and "
-            "the world share a layer and must not depend on each other")
+            "the world share a layer and must not depend on each other"
+        )
 
 
 def test_every_part_of_the_package_has_a_layer_and_a_docstring():

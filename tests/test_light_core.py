@@ -50,8 +50,13 @@ PRELUDE = textwrap.dedent("""
 """)
 
 
-def core_only(tmp_path: Path, *args: str, pythonpath: str | None = None,
-              blocked: tuple[str, ...] = BLOCKED, code: str = PRELUDE):
+def core_only(
+    tmp_path: Path,
+    *args: str,
+    pythonpath: str | None = None,
+    blocked: tuple[str, ...] = BLOCKED,
+    code: str = PRELUDE,
+):
     """Run ``pyoppt ARGS`` with the ``blocked`` modules unable to import; the completed
     process and the report."""
     report = tmp_path / "imports.json"
@@ -59,26 +64,37 @@ def core_only(tmp_path: Path, *args: str, pythonpath: str | None = None,
     env.pop("COLUMNS", None)
     if pythonpath:
         env["PYTHONPATH"] = os.pathsep.join(p for p in (pythonpath, env.get("PYTHONPATH")) if p)
-    r = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True,
-                       cwd=tmp_path, env=env, timeout=300)
+    r = subprocess.run(
+        [sys.executable, "-c", code, *args],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        env=env,
+        timeout=300,
+    )
     return r, json.loads(report.read_text())
 
 
 def test_the_blocker_blocks(tmp_path):
-    r, imports = core_only(tmp_path, code=PRELUDE.replace("from pyoppt.console import main",
-                                                          "import matplotlib"))
+    r, imports = core_only(
+        tmp_path, code=PRELUDE.replace("from pyoppt.console import main", "import matplotlib")
+    )
     assert r.returncode != 0 and "No module named 'matplotlib'" in r.stderr
     assert imports == {"tried": ["matplotlib"], "loaded": []}
 
 
-@pytest.mark.parametrize("args", [
-    ["--help"],
-    ["plugins"],
-    ["plugins", "--json"],
-    ["plugins", "--schema", "abt"],
-    ["check", str(RS)],
-    ["run", str(RS), "--runs", "1", "--out", "run", *FAST],
-], ids=["help", "plugins", "plugins-json", "plugins-schema", "check", "run"])
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["--help"],
+        ["plugins"],
+        ["plugins", "--json"],
+        ["plugins", "--schema", "abt"],
+        ["check", str(RS)],
+        ["run", str(RS), "--runs", "1", "--out", "run", *FAST],
+    ],
+    ids=["help", "plugins", "plugins-json", "plugins-schema", "check", "run"],
+)
 def test_core_commands_work_and_never_import_an_extra(tmp_path, args):
     r, imports = core_only(tmp_path, *args)
     assert r.returncode == 0, r.stderr
@@ -92,15 +108,25 @@ def test_core_commands_work_and_never_import_an_extra(tmp_path, args):
 def world_problem(tmp_path) -> Path:
     """RockSample with a [world] table: it needs the world extra, whatever its plugins."""
     path = tmp_path / "rs_world.toml"
-    path.write_text(RS.read_text() + '\n[world.bodies.table]\nbox = [0.4, 0.4, 0.37]\n')
+    path.write_text(RS.read_text() + "\n[world.bodies.table]\nbox = [0.4, 0.4, 0.37]\n")
     return path
 
 
 @pytest.fixture
 def run_dir(tmp_path) -> Path:
     """A recorded run with particles (made with the core alone)."""
-    r, _ = core_only(tmp_path, "run", str(RS), "--runs", "1", "--out", "recorded",
-                     "--set", "output.save_particles=true", *FAST)
+    r, _ = core_only(
+        tmp_path,
+        "run",
+        str(RS),
+        "--runs",
+        "1",
+        "--out",
+        "recorded",
+        "--set",
+        "output.save_particles=true",
+        *FAST,
+    )
     assert r.returncode == 0, r.stderr
     return tmp_path / "recorded"
 
@@ -109,8 +135,18 @@ LAB = 'pip install "pyoppt[lab]"'
 WORLD = 'pip install "pyoppt[world]"'
 
 
-@pytest.mark.parametrize("case", ["plot", "playback", "check-world", "run-world",
-                                  "sweep-world", "experiment-world", "sweep-ray"])
+@pytest.mark.parametrize(
+    "case",
+    [
+        "plot",
+        "playback",
+        "check-world",
+        "run-world",
+        "sweep-world",
+        "experiment-world",
+        "sweep-ray",
+    ],
+)
 def test_a_command_that_needs_a_missing_extra_names_it(tmp_path, case, request):
     if case == "plot":
         (tmp_path / "sweep").mkdir()
@@ -121,18 +157,22 @@ def test_a_command_that_needs_a_missing_extra_names_it(tmp_path, case, request):
         line = f"error: pyoppt playback needs matplotlib: {LAB}"
     elif case == "sweep-ray":
         args = ["sweep", str(RS), "--out", "sw", "--backend", "ray"]
-        line = ("error: the ray backend needs Ray, an optional extra: "
-                "pip install 'pyoppt[ray]'")  # the backend's own message
+        line = (
+            "error: the ray backend needs Ray, an optional extra: "
+            "pip install 'pyoppt[ray]'"
+        )  # the backend's own message
     else:
         world = request.getfixturevalue("world_problem")
         (tmp_path / "experiment.toml").write_text(
             f'[experiment]\nname = "x"\n[[part]]\nname = "a"\nfile = "{world.name}"\n'
-            '[part.grid]\n"problem.seed" = [1, 2]\n')
-        args = {"check-world": ["check", str(world)],
-                "run-world": ["run", str(world), "--runs", "1", "--out", "run", *FAST],
-                "sweep-world": ["sweep", str(world), "--out", "sw"],
-                "experiment-world": ["sweep", "--experiment", "experiment.toml",
-                                     "--out", "sw"]}[case]
+            '[part.grid]\n"problem.seed" = [1, 2]\n'
+        )
+        args = {
+            "check-world": ["check", str(world)],
+            "run-world": ["run", str(world), "--runs", "1", "--out", "run", *FAST],
+            "sweep-world": ["sweep", str(world), "--out", "sw"],
+            "experiment-world": ["sweep", "--experiment", "experiment.toml", "--out", "sw"],
+        }[case]
         line = f"error: {world} needs pybullet for its [world] table: {WORLD}"
     r, imports = core_only(tmp_path, *args)
     assert (r.returncode, r.stderr) == (2, line + "\n")
@@ -143,13 +183,30 @@ def test_a_command_that_needs_a_missing_extra_names_it(tmp_path, case, request):
 def test_a_missing_extra_deeper_down_is_one_line_too(tmp_path):
     # playback of a run with a [world] table: the world is made inside the playback
     pytest.importorskip("matplotlib")
-    r, _ = core_only(tmp_path, "run", str(RS), "--runs", "1", "--out", "recorded",
-                     "--set", "output.save_particles=true", *FAST)
+    r, _ = core_only(
+        tmp_path,
+        "run",
+        str(RS),
+        "--runs",
+        "1",
+        "--out",
+        "recorded",
+        "--set",
+        "output.save_particles=true",
+        *FAST,
+    )
     assert r.returncode == 0, r.stderr
     problem = tmp_path / "recorded" / "problem.toml"
-    problem.write_text(problem.read_text() + '\n[world.bodies.table]\nbox = [0.4, 0.4, 0.37]\n')
-    r, _ = core_only(tmp_path, "playback", str(problem.parent), "--gif", "x.gif", "--quiet",
-                     blocked=("pybullet",))  # matplotlib can import, pybullet cannot
+    problem.write_text(problem.read_text() + "\n[world.bodies.table]\nbox = [0.4, 0.4, 0.37]\n")
+    r, _ = core_only(
+        tmp_path,
+        "playback",
+        str(problem.parent),
+        "--gif",
+        "x.gif",
+        "--quiet",
+        blocked=("pybullet",),
+    )  # matplotlib can import, pybullet cannot
     assert (r.returncode, r.stderr) == (2, f"error: pyoppt playback needs pybullet: {WORLD}\n")
 
 
@@ -158,8 +215,7 @@ def fake_plugin(tmp_path: Path) -> Path:
     site = tmp_path / "site"
     info = site / "needs_lab_plugin-0.1.dist-info"
     info.mkdir(parents=True)
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: needs-lab-plugin\n"
-                                   "Version: 0.1\n")
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: needs-lab-plugin\nVersion: 0.1\n")
     (info / "entry_points.txt").write_text("[pyoppt]\nneeds_lab = needs_lab_plugin\n")
     (site / "needs_lab_plugin.py").write_text("import matplotlib.figure\n")
     return site
@@ -171,10 +227,10 @@ def test_a_plugin_that_needs_a_missing_extra_does_not_hide_the_others(tmp_path):
     assert r.returncode == 0, r.stderr
     out = r.stdout
     assert "abt" in out and "rocksample_transition" in out  # the others are listed
-    lines = out[out.index("failed to load: "):].splitlines()
+    lines = out[out.index("failed to load: ") :].splitlines()
     at = lines.index("  needs_lab = needs_lab_plugin (needs-lab-plugin)")
     why = []  # its wrapped error, indented under it
-    for line in lines[at + 1:]:
+    for line in lines[at + 1 :]:
         if not line.startswith("      "):
             break
         why.append(line)
@@ -186,9 +242,12 @@ def test_a_plugin_that_needs_a_missing_extra_does_not_hide_the_others(tmp_path):
     r, _ = core_only(tmp_path, "plugins", "--json", pythonpath=str(site))
     listing = json.loads(r.stdout)
     assert any(c["name"] == "abt" for c in listing["components"])
-    assert {"entry_point": "needs_lab = needs_lab_plugin", "package": "needs-lab-plugin",
-            "error": "ModuleNotFoundError: No module named 'matplotlib'", "names": []
-            } in listing["failures"]
+    assert {
+        "entry_point": "needs_lab = needs_lab_plugin",
+        "package": "needs-lab-plugin",
+        "error": "ModuleNotFoundError: No module named 'matplotlib'",
+        "names": [],
+    } in listing["failures"]
 
 
 def test_the_movo_plugin_registers_without_its_extras(tmp_path):
@@ -202,7 +261,8 @@ def test_the_movo_plugin_registers_without_its_extras(tmp_path):
     listing = json.loads(r.stdout)
     assert listing["failures"] == []
     assert {"movo_wall", "movo_sensors", "movo_markov_chain"} <= {
-        c["name"] for c in listing["components"]}
+        c["name"] for c in listing["components"]
+    }
     assert imports["loaded"] == []
 
 
@@ -214,8 +274,9 @@ def test_make_world_names_the_world_extra(monkeypatch, world_problem):
 
     loaded = load_problem(world_problem, registry=default_manager().registry)
     monkeypatch.setitem(sys.modules, "pybullet", None)
-    with pytest.raises(ModuleNotFoundError, match=r'needs pybullet: pip install "pyoppt\[world\]"'
-                       ) as info:
+    with pytest.raises(
+        ModuleNotFoundError, match=r'needs pybullet: pip install "pyoppt\[world\]"'
+    ) as info:
         make_world(loaded)
     assert info.value.name == "pybullet"
 

@@ -13,9 +13,15 @@ from PIL import Image
 
 from pyoppt import hookimpl
 from pyoppt.cli import main
-from pyoppt.lab.playback import (GenericView, PlaybackError, PlaybackView, frame_text, open_playback,
-                             top_actions)
 from pyoppt.contracts.registry import PluginManager, default_manager
+from pyoppt.lab.playback import (
+    GenericView,
+    PlaybackError,
+    PlaybackView,
+    frame_text,
+    open_playback,
+    top_actions,
+)
 from pyoppt.running.recording import read_jsonl
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -27,9 +33,24 @@ BUDGET = ["--set", "problem.steps=3", "--set", "solver.options.episodes=100", "-
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("playback") / "tag"
-    assert main(["run", TAG, "--runs", "2", "--out", str(out), *BUDGET,
-                 "--set", "output.save_particles=true",
-                 "--set", "output.max_saved_particles=40"]) == 0
+    assert (
+        main(
+            [
+                "run",
+                TAG,
+                "--runs",
+                "2",
+                "--out",
+                str(out),
+                *BUDGET,
+                "--set",
+                "output.save_particles=true",
+                "--set",
+                "output.max_saved_particles=40",
+            ]
+        )
+        == 0
+    )
     return out
 
 
@@ -39,8 +60,10 @@ def world_run_dir(run_dir, tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("playback") / "tag_world"
     shutil.copytree(run_dir, out)
     with open(out / "problem.toml", "a", encoding="utf-8") as f:
-        f.write("\n[world.bodies.box]\nbox = [0.2, 0.2, 0.2]\nposition = [0.9, -0.1, 0.8]\n"
-                "color = [0.1, 0.3, 0.9, 1.0]\n")
+        f.write(
+            "\n[world.bodies.box]\nbox = [0.2, 0.2, 0.2]\nposition = [0.9, -0.1, 0.8]\n"
+            "color = [0.1, 0.3, 0.9, 1.0]\n"
+        )
     return out
 
 
@@ -61,13 +84,17 @@ def axes(fig, gid: str):
 
 def test_one_png_per_recorded_step(run_dir, tmp_path):
     steps = steps_of(run_dir, 1)
-    assert main(["playback", str(run_dir), "--episode", "1", "--png-dir",
-                 str(tmp_path / "png"), *SMALL]) == 0
+    assert (
+        main(
+            ["playback", str(run_dir), "--episode", "1", "--png-dir", str(tmp_path / "png"), *SMALL]
+        )
+        == 0
+    )
     pngs = sorted((tmp_path / "png").glob("*.png"))
     assert [p.name for p in pngs] == [f"step_{s['step']:03d}.png" for s in steps]
     sizes = {Image.open(p).size for p in pngs}
     assert len(sizes) == 1
-    (w, h), = sizes
+    ((w, h),) = sizes
     assert w > 240 + 180 and h > 180
 
 
@@ -90,8 +117,10 @@ def test_titles_and_top_actions_come_from_the_records(run_dir):
         assert f"reward {rec['reward']:g}" in title
         ranked = rec["solver"]["action_values"][:3]
         assert top_actions(rec, 3) == ranked
-        pos = [line.index(f"{k + 1}. {a['action']} {float(a['value']):.4g} ({a['visits']})")
-               for k, a in enumerate(ranked)]
+        pos = [
+            line.index(f"{k + 1}. {a['action']} {float(a['value']):.4g} ({a['visits']})")
+            for k, a in enumerate(ranked)
+        ]
         assert pos == sorted(pos)
         assert f"{len(ranked) + 1}. " not in line
         expected_title, expected_line = frame_text(rec, rec["action"], 3)
@@ -154,8 +183,9 @@ def test_a_plugin_view_from_the_hook(world_run_dir):
         module = types.ModuleType(name)  # "other_view" is asked first and says None
         module.pyoppt_playback_view = impl
         pm.register_module(module)
-    pb = open_playback(world_run_dir, 0, size=(120, 90), hook=pm.hook,
-                       registry=default_manager().registry)
+    pb = open_playback(
+        world_run_dir, 0, size=(120, 90), hook=pm.hook, registry=default_manager().registry
+    )
     assert pb.view is view and seen == ["asked", "tag"]
     steps = steps_of(world_run_dir, 0)
     figs = [pb.figure(i) for i in range(len(pb))]
@@ -179,8 +209,9 @@ def test_not_a_run_folder(tmp_path, capsys):
 
 
 def test_episode_not_recorded(run_dir, tmp_path, capsys):
-    assert main(["playback", str(run_dir), "--episode", "7", "--png-dir",
-                 str(tmp_path / "png")]) == 2
+    assert (
+        main(["playback", str(run_dir), "--episode", "7", "--png-dir", str(tmp_path / "png")]) == 2
+    )
     err = capsys.readouterr().err
     assert "episode 7 is not in the records" in err and "recorded episodes: 0, 1" in err
     assert not (tmp_path / "png").exists()
@@ -188,8 +219,10 @@ def test_episode_not_recorded(run_dir, tmp_path, capsys):
 
 def test_records_without_particles(tmp_path, capsys):
     out = tmp_path / "run"
-    assert main(["run", TAG, "--runs", "1", "--out", str(out), *BUDGET,
-                 "--set", "problem.steps=1"]) == 0
+    assert (
+        main(["run", TAG, "--runs", "1", "--out", str(out), *BUDGET, "--set", "problem.steps=1"])
+        == 0
+    )
     capsys.readouterr()
     assert main(["playback", str(out), "--gif", str(tmp_path / "a.gif")]) == 2
     err = capsys.readouterr().err
@@ -198,10 +231,13 @@ def test_records_without_particles(tmp_path, capsys):
         open_playback(out)
 
 
-@pytest.mark.parametrize("outputs, message", [
-    ([], "one of the arguments --gif --png-dir is required"),
-    (["--gif", "a.gif", "--png-dir", "b"], "not allowed with argument"),
-])
+@pytest.mark.parametrize(
+    "outputs, message",
+    [
+        ([], "one of the arguments --gif --png-dir is required"),
+        (["--gif", "a.gif", "--png-dir", "b"], "not allowed with argument"),
+    ],
+)
 def test_gif_or_png_dir_exactly_one(run_dir, capsys, outputs, message):
     with pytest.raises(SystemExit) as exc:
         main(["playback", str(run_dir), *outputs])

@@ -13,11 +13,22 @@ import tomli_w
 
 from pyoppt import hookimpl
 from pyoppt.cli import main
-from pyoppt.lab.plots import (PlotReport, SweepFolderError, SweepResults, map_cells,
-                              mean_interval, mean_summary, measure_map, parse_value,
-                              plot_sweep, rate_summary, summary_tables, t_quantile,
-                              wilson_interval)
 from pyoppt.contracts.registry import PluginManager
+from pyoppt.lab.plots import (
+    PlotReport,
+    SweepFolderError,
+    SweepResults,
+    map_cells,
+    mean_interval,
+    mean_summary,
+    measure_map,
+    parse_value,
+    plot_sweep,
+    rate_summary,
+    summary_tables,
+    t_quantile,
+    wilson_interval,
+)
 
 PNG = b"\x89PNG\r\n\x1a\n"
 
@@ -43,8 +54,15 @@ def test_wilson_interval_by_hand():
 
 
 def test_t_quantiles_match_the_tables():
-    for df, t in ((1, 12.7062), (2, 4.3027), (3, 3.1824), (4, 2.7764), (9, 2.2622),
-                  (29, 2.0452), (120, 1.9799)):
+    for df, t in (
+        (1, 12.7062),
+        (2, 4.3027),
+        (3, 3.1824),
+        (4, 2.7764),
+        (9, 2.2622),
+        (29, 2.0452),
+        (120, 1.9799),
+    ):
         assert t_quantile(df) == pytest.approx(t, abs=1e-4)
     assert t_quantile(10**6) == pytest.approx(1.959966, abs=1e-5)
     assert t_quantile(4, 0.90) == pytest.approx(2.1318, abs=1e-4)
@@ -86,15 +104,30 @@ EPISODES = {
     ("10", "a.toml"): [(False, -1.0), (False, -3.0), (True, 5.0)],
     ("10", "b.toml"): None,  # failed
 }
-HEADER = ["combination", "seed", "status", "solver.options.ucb_c", "extends", "run", "episode",
-          "discounted_return", "return", "steps", "success", "terminated", "start_state",
-          "error"]
+HEADER = [
+    "combination",
+    "seed",
+    "status",
+    "solver.options.ucb_c",
+    "extends",
+    "run",
+    "episode",
+    "discounted_return",
+    "return",
+    "steps",
+    "success",
+    "terminated",
+    "start_state",
+    "error",
+]
 
 
 def _problem(name: str, ucb: str) -> dict:
-    return {"problem": {"name": name, "discount": 0.95},
-            "solver": {"plugin": "abt", "options": {"ucb_c": float(ucb)}},
-            "planning": {"transition": {"plugin": "fake_transition", "options": {}}}}
+    return {
+        "problem": {"name": name, "discount": 0.95},
+        "solver": {"plugin": "abt", "options": {"ucb_c": float(ucb)}},
+        "planning": {"transition": {"plugin": "fake_transition", "options": {}}},
+    }
 
 
 def make_sweep(root: Path, parts: bool = False) -> Path:
@@ -103,15 +136,21 @@ def make_sweep(root: Path, parts: bool = False) -> Path:
     root.mkdir(parents=True, exist_ok=True)
     spec = {"file": "/x/fake.toml", "grid": GRID, "seeds": 1, "base_seed": 1, "sets": []}
     if parts:  # the layout of an experiment: parts with their grids, every combination
-        spec = {"format": 1, "spec": {"parts": []}, "experiment": {"file": "/x/exp.toml"},
-                "parts": [{"name": n, "grid": dict(GRID), "folder": f"runs/{n}"}
-                          for n in ("p1", "p2")],
-                "combinations": [{"part": n, "id": f"{i:04d}", "folder": f"runs/{n}/{i:04d}"}
-                                 for n in ("p1", "p2") for i in range(len(EPISODES))]}
+        spec = {
+            "format": 1,
+            "spec": {"parts": []},
+            "experiment": {"file": "/x/exp.toml"},
+            "parts": [{"name": n, "grid": dict(GRID), "folder": f"runs/{n}"} for n in ("p1", "p2")],
+            "combinations": [
+                {"part": n, "id": f"{i:04d}", "folder": f"runs/{n}/{i:04d}"}
+                for n in ("p1", "p2")
+                for i in range(len(EPISODES))
+            ],
+        }
     (root / "sweep.json").write_text(json.dumps(spec))
     header = (["part"] if parts else []) + HEADER
     rows = []
-    for part in (["p1", "p2"] if parts else [None]):
+    for part in ["p1", "p2"] if parts else [None]:
         for i, ((ucb, ext), eps) in enumerate(EPISODES.items()):
             cid = f"{i:04d}"
             folder = root / "runs" / part / cid if part else root / "runs" / cid
@@ -124,10 +163,20 @@ def make_sweep(root: Path, parts: bool = False) -> Path:
                 rows.append({**base, "status": "failed", "error": "boom"})
                 continue
             for e, (succ, ret) in enumerate(eps):
-                rows.append({**base, "status": "done", "run": "fake-s1", "episode": e,
-                             "discounted_return": ret, "return": ret, "steps": 3 + e,
-                             "success": succ, "terminated": succ,
-                             "start_state": json.dumps([e, 0.5])})
+                rows.append(
+                    {
+                        **base,
+                        "status": "done",
+                        "run": "fake-s1",
+                        "episode": e,
+                        "discounted_return": ret,
+                        "return": ret,
+                        "steps": 3 + e,
+                        "success": succ,
+                        "terminated": succ,
+                        "start_state": json.dumps([e, 0.5]),
+                    }
+                )
     with open(root / "results.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=header)
         w.writeheader()
@@ -168,23 +217,29 @@ def _group(tables, part, keys, group):
 def test_grouped_numbers(tmp_path):
     res = SweepResults.load(make_sweep(tmp_path / "s"))
     tables = summary_tables(res)
-    assert [k for _, k, _ in tables] == [("solver.options.ucb_c",), ("extends",),
-                                          ("solver.options.ucb_c", "extends")]
+    assert [k for _, k, _ in tables] == [
+        ("solver.options.ucb_c",),
+        ("extends",),
+        ("solver.options.ucb_c", "extends"),
+    ]
     g = _group(tables, None, ("solver.options.ucb_c",), "solver.options.ucb_c=5")
     # returns 1, 2, 3, 4; successes 3 of 4: the hand-computed intervals above.
     assert (g["n"], g["successes"], g["success_rate"], g["failed"]) == (4, 3, 0.75, 0)
-    assert (g["success_ci_low"], g["success_ci_high"]) == pytest.approx((0.300642, 0.954414),
-                                                                        abs=1e-5)
+    assert (g["success_ci_low"], g["success_ci_high"]) == pytest.approx(
+        (0.300642, 0.954414), abs=1e-5
+    )
     assert g["mean_return"] == 2.5
-    assert (g["return_ci_low"], g["return_ci_high"]) == pytest.approx((0.445740, 4.554260),
-                                                                      abs=1e-5)
+    assert (g["return_ci_low"], g["return_ci_high"]) == pytest.approx(
+        (0.445740, 4.554260), abs=1e-5
+    )
     g = _group(tables, None, ("solver.options.ucb_c",), "solver.options.ucb_c=10")
     assert (g["n"], g["successes"], g["failed"]) == (3, 1, 1)
     assert g["mean_return"] == pytest.approx(1 / 3)
     g = _group(tables, None, ("extends",), "extends=b.toml")
     assert (g["n"], g["successes"], g["mean_return"], g["failed"]) == (2, 2, 3.5, 1)
-    g = _group(tables, None, ("solver.options.ucb_c", "extends"),
-               "solver.options.ucb_c=10, extends=b.toml")
+    g = _group(
+        tables, None, ("solver.options.ucb_c", "extends"), "solver.options.ucb_c=10, extends=b.toml"
+    )
     assert (g["n"], g["success_rate"], g["mean_return"], g["failed"]) == (0, None, None, 1)
 
 
@@ -193,9 +248,14 @@ def test_plot_writes_tables_and_figures(tmp_path):
     report = plot_sweep(root, hook=PluginManager(load_entry_points=False).hook)
     out = root / "figures"
     names = sorted(p.name for p in report.files)
-    assert names == ["by_extends.png", "by_solver.options.ucb_c.png",
-                     "by_solver.options.ucb_c__extends.png",
-                     "map_solver.options.ucb_c__extends.png", "summary.csv", "summary.md"]
+    assert names == [
+        "by_extends.png",
+        "by_solver.options.ucb_c.png",
+        "by_solver.options.ucb_c__extends.png",
+        "map_solver.options.ucb_c__extends.png",
+        "summary.csv",
+        "summary.md",
+    ]
     assert report.errors == []
     for p in report.files:
         assert p.parent == out and p.stat().st_size > 0
@@ -223,8 +283,9 @@ def test_maps_of_a_measure_over_two_grid_keys(tmp_path):
     # any per-episode measure: a function of the typed row
     _, _, long = map_cells(res, "extends", "solver.options.ucb_c", lambda r: r["steps"] > 3)
     assert (long[("10", "a.toml")]["count"], long[("10", "a.toml")]["n"]) == (2, 3)
-    path = measure_map(res, "extends", "solver.options.ucb_c", tmp_path / "m.png",
-                       measures=("success", "steps"))
+    path = measure_map(
+        res, "extends", "solver.options.ucb_c", tmp_path / "m.png", measures=("success", "steps")
+    )
     assert path.read_bytes()[:8] == PNG
     assert measure_map(res, "extends", "no.such.key", tmp_path / "n.png") is None
 
@@ -235,7 +296,7 @@ def test_an_archive_names_each_problem_file_once(tmp_path):
     root = make_sweep(tmp_path / "s", parts=True)
     spec = json.loads((root / "sweep.json").read_text())
     (root / "problems").mkdir()
-    shared = (root / "problems" / "abc.toml")
+    shared = root / "problems" / "abc.toml"
     shared.write_text(tomli_w.dumps({"problem": {"name": "shared"}}))
     for c in spec["combinations"]:
         c["problem"] = "problems/abc.toml"
@@ -261,9 +322,14 @@ def test_parts_layout(tmp_path):
     assert res.problem_of(res.done[-1])["problem"]["name"] == "p2-0002"
     tables = summary_tables(res)
     assert [(p, k) for p, k, _ in tables] == [
-        ("p1", ("solver.options.ucb_c",)), ("p1", ("extends",)),
-        ("p1", ("solver.options.ucb_c", "extends")), ("p2", ("solver.options.ucb_c",)),
-        ("p2", ("extends",)), ("p2", ("solver.options.ucb_c", "extends")), (None, ("part",))]
+        ("p1", ("solver.options.ucb_c",)),
+        ("p1", ("extends",)),
+        ("p1", ("solver.options.ucb_c", "extends")),
+        ("p2", ("solver.options.ucb_c",)),
+        ("p2", ("extends",)),
+        ("p2", ("solver.options.ucb_c", "extends")),
+        (None, ("part",)),
+    ]
     g = _group(tables, "p2", ("solver.options.ucb_c",), "solver.options.ucb_c=5")
     assert (g["n"], g["successes"]) == (4, 3)
     g = _group(tables, None, ("part",), "part=p1")
@@ -354,13 +420,18 @@ def test_cli_errors_exit_2_without_traceback(tmp_path, capsys):
 
     unfinished = tmp_path / "unfinished"
     unfinished.mkdir()
-    (unfinished / "sweep.json").write_text(json.dumps(
-        {"file": "/x/fake.toml", "grid": GRID, "seeds": 2, "base_seed": 1, "sets": ["a=1"]}))
+    (unfinished / "sweep.json").write_text(
+        json.dumps(
+            {"file": "/x/fake.toml", "grid": GRID, "seeds": 2, "base_seed": 1, "sets": ["a=1"]}
+        )
+    )
     assert main(["plot", str(unfinished)]) == 2
     err = capsys.readouterr().err
     assert "has no results.csv" in err and "Traceback" not in err
-    assert ("pyoppt sweep /x/fake.toml --grid solver.options.ucb_c=5,10 --grid "
-            "extends=a.toml,b.toml --seeds 2 --seed 1 --set a=1 --out") in err
+    assert (
+        "pyoppt sweep /x/fake.toml --grid solver.options.ucb_c=5,10 --grid "
+        "extends=a.toml,b.toml --seeds 2 --seed 1 --set a=1 --out"
+    ) in err
 
     failed = make_sweep(tmp_path / "failed")
     with open(failed / "results.csv", newline="") as f:

@@ -29,9 +29,11 @@ def test_builtin_solver_is_registered_like_a_plugin():
 def test_registered_components_are_found_by_kind_and_name():
     class MyReward(Reward):
         name = "my_reward"
+
     pm = PluginManager(load_entry_points=False)
-    pm.register_module(module("my_plugin", pyoppt_register_components=lambda: [MyReward]),
-                       package="my-dist")
+    pm.register_module(
+        module("my_plugin", pyoppt_register_components=lambda: [MyReward]), package="my-dist"
+    )
     assert pm.registry.get("reward", "my_reward") is MyReward
     assert MyReward.package == "my-dist"
 
@@ -39,6 +41,7 @@ def test_registered_components_are_found_by_kind_and_name():
 def test_unknown_name_suggests_a_close_match():
     class MyReward(Reward):
         name = "movo_reward"
+
     pm = PluginManager(load_entry_points=False)
     pm.register_module(module("m", pyoppt_register_components=lambda: [MyReward]))
     with pytest.raises(KeyError) as err:
@@ -51,7 +54,9 @@ def test_duplicate_names_are_an_error_naming_both_packages():
     def make():
         class T(Transition):
             name = "twin"
+
         return T
+
     pm = PluginManager(load_entry_points=False)
     pm.register_module(module("a", pyoppt_register_components=lambda: [make()]), package="dist-a")
     pm.register_module(module("b", pyoppt_register_components=lambda: [make()]), package="dist-b")
@@ -66,6 +71,7 @@ def test_a_plugin_that_raises_is_reported_and_others_still_load():
 
     def broken():
         raise ImportError("missing dependency foo")
+
     pm = PluginManager(load_entry_points=False)
     pm.register_module(module("bad", pyoppt_register_components=broken), package="bad-dist")
     pm.register_module(module("good", pyoppt_register_components=lambda: [Good]))
@@ -85,10 +91,17 @@ def test_entry_point_that_fails_to_import_is_reported(monkeypatch):
 
     class FakeDist:
         name = "broken-dist"
+
     ep = md.EntryPoint(name="broken", value="no_such_module_xyz.plugin", group="pyoppt")
-    monkeypatch.setattr(md, "entry_points",
-                        lambda group: [type("EP", (), {"name": ep.name, "value": ep.value,
-                                                       "dist": FakeDist, "load": ep.load})()])
+    monkeypatch.setattr(
+        md,
+        "entry_points",
+        lambda group: [
+            type(
+                "EP", (), {"name": ep.name, "value": ep.value, "dist": FakeDist, "load": ep.load}
+            )()
+        ],
+    )
     pm = PluginManager()
     (failure,) = pm.registry.failures
     assert failure.entry_point.startswith("broken = no_such_module_xyz.plugin")

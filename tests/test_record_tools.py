@@ -27,9 +27,15 @@ def _tool(name: str):
 @pytest.fixture(scope="module")
 def tag_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("tag")
-    loaded = load_problem(ROOT / "problems" / "tag.toml",
-                          ["problem.steps=4", "solver.options.episodes=60",
-                           "output.save_particles=true", "output.max_saved_particles=30"])
+    loaded = load_problem(
+        ROOT / "problems" / "tag.toml",
+        [
+            "problem.steps=4",
+            "solver.options.episodes=60",
+            "output.save_particles=true",
+            "output.max_saved_particles=30",
+        ],
+    )
     run(loaded, runs=1, seed=2, out=out)
     return out, read_jsonl(out / "steps.jsonl")
 
@@ -59,26 +65,45 @@ def test_episode_table_tells_each_step_with_its_belief(tag_run):
 def test_abt_replan_counts_the_choices_of_every_plan(tag_run, monkeypatch, capsys):
     out, steps = tag_run
     names = {s["action"] for s in steps}
-    text = _main(_tool("abt_replan"), [str(out), "--at", "0:0", "--at", "0:1",
-                                       "--budgets", "40,80", "--seeds", "2",
-                                       "--compare", ",".join(sorted(names)[:2])],
-                 monkeypatch, capsys)
+    text = _main(
+        _tool("abt_replan"),
+        [
+            str(out),
+            "--at",
+            "0:0",
+            "--at",
+            "0:1",
+            "--budgets",
+            "40,80",
+            "--seeds",
+            "2",
+            "--compare",
+            ",".join(sorted(names)[:2]),
+        ],
+        monkeypatch,
+        capsys,
+    )
     assert text.startswith("2 recorded beliefs x 2 seeds")
     for budget in (40, 80):
         line = next(x for x in text.splitlines() if x.startswith(f"budget {budget}: chosen"))
         counts = re.findall(r" (\d+)/(\d+)", line)
         assert sum(int(k) for k, _ in counts) == 4 and {n for _, n in counts} == {"4"}
     with pytest.raises(SystemExit, match="no recorded step matches"):
-        _main(_tool("abt_replan"), [str(out), "--at", "7:0", "--budgets", "40"], monkeypatch,
-              capsys)
+        _main(
+            _tool("abt_replan"), [str(out), "--at", "7:0", "--budgets", "40"], monkeypatch, capsys
+        )
 
 
 def test_abt_root_values_ranks_the_root_for_both_backups(tag_run, monkeypatch, capsys):
     out, _ = tag_run
-    text = _main(_tool("abt_root_values"), [str(out), "--step", "1", "--episodes", "80"],
-                 monkeypatch, capsys)
-    found = re.findall(r"backup = (mean|max): Spearman\(root value, one-step lookahead\) = "
-                       r"(-?[\d.]+|nan); the lookahead's best action ranks (\d+) of (\d+)", text)
+    text = _main(
+        _tool("abt_root_values"), [str(out), "--step", "1", "--episodes", "80"], monkeypatch, capsys
+    )
+    found = re.findall(
+        r"backup = (mean|max): Spearman\(root value, one-step lookahead\) = "
+        r"(-?[\d.]+|nan); the lookahead's best action ranks (\d+) of (\d+)",
+        text,
+    )
     assert [f[0] for f in found] == ["mean", "max"]
     for _, rho, rank, n in found:
         assert 1 <= int(rank) <= int(n) and (rho == "nan" or -1.0 <= float(rho) <= 1.0)

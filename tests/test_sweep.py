@@ -12,11 +12,11 @@ import time
 from pathlib import Path
 
 import pytest
+from sweep_helpers import TIGER, busy_worker, example_env, sigint_blocked
 
 from pyoppt.contracts.errors import ProblemFileError
-from pyoppt.running.recording import read_jsonl
 from pyoppt.lab.sweep import combinations, parse_grid, split_values, sweep
-from sweep_helpers import TIGER, busy_worker, example_env, sigint_blocked
+from pyoppt.running.recording import read_jsonl
 
 ROOT = Path(__file__).resolve().parents[1]
 TAG = str(ROOT / "problems" / "tag.toml")
@@ -36,11 +36,14 @@ def test_portable_paths_change_only_paths_under_the_folder(tmp_path):
     from pyoppt.lab.sweep import portable
 
     root = str(tmp_path.resolve())
-    assert portable([f"{root}/p/a.toml", f"extends={root}/b.toml", f'["{root}/c.toml"]'],
-                    tmp_path) == ["p/a.toml", "extends=b.toml", '["c.toml"]']
+    assert portable(
+        [f"{root}/p/a.toml", f"extends={root}/b.toml", f'["{root}/c.toml"]'], tmp_path
+    ) == ["p/a.toml", "extends=b.toml", '["c.toml"]']
     # Elsewhere the same letters are left alone: /mnt/<root>/x is another file.
     assert portable({"f": f"/mnt{root}/x.toml", "n": 3}, tmp_path) == {
-        "f": f"/mnt{root}/x.toml", "n": 3}
+        "f": f"/mnt{root}/x.toml",
+        "n": 3,
+    }
 
 
 def test_grid_values_split_outside_brackets():
@@ -58,16 +61,20 @@ def test_sweep_rows_equal_the_runs_they_stand_for(tmp_path):
     from pyoppt.problem.config import load_problem
     from pyoppt.running.runner import run
 
-    counts = sweep(TAG, ["solver.options.ucb_c=5,10"], seeds=2, out=tmp_path / "s", workers=2,
-                   sets=FAST)
+    counts = sweep(
+        TAG, ["solver.options.ucb_c=5,10"], seeds=2, out=tmp_path / "s", workers=2, sets=FAST
+    )
     assert counts == {"total": 4, "done": 4, "failed": 0, "running": 0, "skipped": 0}
     table = rows(tmp_path / "s")
     assert len(table) == 8 and {r["solver.options.ucb_c"] for r in table} == {"5", "10"}
     # The combination (ucb_c = 10, second seed) run on its own gives the same episodes.
     run(load_problem(TAG, FAST + ["solver.options.ucb_c=10"]), seed=2, out=tmp_path / "alone")
     alone = [e["discounted_return"] for e in read_jsonl(tmp_path / "alone" / "episodes.jsonl")]
-    mine = [float(r["discounted_return"]) for r in table
-            if r["solver.options.ucb_c"] == "10" and r["seed"] == "2"]
+    mine = [
+        float(r["discounted_return"])
+        for r in table
+        if r["solver.options.ucb_c"] == "10" and r["seed"] == "2"
+    ]
     assert mine == alone
 
 
@@ -131,24 +138,43 @@ def plugin_site(tmp_path: Path) -> dict:
     (site / "crashy-0.1.dist-info").mkdir(parents=True)
     (site / "crashy_plugin.py").write_text(CRASHY)
     (site / "crashy-0.1.dist-info" / "METADATA").write_text(
-        "Metadata-Version: 2.1\nName: crashy\nVersion: 0.1\n")
+        "Metadata-Version: 2.1\nName: crashy\nVersion: 0.1\n"
+    )
     (site / "crashy-0.1.dist-info" / "entry_points.txt").write_text(
-        "[pyoppt]\ncrashy = crashy_plugin\n")
+        "[pyoppt]\ncrashy = crashy_plugin\n"
+    )
     return dict(os.environ, PYTHONPATH=str(site))
 
 
 def cli(args, env, **kw):
-    return subprocess.run([sys.executable, "-m", "pyoppt.cli", *args], env=env, cwd=ROOT,
-                          capture_output=True, text=True, **kw)
+    return subprocess.run(
+        [sys.executable, "-m", "pyoppt.cli", *args],
+        env=env,
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        **kw,
+    )
 
 
 def test_a_failing_combination_is_recorded_and_the_rest_go_on(tmp_path):
     env = plugin_site(tmp_path)
     out = tmp_path / "s"
-    args = ["sweep", TAG, "--grid", "execution.reward.options.fail=false,true", "--seeds", "2",
-            "--out", str(out), "--workers", "2", "--quiet",
-            "--set", "execution.reward.plugin=crashy_reward"] + [
-        x for s in FAST for x in ("--set", s)]
+    args = [
+        "sweep",
+        TAG,
+        "--grid",
+        "execution.reward.options.fail=false,true",
+        "--seeds",
+        "2",
+        "--out",
+        str(out),
+        "--workers",
+        "2",
+        "--quiet",
+        "--set",
+        "execution.reward.plugin=crashy_reward",
+    ] + [x for s in FAST for x in ("--set", s)]
     r = cli(args, env)
     assert r.returncode == 1 and "2 failed" in r.stdout
     table = rows(out)
@@ -172,14 +198,19 @@ def test_progress_into_a_log_file_is_a_line_per_finished_combination(tmp_path, c
     for done, minutes in ((4, 1), (5, 10), (5, 15), (6, 20)):  # (5, 15): a running count
         now[0] = minutes * 60.0
         plain.update({"total": 10, "done": done, "failed": 0, "running": 2, "skipped": 4})
-    assert lines == ["combinations 4/10: 4 finished by an earlier call",
-                     "combinations 5/10: done 5, running 2, failed 0; 10 min elapsed, "
-                     "about 50 min left",
-                     "combinations 6/10: done 6, running 2, failed 0; 20 min elapsed, "
-                     "about 40 min left"]
+    assert lines == [
+        "combinations 4/10: 4 finished by an earlier call",
+        "combinations 5/10: done 5, running 2, failed 0; 10 min elapsed, about 50 min left",
+        "combinations 6/10: done 6, running 2, failed 0; 20 min elapsed, about 40 min left",
+    ]
     # The command, its output captured (not a terminal), prints those lines as it goes.
-    assert main(["sweep", TAG, "--grid", "solver.options.ucb_c=5,10", "--out",
-                 str(tmp_path / "s")] + [x for s in FAST for x in ("--set", s)]) == 0
+    assert (
+        main(
+            ["sweep", TAG, "--grid", "solver.options.ucb_c=5,10", "--out", str(tmp_path / "s")]
+            + [x for s in FAST for x in ("--set", s)]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     assert "combinations 1/2: done 1, running " in out and "left" in out.split("\n")[0]
     assert "combinations 2/2: done 2, running 0, failed 0" in out
@@ -194,8 +225,16 @@ def test_results_grow_as_the_sweep_goes(tmp_path):
     def progress(counts):
         if counts["done"] == 1 and not seen:
             seen.append(rows(tmp_path / "s"))
-    sweep(TAG, ["solver.options.ucb_c=5,10"], seeds=1, out=tmp_path / "s", workers=1, sets=FAST,
-          on_progress=progress)
+
+    sweep(
+        TAG,
+        ["solver.options.ucb_c=5,10"],
+        seeds=1,
+        out=tmp_path / "s",
+        workers=1,
+        sets=FAST,
+        on_progress=progress,
+    )
     partial = seen[0]
     assert [r["status"] for r in partial[:2]] == ["done", "done"]
     assert partial[2]["status"] in ("running", "missing") and len(partial) == 3
@@ -214,8 +253,10 @@ def busy_worker_of(proc: subprocess.Popen, runs: Path) -> dict:
         time.sleep(0.05)
     if proc.poll() is None:
         proc.kill()
-    pytest.fail(f"no worker got going (the sweep's exit status {proc.wait()}):\n"
-                f"{proc.stderr.read() if proc.stderr else ''}")
+    pytest.fail(
+        f"no worker got going (the sweep's exit status {proc.wait()}):\n"
+        f"{proc.stderr.read() if proc.stderr else ''}"
+    )
 
 
 def alive(pid: int) -> bool:
@@ -228,14 +269,33 @@ def alive(pid: int) -> bool:
 
 def test_killing_a_worker_then_rerunning_gives_the_uninterrupted_results(tmp_path):
     env = example_env(tmp_path)
-    args = lambda out: ["sweep", TIGER, "--grid", "solver.options.ucb_c=50,100", "--seeds", "2",  # noqa: E731
-                        "--out", str(out), "--workers", "2", "--quiet"] + [
-        x for s in SLOW_TIGER for x in ("--set", s)]
+    args = lambda out: (
+        [
+            "sweep",
+            TIGER,
+            "--grid",
+            "solver.options.ucb_c=50,100",
+            "--seeds",
+            "2",  # noqa: E731
+            "--out",
+            str(out),
+            "--workers",
+            "2",
+            "--quiet",
+        ]
+        + [x for s in SLOW_TIGER for x in ("--set", s)]
+    )
     reference = tmp_path / "ref"
     assert cli(args(reference), env).returncode == 0
     out = tmp_path / "killed"
-    proc = subprocess.Popen([sys.executable, "-m", "pyoppt.cli", *args(out)], env=env, cwd=ROOT,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "pyoppt.cli", *args(out)],
+        env=env,
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     victim = busy_worker_of(proc, out / "runs")["pid"]
     os.kill(victim, signal.SIGKILL)
     _, err = proc.communicate(timeout=120)
@@ -249,8 +309,9 @@ def _experiment(tmp_path: Path, parts: str) -> Path:
     """An experiment file in its own folder, beside a thin problem file that extends Tag."""
     (tmp_path / "problems").mkdir(exist_ok=True)
     (tmp_path / "problems" / "fast_tag.toml").write_text(
-        f'extends = {json.dumps(TAG)}\n[problem]\nruns = 2\nsteps = 8\n'
-        f'[solver.options]\nepisodes = 150\n')
+        f"extends = {json.dumps(TAG)}\n[problem]\nruns = 2\nsteps = 8\n"
+        f"[solver.options]\nepisodes = 150\n"
+    )
     (tmp_path / "exp").mkdir(exist_ok=True)
     path = tmp_path / "exp" / "experiment.toml"
     path.write_text('[experiment]\nname = "two_parts"\ndescription = "a test"\n' + parts)
@@ -261,7 +322,9 @@ def test_an_experiment_of_two_parts_runs_as_one_sweep(tmp_path):
     from pyoppt.lab.experiments import run_experiment
 
     tag_from_exp = os.path.relpath(TAG, tmp_path / "exp")
-    exp = _experiment(tmp_path, f'''
+    exp = _experiment(
+        tmp_path,
+        f"""
 [[part]]
 name = "ucb"
 file = "../problems/fast_tag.toml"
@@ -277,15 +340,23 @@ seed = 3
 [part.grid]
 solver.options.max_depth = [3, 6]
 extends = [{json.dumps(tag_from_exp)}]
-''')
+""",
+    )
     out = tmp_path / "s"
     counts = run_experiment(exp, out, workers=2)
     assert counts == {"total": 6, "done": 6, "failed": 0, "running": 0, "skipped": 0}
     with open(out / "results.csv", newline="") as f:
         reader = csv.DictReader(f)
         table, fields = list(reader), reader.fieldnames
-    assert fields[:7] == ["part", "combination", "seed", "status", "solver.options.ucb_c",
-                          "solver.options.max_depth", "extends"]
+    assert fields[:7] == [
+        "part",
+        "combination",
+        "seed",
+        "status",
+        "solver.options.ucb_c",
+        "solver.options.max_depth",
+        "extends",
+    ]
     ucb = [r for r in table if r["part"] == "ucb"]
     depth = [r for r in table if r["part"] == "depth"]
     assert len(ucb) == 4 and len(depth) == 4  # 2 x 2 seeds x 1 episode; 2 x 1 seed x 2 episodes
@@ -296,8 +367,13 @@ extends = [{json.dumps(tag_from_exp)}]
     about = json.loads((out / "sweep.json").read_text())
     assert about["experiment"]["name"] == "two_parts"
     assert [(c["part"], c["id"]) for c in about["combinations"]] == [
-        ("ucb", "0000"), ("ucb", "0001"), ("ucb", "0002"), ("ucb", "0003"),
-        ("depth", "0000"), ("depth", "0001")]
+        ("ucb", "0000"),
+        ("ucb", "0001"),
+        ("ucb", "0002"),
+        ("ucb", "0003"),
+        ("depth", "0000"),
+        ("depth", "0001"),
+    ]
     for c in about["combinations"]:
         assert c["folder"] == f"runs/{c['part']}/{c['id']}"
         assert "max_depth = " in (out / c["problem"]).read_text() or c["part"] == "ucb"
@@ -311,8 +387,10 @@ def test_a_sweep_resumes_from_another_checkout_of_the_same_tree(tmp_path, monkey
     # from one checkout (a pinned worktree, say) resumes from another.
     from pyoppt.lab.experiments import run_experiment
 
-    parts = '[[part]]\nname = "one"\nfile = "../problems/fast_tag.toml"\nseeds = 2\n' \
-            '[part.grid]\n"solver.options.ucb_c" = [5]\n'
+    parts = (
+        '[[part]]\nname = "one"\nfile = "../problems/fast_tag.toml"\nseeds = 2\n'
+        '[part.grid]\n"solver.options.ucb_c" = [5]\n'
+    )
     first, second = tmp_path / "first", tmp_path / "second"
     for checkout in (first, second):
         checkout.mkdir()
@@ -337,8 +415,9 @@ def test_a_sweep_resumes_from_another_checkout_of_the_same_tree(tmp_path, monkey
     # A sweep.json of an earlier version, with absolute paths, resumes from its own checkout.
     about = json.loads(written)
     del about["started_in"]
-    about["spec"] = json.loads(json.dumps(about["spec"]).replace(
-        '"problems/', json.dumps(str(second))[:-1] + '/problems/'))
+    about["spec"] = json.loads(
+        json.dumps(about["spec"]).replace('"problems/', json.dumps(str(second))[:-1] + "/problems/")
+    )
     assert str(second) in json.dumps(about["spec"])
     (out / "sweep.json").write_text(json.dumps(about))
     assert run_experiment("exp/experiment.toml", out)["skipped"] == 2
@@ -352,8 +431,10 @@ def test_a_sweep_resumes_from_another_checkout_of_the_same_tree(tmp_path, monkey
 def test_an_experiment_grows_by_new_parts_and_keeps_what_it_ran(tmp_path):
     from pyoppt.lab.experiments import run_experiment
 
-    one = ('[[part]]\nname = "one"\nfile = "../problems/fast_tag.toml"\n'
-           '[part.grid]\n"solver.options.ucb_c" = [5]\n')
+    one = (
+        '[[part]]\nname = "one"\nfile = "../problems/fast_tag.toml"\n'
+        '[part.grid]\n"solver.options.ucb_c" = [5]\n'
+    )
     two = one.replace('"one"', '"two"').replace("[5]", "[6]")
     exp = _experiment(tmp_path, one)
     out = tmp_path / "s"
@@ -373,8 +454,11 @@ def test_an_experiment_grows_by_new_parts_and_keeps_what_it_ran(tmp_path):
 def test_a_problem_file_edited_between_two_calls_is_refused_naming_the_key(tmp_path, capsys):
     from pyoppt.cli import main
 
-    exp = _experiment(tmp_path, '[[part]]\nname = "one"\nfile = "../problems/fast_tag.toml"\n'
-                                '[part.grid]\n"solver.options.ucb_c" = [5, 6]\n')
+    exp = _experiment(
+        tmp_path,
+        '[[part]]\nname = "one"\nfile = "../problems/fast_tag.toml"\n'
+        '[part.grid]\n"solver.options.ucb_c" = [5, 6]\n',
+    )
     out = tmp_path / "s"
     assert main(["sweep", "--experiment", str(exp), "--out", str(out), "--quiet"]) == 0
     problem = tmp_path / "problems" / "fast_tag.toml"
@@ -393,7 +477,9 @@ def test_a_problem_file_edited_between_two_calls_is_refused_naming_the_key(tmp_p
 def test_a_bad_key_in_a_part_names_the_experiment_file_the_part_and_the_key(tmp_path, capsys):
     from pyoppt.cli import main
 
-    exp = _experiment(tmp_path, '''
+    exp = _experiment(
+        tmp_path,
+        """
 [[part]]
 name = "map"
 file = "../problems/fast_tag.toml"
@@ -406,19 +492,24 @@ file = "../problems/fast_tag.toml"
 sedes = 3
 [part.grid]
 "solver.options.ucb" = [5, 10]
-''')
+""",
+    )
     lines = exp.read_text().splitlines()
 
     def at(text: str) -> str:
         return f"{exp}:{next(i for i, s in enumerate(lines, 1) if s.startswith(text))}"
+
     out = tmp_path / "s"
     assert main(["sweep", "--experiment", str(exp), "--out", str(out), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert "Traceback" not in err
-    assert (f'{at("sedes")}: part "key_cells" sedes: unknown key "sedes"; '
-            f'did you mean "seeds"?') in err
-    assert (f'{at(chr(34) + "solver.options.ucb" + chr(34))}: part "key_cells" grid '
-            f'"solver.options.ucb": unknown option "ucb"; did you mean "ucb_c"?') in err
+    assert (
+        f'{at("sedes")}: part "key_cells" sedes: unknown key "sedes"; did you mean "seeds"?'
+    ) in err
+    assert (
+        f'{at(chr(34) + "solver.options.ucb" + chr(34))}: part "key_cells" grid '
+        f'"solver.options.ucb": unknown option "ucb"; did you mean "ucb_c"?'
+    ) in err
     assert "2 problems" in err and not out.exists()
 
 
@@ -434,24 +525,42 @@ def ctrl_c_raises():
 
 
 @pytest.mark.parametrize("how", ["SIGTERM to the sweep", "Ctrl-C", "SIGTERM to a Ray sweep"])
-def test_stopping_the_sweep_stops_its_workers_and_the_same_command_resumes_it(tmp_path, how,
-                                                                             ctrl_c_raises):
+def test_stopping_the_sweep_stops_its_workers_and_the_same_command_resumes_it(
+    tmp_path, how, ctrl_c_raises
+):
     # Before, SIGTERM left the workers running on as orphans, and Ctrl-C let the pool run
     # every queued combination before the command returned; on Ray, SIGTERM met Ray's own
     # handler (sys.exit) and the command said nothing.
     if "Ray" in how:
         pytest.importorskip("ray")
     env = example_env(tmp_path)
-    args = lambda out: ["sweep", TIGER, "--grid", "solver.options.ucb_c=50,100,150",  # noqa: E731
-                        "--seeds", "2", "--out", str(out), "--workers", "2"] + [
-        x for s in SLOW_TIGER for x in ("--set", s)]
+    args = lambda out: (
+        [
+            "sweep",
+            TIGER,
+            "--grid",
+            "solver.options.ucb_c=50,100,150",  # noqa: E731
+            "--seeds",
+            "2",
+            "--out",
+            str(out),
+            "--workers",
+            "2",
+        ]
+        + [x for s in SLOW_TIGER for x in ("--set", s)]
+    )
     out = tmp_path / "stopped"
     backend = ["--backend", "ray"] if "Ray" in how else []
     # Its own session, as a command started from a terminal is its own process group.
-    proc = subprocess.Popen([sys.executable, "-m", "pyoppt.cli", *args(out), *backend], env=env,
-                            cwd=ROOT,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "pyoppt.cli", *args(out), *backend],
+        env=env,
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
     busy_worker_of(proc, out / "runs")
     if how == "Ctrl-C":
         os.killpg(proc.pid, signal.SIGINT)  # a terminal sends it to the whole group
@@ -497,8 +606,9 @@ def test_a_second_ctrl_c_during_the_stop_does_not_cut_it_short(ctrl_c_raises):
 
     from pyoppt.lab.backends import _stop, _worker_start
 
-    pool = ProcessPoolExecutor(1, mp_context=get_context("spawn"), initializer=_worker_start,
-                               initargs=(os.getpid(),))
+    pool = ProcessPoolExecutor(
+        1, mp_context=get_context("spawn"), initializer=_worker_start, initargs=(os.getpid(),)
+    )
     pool.submit(time.sleep, 60)
     deadline = time.monotonic() + 60
     while not pool._processes and time.monotonic() < deadline:
@@ -515,6 +625,7 @@ def test_a_second_ctrl_c_during_the_stop_does_not_cut_it_short(ctrl_c_raises):
                 os.kill(os.getpid(), signal.SIGINT)
                 time.sleep(0.05)  # the handler runs at the next bytecode of the main thread
             terminate()
+
         proc.terminate = ctrl_c_then
     try:
         _stop(pool)

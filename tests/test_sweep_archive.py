@@ -10,16 +10,17 @@ import subprocess
 from pathlib import Path
 
 import pytest
+from test_sweep import _experiment, rows
 
 from pyoppt.running.recording import read_jsonl
 
-from test_sweep import _experiment, rows
-
 ROOT = Path(__file__).resolve().parents[1]
-PARTS = ('[[part]]\nname = "ucb"\nfile = "../problems/fast_tag.toml"\nseeds = 2\n'
-         '[part.grid]\n"solver.options.ucb_c" = [5, 10]\n'
-         '[[part]]\nname = "depth"\nfile = "../problems/fast_tag.toml"\nseed = 3\n'
-         'set = ["problem.runs=1"]\n[part.grid]\nsolver.options.max_depth = [4]\n')
+PARTS = (
+    '[[part]]\nname = "ucb"\nfile = "../problems/fast_tag.toml"\nseeds = 2\n'
+    '[part.grid]\n"solver.options.ucb_c" = [5, 10]\n'
+    '[[part]]\nname = "depth"\nfile = "../problems/fast_tag.toml"\nseed = 3\n'
+    'set = ["problem.runs=1"]\n[part.grid]\nsolver.options.max_depth = [4]\n'
+)
 
 
 def _tool(name: str):
@@ -48,7 +49,11 @@ def test_an_archive_keeps_each_combinations_small_files_and_git_keeps_them(finis
     assert _tool("archive_sweep").archive(out, dst, steps={"ucb/0001": {1}}) == (5, 3)
     kept = dst / "runs" / "ucb" / "0003"
     assert sorted(p.name for p in kept.iterdir()) == [
-        "episodes.jsonl", "status.json", "summary.json", "versions.json"]
+        "episodes.jsonl",
+        "status.json",
+        "summary.json",
+        "versions.json",
+    ]
     assert not (kept / "steps.jsonl").exists()
     # One episode's step records kept for a playback figure: that episode's, all of them.
     from pyoppt.lab.playback import load_run
@@ -63,11 +68,13 @@ def test_an_archive_keeps_each_combinations_small_files_and_git_keeps_them(finis
     # .gitignore that drops their runs/ folders (as one did until December 2026) leaves
     # archives that cannot resume.
     if shutil.which("git") and (ROOT / ".git").exists():
+
         def ignored(path: str) -> bool:
             probe = subprocess.run(["git", "-C", str(ROOT), "check-ignore", "-q", path])
             if probe.returncode not in (0, 1):  # not a usable repository (ownership, ...)
                 pytest.skip(f"git check-ignore failed with {probe.returncode}")
             return probe.returncode == 0
+
         assert not ignored("docs/results/data/some_sweep/runs/part/0000/status.json")
         assert not ignored("studies/some_study/data/some_sweep/runs/part/0000/status.json")
         assert ignored("runs/some_sweep/sweep.json") and ignored("problems/runs/x/steps.jsonl")
@@ -76,13 +83,23 @@ def test_an_archive_keeps_each_combinations_small_files_and_git_keeps_them(finis
 def test_cells_of_the_table_are_typed_back_as_the_episode_records_held_them():
     typed = _tool("restore_sweep").typed
     assert [typed(t) for t in ("", "True", "False", "27", "-4750.0")] == [
-        None, True, False, 27, -4750.0]
+        None,
+        True,
+        False,
+        27,
+        -4750.0,
+    ]
     assert isinstance(typed("27"), int) and math.isnan(typed("nan"))
     assert typed("movo-s1") == "movo-s1" and typed("[0.9, -0.1]") == [0.9, -0.1]
     assert typed('{"a": 1}') == {"a": 1} and typed("[not json") == "[not json"
     # Text that only looks like a number stays text: typed back, it would be written otherwise.
     assert [typed(t) for t in ("007", "-0", "1e3", " 5", "1.50")] == [
-        "007", "-0", "1e3", " 5", "1.50"]
+        "007",
+        "-0",
+        "1e3",
+        " 5",
+        "1.50",
+    ]
     assert typed("-0.0") == 0.0 and str(typed("-0.0")) == "-0.0"
     assert typed("12", "run") == "12"
 
@@ -98,7 +115,8 @@ def test_a_sweep_rebuilt_from_its_table_gives_the_same_table_and_resumes(finishe
     # Lose one finished combination from the table: it must be run again, not invented.
     lines = (table / "results.csv").read_text().splitlines(keepends=True)
     (table / "results.csv").write_text(
-        "".join(line for line in lines if not line.startswith("ucb,0002,")))
+        "".join(line for line in lines if not line.startswith("ucb,0002,"))
+    )
     tool = _tool("restore_sweep")
     rebuilt = tmp_path / "rebuilt"
     assert tool.restore(table, rebuilt) == (4, 1)

@@ -22,7 +22,12 @@ def build_tiger(discount: float = 0.95, accuracy: float = 0.85):
     ctx.state_space, ctx.action_space = tr.state_space, tr.action_space
     ob = t.TigerObservation(t.TigerObservation.Options(accuracy=accuracy), ctx)
     ctx.observation_space = ob.observation_space
-    return Model(ctx, tr, ob, t.TigerReward(t.TigerReward.Options(), ctx),
-                 t.TigerTerminal(t.TigerTerminal.Options(), ctx),
-                 t.TigerBelief(t.TigerBelief.Options(), ctx),
-                 t.TigerHeuristic(t.TigerHeuristic.Options(), ctx))
+    return Model(
+        ctx,
+        tr,
+        ob,
+        t.TigerReward(t.TigerReward.Options(), ctx),
+        t.TigerTerminal(t.TigerTerminal.Options(), ctx),
+        t.TigerBelief(t.TigerBelief.Options(), ctx),
+        t.TigerHeuristic(t.TigerHeuristic.Options(), ctx),
+    )

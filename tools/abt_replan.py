@@ -58,8 +58,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("run", type=Path, help="a run folder with saved particles")
     ap.add_argument("--at", action="append", default=[], metavar="EPISODE:STEP")
-    ap.add_argument("--actions", default="wall_down,wall_up",
-                    help="without --at: the recorded actions whose steps to replan")
+    ap.add_argument(
+        "--actions",
+        default="wall_down,wall_up",
+        help="without --at: the recorded actions whose steps to replan",
+    )
     ap.add_argument("--budgets", default="3500,14000,56000", help="search episodes per plan")
     ap.add_argument("--seeds", type=int, default=4)
     ap.add_argument("--compare", default="", help="actions whose root values to compare")
@@ -69,8 +72,9 @@ def main() -> None:
     compare = [a for a in args.compare.split(",") if a]
     print(f"{len(recs)} recorded beliefs x {args.seeds} seeds")
     for budget in (int(b) for b in args.budgets.split(",")):
-        loaded = load_problem(args.run / "problem.toml",
-                              [f"solver.options.episodes={budget}", *args.set])
+        loaded = load_problem(
+            args.run / "problem.toml", [f"solver.options.episodes={budget}", *args.set]
+        )
         built = build(loaded)
         chosen: Counter = Counter()
         gaps: dict[str, list[float]] = {a: [] for a in compare[1:]}
@@ -86,8 +90,10 @@ def main() -> None:
         print(f"budget {budget}: chosen {top}")
         for a, g in gaps.items():
             if g:
-                print(f"  {a} - {compare[0]}: mean {np.mean(g):+.1f}, sd {np.std(g):.1f} "
-                      f"({len(g)} plans)")
+                print(
+                    f"  {a} - {compare[0]}: mean {np.mean(g):+.1f}, sd {np.std(g):.1f} "
+                    f"({len(g)} plans)"
+                )
 
 
 if __name__ == "__main__":

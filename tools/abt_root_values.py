@@ -41,15 +41,22 @@ def main() -> None:
     ap.add_argument("--episode", type=int, default=0)
     ap.add_argument("--episodes", type=int, default=3000, help="search episodes (default 3000)")
     args = ap.parse_args()
-    rec = next((r for r in read_jsonl(args.run / "steps.jsonl")
-                if r["episode"] == args.episode and r["step"] == args.step), None)
+    rec = next(
+        (
+            r
+            for r in read_jsonl(args.run / "steps.jsonl")
+            if r["episode"] == args.episode and r["step"] == args.step
+        ),
+        None,
+    )
     if rec is None or not rec.get("particles"):
         sys.exit(f"{args.run}: no saved particles for episode {args.episode}, step {args.step}")
     particles = [tuple(p) for p in rec["particles"]]
     for backup in ("mean", "max"):
-        loaded = load_problem(args.run / "problem.toml",
-                              [f"solver.options.episodes={args.episodes}",
-                               f"solver.options.backup={backup}"])
+        loaded = load_problem(
+            args.run / "problem.toml",
+            [f"solver.options.episodes={args.episodes}", f"solver.options.backup={backup}"],
+        )
         built = build(loaded)
         solver, model = built.solver, built.planning
         solver.reset(np.random.default_rng(0), particles)
@@ -65,8 +72,10 @@ def main() -> None:
             look.append(float(np.mean(vals)))
         best = int(np.argmax(look))
         rank = int(np.sum(np.asarray(q) > q[best])) + 1
-        print(f"backup = {backup}: Spearman(root value, one-step lookahead) = "
-              f"{spearman(q, look):.2f}; the lookahead's best action ranks {rank} of {len(q)}")
+        print(
+            f"backup = {backup}: Spearman(root value, one-step lookahead) = "
+            f"{spearman(q, look):.2f}; the lookahead's best action ranks {rank} of {len(q)}"
+        )
 
 
 if __name__ == "__main__":

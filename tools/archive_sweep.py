@@ -43,8 +43,9 @@ PROBLEMS = "problems"
 
 def portable(text: str, roots: list[str]) -> str:
     """``text`` with every ``ROOT/`` of ``roots`` cut (the longest first)."""
-    for root in sorted({r.rstrip("/") for r in roots if r and r.rstrip("/")}, key=len,
-                       reverse=True):
+    for root in sorted(
+        {r.rstrip("/") for r in roots if r and r.rstrip("/")}, key=len, reverse=True
+    ):
         text = text.replace(root + "/", "")
     return text
 
@@ -69,17 +70,26 @@ def problem_text(src: Path, combo: dict) -> str | None:
 def _kept_steps(folder: Path, episodes: set[int]) -> str:
     # read_jsonl skips a last line cut short by a kill; whole lines are copied as written
     lines = _read(folder / "steps.jsonl").splitlines(keepends=True)
-    kept = [line for line in lines if line.endswith("\n")
-            and json.loads(line).get("episode") in episodes]
+    kept = [
+        line
+        for line in lines
+        if line.endswith("\n") and json.loads(line).get("episode") in episodes
+    ]
     found = {json.loads(line)["episode"] for line in kept}
     if found != episodes:
-        raise SystemExit(f"{folder / 'steps.jsonl'}: no step records of episode(s) "
-                         f"{', '.join(map(str, sorted(episodes - found)))}")
+        raise SystemExit(
+            f"{folder / 'steps.jsonl'}: no step records of episode(s) "
+            f"{', '.join(map(str, sorted(episodes - found)))}"
+        )
     return "".join(kept)
 
 
-def archive(src: Path, dst: Path, steps: dict[str, set[int]] | None = None,
-            roots: list[str] | tuple[str, ...] = ()) -> tuple[int, int]:
+def archive(
+    src: Path,
+    dst: Path,
+    steps: dict[str, set[int]] | None = None,
+    roots: list[str] | tuple[str, ...] = (),
+) -> tuple[int, int]:
     """Archive sweep ``src`` into the new folder ``dst``; returns (combinations with a
     problem file, distinct problem files). ``steps`` maps a combination's folder under
     ``runs/`` (``key_cells/0024``) to the episodes whose step records are kept too; ``roots``
@@ -131,10 +141,20 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("src", type=Path, help="the sweep folder (or an archive)")
     ap.add_argument("dst", type=Path, help="where the archive goes (a new or empty folder)")
-    ap.add_argument("--steps", action="append", default=[], metavar="COMBINATION:EPISODE",
-                    help="also keep one episode's step records, e.g. key_cells/0024:2")
-    ap.add_argument("--root", action="append", default=[], metavar="FOLDER",
-                    help="also cut FOLDER/ from the paths the records hold (repeatable)")
+    ap.add_argument(
+        "--steps",
+        action="append",
+        default=[],
+        metavar="COMBINATION:EPISODE",
+        help="also keep one episode's step records, e.g. key_cells/0024:2",
+    )
+    ap.add_argument(
+        "--root",
+        action="append",
+        default=[],
+        metavar="FOLDER",
+        help="also cut FOLDER/ from the paths the records hold (repeatable)",
+    )
     args = ap.parse_args()
     steps: dict[str, set[int]] = {}
     for spec in args.steps:

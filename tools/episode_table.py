@@ -25,8 +25,14 @@ def table(run_dir: Path, episode: int, dims: list[int], top: int) -> str:
     steps = [s for s in read_jsonl(run_dir / "steps.jsonl") if s["episode"] == episode]
     if not steps:
         raise SystemExit(f"no steps of episode {episode} in {run_dir / 'steps.jsonl'}")
-    head = ["step", "action", "reward", "true " + ",".join(map(str, dims)),
-            "belief mean ± sd", "planner's top actions (value, visits)"]
+    head = [
+        "step",
+        "action",
+        "reward",
+        "true " + ",".join(map(str, dims)),
+        "belief mean ± sd",
+        "planner's top actions (value, visits)",
+    ]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for s in steps:
         true = ", ".join(f"{s['next_state'][d]:.3f}" for d in dims)
@@ -35,10 +41,13 @@ def table(run_dir: Path, episode: int, dims: list[int], top: int) -> str:
             belief = ", ".join(f"{m:.3f} ± {sd:.3f}" for m, sd in zip(p.mean(0), p.std(0)))
         else:
             belief = "(not saved)"
-        acts = "; ".join(f"{a['action']} ({a['value']:.0f}, {a['visits']})"
-                         for a in s["solver"]["action_values"][:top])
-        lines.append(f"| {s['step']} | {s['action']} | {s['reward']:.0f} | {true} | {belief} | "
-                     f"{acts} |")
+        acts = "; ".join(
+            f"{a['action']} ({a['value']:.0f}, {a['visits']})"
+            for a in s["solver"]["action_values"][:top]
+        )
+        lines.append(
+            f"| {s['step']} | {s['action']} | {s['reward']:.0f} | {true} | {belief} | {acts} |"
+        )
     return "\n".join(lines)
 
 

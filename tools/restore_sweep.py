@@ -15,7 +15,8 @@ writes it. Failed and missing combinations are left out, so the sweep runs them 
 changed" check by construction, and ``pyoppt plot`` cannot tell a MOVO variant without one.
 
     python tools/restore_sweep.py studies/wall_behaviour/data/third_sweep runs/third --check
-    pyoppt sweep --experiment studies/wall_behaviour/experiments/wall_behaviour.toml --out runs/third
+    pyoppt sweep --experiment studies/wall_behaviour/experiments/wall_behaviour.toml \
+        --out runs/third
 
 The rebuilt folders give back the table's ``done`` rows cell for cell; ``--check`` rewrites
 ``results.csv`` from them and compares. (Column order can differ when a failed combination came
@@ -32,8 +33,8 @@ import sys
 from collections import defaultdict
 from pathlib import Path
 
-from pyoppt.running.recording import summarise, write_json_atomic, write_jsonl_atomic
 from pyoppt.lab.sweep import cell_text, grid_keys, rewrite_results
+from pyoppt.running.recording import summarise, write_json_atomic, write_jsonl_atomic
 
 BASE = ("part", "combination", "seed", "status")
 
@@ -98,9 +99,15 @@ def restore(src: Path, dst: Path) -> tuple[int, int]:
         if problem is not None:
             shutil.copy2(problem, folder / "problem.toml")
         if (archived / "episodes.jsonl").is_file() and (
-                (_status(archived) or {}).get("state") == "done"):
-            for name in ("status.json", "episodes.jsonl", "summary.json", "versions.json",
-                         "steps.jsonl"):  # the run's own records, as the archive keeps them
+            (_status(archived) or {}).get("state") == "done"
+        ):
+            for name in (
+                "status.json",
+                "episodes.jsonl",
+                "summary.json",
+                "versions.json",
+                "steps.jsonl",
+            ):  # the run's own records, as the archive keeps them
                 if (archived / name).is_file():
                     shutil.copy2(archived / name, folder / name)
             restored += 1
@@ -112,9 +119,14 @@ def restore(src: Path, dst: Path) -> tuple[int, int]:
         write_json_atomic(folder / "summary.json", summary)
         if (archived / "versions.json").is_file():
             shutil.copy2(archived / "versions.json", folder / "versions.json")
-        status = {"id": combo["id"], "values": combo["values"], "seed": combo["seed"],
-                  "state": "done", "summary": summary,
-                  "restored_from": str(src / "results.csv")}
+        status = {
+            "id": combo["id"],
+            "values": combo["values"],
+            "seed": combo["seed"],
+            "state": "done",
+            "summary": summary,
+            "restored_from": str(src / "results.csv"),
+        }
         if combo.get("part"):
             status["part"] = combo["part"]
         write_json_atomic(folder / "status.json", status)
@@ -141,19 +153,29 @@ def _status(folder: Path) -> dict | None:
 
 def same_done_rows(a: Path, b: Path) -> bool:
     """Whether two ``results.csv`` files have the same ``done`` rows, cell for cell."""
+
     def done(path: Path) -> list[dict]:
         with open(path, newline="", encoding="utf-8") as f:
-            return [{k: v for k, v in r.items() if k != "error"}
-                    for r in csv.DictReader(f) if r["status"] == "done"]
+            return [
+                {k: v for k, v in r.items() if k != "error"}
+                for r in csv.DictReader(f)
+                if r["status"] == "done"
+            ]
+
     return done(a) == done(b)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("src", type=Path, help="a sweep folder or archive with sweep.json and results.csv")
+    ap.add_argument(
+        "src", type=Path, help="a sweep folder or archive with sweep.json and results.csv"
+    )
     ap.add_argument("dst", type=Path, help="the sweep folder to rebuild")
-    ap.add_argument("--check", action="store_true",
-                    help="rewrite dst's results.csv from the rebuilt folders and compare")
+    ap.add_argument(
+        "--check",
+        action="store_true",
+        help="rewrite dst's results.csv from the rebuilt folders and compare",
+    )
     args = ap.parse_args()
     if not (args.src / "sweep.json").is_file() or not (args.src / "results.csv").is_file():
         sys.exit(f"{args.src}: needs sweep.json and results.csv")

@@ -21,8 +21,8 @@ method taking tuples and a ``random.Random``. The names say which is which: ``st
 ``sample``, ``reward``, ``is_terminal`` and ``value`` take one state; the same names ending in
 ``_batch`` take a batch, and so does every method that has only a batched form
 (``likelihood_batch``, ``consistent_states_batch``, ``draw_batch``). Whichever shape a component
-lacks, the core adapts (:mod:`pyoppt.contracts.model`), and :func:`pyoppt.running.checker.check_component`
-verifies that both agree.
+lacks, the core adapts (:mod:`pyoppt.contracts.model`), and
+:func:`pyoppt.running.checker.check_component` verifies that both agree.
 
 Every call that draws random numbers takes its generator explicitly; components keep no hidden
 random state, so a seed and an episode index reproduce a run.
@@ -40,8 +40,9 @@ from __future__ import annotations
 
 import enum
 import random
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, ClassVar, Generic, Mapping, TypeAlias, TypeVar
+from typing import TYPE_CHECKING, Any, ClassVar, Generic, TypeAlias, TypeVar
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict
@@ -100,7 +101,7 @@ class ModelContext:
     observation_space: Space | None = None
     world: Any = None
     shared: Mapping[str, Any] = field(default_factory=dict)
-    components: dict[str, "Component"] = field(default_factory=dict)
+    components: dict[str, Component] = field(default_factory=dict)
 
 
 class ChangeFlag(enum.IntFlag):
@@ -215,8 +216,9 @@ class Observation(Component[OptionsT]):
         """Single state. Optional; the core adapts ``sample_batch``."""
         raise NotImplementedError
 
-    def consistent_states_batch(self, observation: np.ndarray, states: np.ndarray,
-                          rng: np.random.Generator) -> np.ndarray | None:
+    def consistent_states_batch(
+        self, observation: np.ndarray, states: np.ndarray, rng: np.random.Generator
+    ) -> np.ndarray | None:
         """States like ``states`` changed just enough to be consistent with ``observation``.
 
         Optional. The belief update calls it when no propagated particle agrees with an
@@ -328,8 +330,9 @@ class Solver(Component[OptionsT]):
         """A read-only view of the search tree, for the ``pyoppt_after_plan`` hook."""
         return None
 
-    def model_changes(self, changes: list[tuple[Component, BaseModel]],
-                      steps_left: int) -> dict[str, Any]:
+    def model_changes(
+        self, changes: list[tuple[Component, BaseModel]], steps_left: int
+    ) -> dict[str, Any]:
         """The planning model changes before the next ``plan``: ``changes`` pairs each changing
         component with its change. Apply them (or not) and revise what the solver knows;
         return statistics for the step's record. Optional: a problem file with

@@ -9,8 +9,8 @@ the runner wraps it in a ``RunError`` with the run, episode and step (exit statu
 from __future__ import annotations
 
 import difflib
+from collections.abc import Iterable
 from dataclasses import dataclass, field
-from typing import Iterable
 
 
 def did_you_mean(word: str, choices: Iterable[str]) -> str:

@@ -34,8 +34,8 @@ hookimpl = pluggy.HookimplMarker(PROJECT)
 def pyoppt_register_components() -> list[type]:  # type: ignore[empty-body]
     """Return the component classes this plugin offers.
 
-    Each class subclasses a base of :mod:`pyoppt.contracts.components` and sets ``kind`` and ``name``.
-    Two components of one kind and one name are an error naming both packages.
+    Each class subclasses a base of :mod:`pyoppt.contracts.components` and sets ``kind`` and
+    ``name``. Two components of one kind and one name are an error naming both packages.
     """
 
 
@@ -51,7 +51,8 @@ def pyoppt_register_commands(subparsers: Any) -> None:
 # Lifecycle -----------------------------------------------------------------------------------
 @hookspec
 def pyoppt_run_start(run: Any) -> None:
-    """A run begins. ``run`` is the :class:`pyoppt.running.runner.RunContext` (problem, output folder)."""
+    """A run begins. ``run`` is the :class:`pyoppt.running.runner.RunContext` (problem, output
+    folder)."""
 
 
 @hookspec

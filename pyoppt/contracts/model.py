@@ -1,16 +1,17 @@
 """A POMDP model assembled from components, with both call shapes available.
 
 The solver and the runner never care which shape a component implements: :class:`Model` offers
-the batched calls and one composed single-state ``simulate`` for the tree search, adapting whatever a
-component lacks. Adapters are built once, when the model is assembled, so the hot path is a
-plain chain of bound-method calls.
+the batched calls and one composed single-state ``simulate`` for the tree search, adapting
+whatever a component lacks. Adapters are built once, when the model is assembled, so the hot path
+is a plain chain of bound-method calls.
 """
 
 from __future__ import annotations
 
 import random
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -88,6 +89,7 @@ class Model:
         if overrides(tr, "step"):
             t_step = tr.step
         else:
+
             def t_step(s, a, rand):
                 nxt, info = tr.step_batch(space.to_batch([s]), np.array([a]), _seed_generator(rand))
                 return space.to_single(nxt[0]), _single_info(info)
@@ -95,6 +97,7 @@ class Model:
         if overrides(ob, "sample"):
             o_sample = ob.sample
         else:
+
             def o_sample(s2, a, rand):
                 o = ob.sample_batch(space.to_batch([s2]), np.array([a]), _seed_generator(rand))
                 return obs_space.to_single(o[0])
@@ -102,14 +105,19 @@ class Model:
         if overrides(rw, "reward"):
             r_value = rw.reward
         else:
+
             def r_value(s, a, s2, info):
                 info_b = batch_info([info])
-                return float(rw.reward_batch(space.to_batch([s]), np.array([a]),
-                                             space.to_batch([s2]), info_b)[0])
+                return float(
+                    rw.reward_batch(
+                        space.to_batch([s]), np.array([a]), space.to_batch([s2]), info_b
+                    )[0]
+                )
 
         if overrides(te, "is_terminal"):
             t_term = te.is_terminal
         else:
+
             def t_term(s2, info):
                 return bool(te.is_terminal_batch(space.to_batch([s2]), batch_info([info]))[0])
 
@@ -141,48 +149,67 @@ class Model:
         if overrides(self.transition, "step_batch"):
             return self.transition.step_batch(states, actions, rng)
         rand = random.Random(int(rng.integers(2**63)))
-        out = [self.transition.step(self.state_space.to_single(s), int(a), rand)
-               for s, a in zip(states, actions)]
+        out = [
+            self.transition.step(self.state_space.to_single(s), int(a), rand)
+            for s, a in zip(states, actions)
+        ]
         return self.state_space.to_batch([o[0] for o in out]), batch_info([o[1] for o in out])
 
-    def sample_batch(self, next_states: np.ndarray, actions: np.ndarray,
-                            rng: np.random.Generator) -> np.ndarray:
+    def sample_batch(
+        self, next_states: np.ndarray, actions: np.ndarray, rng: np.random.Generator
+    ) -> np.ndarray:
         if overrides(self.observation, "sample_batch"):
             return self.observation.sample_batch(next_states, actions, rng)
         rand = random.Random(int(rng.integers(2**63)))
         return self.observation_space.to_batch(
-            [self.observation.sample(self.state_space.to_single(s), int(a), rand)
-             for s, a in zip(next_states, actions)])
+            [
+                self.observation.sample(self.state_space.to_single(s), int(a), rand)
+                for s, a in zip(next_states, actions)
+            ]
+        )
 
-    def likelihood_batch(self, observation: np.ndarray, next_states: np.ndarray,
-                   actions: np.ndarray) -> np.ndarray | None:
+    def likelihood_batch(
+        self, observation: np.ndarray, next_states: np.ndarray, actions: np.ndarray
+    ) -> np.ndarray | None:
         """p(o | s', a) per particle, or ``None`` when the observation plugin has no likelihood."""
         if not overrides(self.observation, "likelihood_batch"):
             return None
-        return np.asarray(self.observation.likelihood_batch(observation, next_states, actions), float)
+        return np.asarray(
+            self.observation.likelihood_batch(observation, next_states, actions), float
+        )
 
     def reward_batch(self, states, actions, next_states, info) -> np.ndarray:
         if overrides(self.reward, "reward_batch"):
             return np.asarray(self.reward.reward_batch(states, actions, next_states, info), float)
         infos = _unbatch_infos(info, len(states))
         sp = self.state_space
-        return np.array([self.reward.reward(sp.to_single(s), int(a), sp.to_single(s2), i)
-                         for s, a, s2, i in zip(states, actions, next_states, infos)], float)
+        return np.array(
+            [
+                self.reward.reward(sp.to_single(s), int(a), sp.to_single(s2), i)
+                for s, a, s2, i in zip(states, actions, next_states, infos)
+            ],
+            float,
+        )
 
     def is_terminal_batch(self, next_states, info) -> np.ndarray:
         if overrides(self.terminal, "is_terminal_batch"):
             return np.asarray(self.terminal.is_terminal_batch(next_states, info), bool)
         infos = _unbatch_infos(info, len(next_states))
         sp = self.state_space
-        return np.array([self.terminal.is_terminal(sp.to_single(s2), i)
-                         for s2, i in zip(next_states, infos)], bool)
+        return np.array(
+            [self.terminal.is_terminal(sp.to_single(s2), i) for s2, i in zip(next_states, infos)],
+            bool,
+        )
 
     def initial_batch(self, n: int, rng: np.random.Generator) -> np.ndarray:
         states = np.asarray(self.initial_belief.draw_batch(n, rng))
         if states.shape != (n, self.state_space.size):
-            raise PluginError("initial_belief", self.initial_belief.name,
-                              f"draw_batch({n}) returned shape {states.shape}, "
-                              f"expected ({n}, {self.state_space.size})")
+            raise PluginError(
+                "initial_belief",
+                self.initial_belief.name,
+                f"draw_batch({n}) returned shape {states.shape}, "
+                f"expected ({n}, {self.state_space.size})",
+            )
         return states
 
 
@@ -192,4 +219,3 @@ def finite_or_raise(kind: str, name: str, what: str, values: np.ndarray) -> None
     if not np.all(np.isfinite(arr)):
         bad = int(np.size(arr) - np.count_nonzero(np.isfinite(arr)))
         raise PluginError(kind, name, f"{what} contains {bad} non-finite value(s)")
-

@@ -1,17 +1,18 @@
 """The plugin manager: entry-point discovery, the registry of components by kind and name.
 
 Discovery loads every entry point of the group ``pyoppt``; a module that fails to import is
-recorded as a :class:`~pyoppt.contracts.errors.LoadFailure` naming its entry point and package, and the
-other plugins still load. pyoppt's built-in plugins are registered through the same hooks.
+recorded as a :class:`~pyoppt.contracts.errors.LoadFailure` naming its entry point and package,
+and the other plugins still load. pyoppt's built-in plugins are registered through the same
+hooks.
 """
 
 from __future__ import annotations
 
 import importlib
 import importlib.metadata as md
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from functools import lru_cache
-from typing import Iterable
 
 import pluggy
 
@@ -28,7 +29,8 @@ class Registry:
     """Components by kind and name, and what went wrong while collecting them."""
 
     components: dict[str, dict[str, type[Component]]] = field(
-        default_factory=lambda: {k: {} for k in KINDS})
+        default_factory=lambda: {k: {} for k in KINDS}
+    )
     failures: list[LoadFailure] = field(default_factory=list)
     versions: dict[str, str] = field(default_factory=dict)
     #: (kind, name) registered by more than one package -> the message naming both.
@@ -49,7 +51,8 @@ class Registry:
         broken = [f for f in self.failures if not f.names or name in f.names]
         if broken:
             msg += "; plugins that failed to load: " + ", ".join(
-                f"{f.entry_point} ({f.package}): {f.error}" for f in broken)
+                f"{f.entry_point} ({f.package}): {f.error}" for f in broken
+            )
         return msg
 
     def all(self) -> Iterable[tuple[str, str, type[Component]]]:
@@ -99,7 +102,8 @@ class PluginManager:
             self.pm.register(module)
         except Exception as exc:  # a broken plugin must not stop the others
             self.registry.failures.append(
-                LoadFailure(label, package, f"{type(exc).__name__}: {exc}"))
+                LoadFailure(label, package, f"{type(exc).__name__}: {exc}")
+            )
             return
         self._origin[module] = (label, package)
         self.registry.versions[package] = _dist_version(package)
@@ -117,8 +121,10 @@ class PluginManager:
             classes = list(fn() or [])
         except Exception as exc:
             self.registry.failures.append(
-                LoadFailure(label, package, f"pyoppt_register_components raised "
-                                            f"{type(exc).__name__}: {exc}"))
+                LoadFailure(
+                    label, package, f"pyoppt_register_components raised {type(exc).__name__}: {exc}"
+                )
+            )
             return
         for cls in classes:
             self._add(cls, label, package)
@@ -127,17 +133,26 @@ class PluginManager:
         kind = getattr(cls, "kind", None)
         name = getattr(cls, "name", None)
         if kind not in BASES or not isinstance(cls, type) or not issubclass(cls, BASES[kind]):
-            self.registry.failures.append(LoadFailure(
-                label, package, f"{cls!r} is not a pyoppt component: subclass one of "
-                                f"{', '.join(b.__name__ for b in BASES.values())}"))
+            self.registry.failures.append(
+                LoadFailure(
+                    label,
+                    package,
+                    f"{cls!r} is not a pyoppt component: subclass one of "
+                    f"{', '.join(b.__name__ for b in BASES.values())}",
+                )
+            )
             return
         if not name:
-            self.registry.failures.append(LoadFailure(label, package, f"{cls.__name__} has no name"))
+            self.registry.failures.append(
+                LoadFailure(label, package, f"{cls.__name__} has no name")
+            )
             return
         existing = self.registry.components[kind].get(name)
         if existing is not None and existing is not cls:
-            msg = (f'{kind} plugin "{name}" is registered twice: by '
-                   f"{existing.package or 'unknown'} and by {package}")
+            msg = (
+                f'{kind} plugin "{name}" is registered twice: by '
+                f"{existing.package or 'unknown'} and by {package}"
+            )
             self.registry.failures.append(LoadFailure(label, package, msg, [name]))
             self.registry.conflicts[(kind, name)] = msg
             return

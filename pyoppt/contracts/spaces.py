@@ -11,8 +11,8 @@ component that offers only one of the two shapes.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 
@@ -42,7 +42,7 @@ class Space:
             raise ValueError(f"duplicate dimension names in {names}")
 
     @classmethod
-    def of(cls, *dims: Dimension) -> "Space":
+    def of(cls, *dims: Dimension) -> Space:
         return cls(tuple(dims))
 
     @property
@@ -69,7 +69,9 @@ class Space:
         try:
             return self.names.index(name)
         except ValueError:
-            raise KeyError(f"no dimension {name!r}; dimensions are {', '.join(self.names)}") from None
+            raise KeyError(
+                f"no dimension {name!r}; dimensions are {', '.join(self.names)}"
+            ) from None
 
     def contains(self, batch: np.ndarray) -> np.ndarray:
         """Which rows of ``batch`` lie within the bounds, as a boolean array of shape (B,)."""

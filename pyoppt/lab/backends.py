@@ -18,11 +18,12 @@ import os
 import signal
 import threading
 import time
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from multiprocessing import get_context
-from typing import Any, Callable, Iterator, Sequence
+from typing import Any
 
 BACKENDS = ("local", "ray")
 
@@ -41,8 +42,13 @@ class BackendUnavailable(Exception):
 class Backend:
     name = ""
 
-    def run(self, fn: Call, jobs: Jobs, on_running: Callable[[int], None],
-            on_finished: Callable[[Any], None]) -> None:
+    def run(
+        self,
+        fn: Call,
+        jobs: Jobs,
+        on_running: Callable[[int], None],
+        on_finished: Callable[[Any], None],
+    ) -> None:
         raise NotImplementedError
 
 
@@ -58,8 +64,12 @@ class LocalBackend(Backend):
         if not jobs:
             return
         ctx = get_context("spawn")
-        pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx,
-                                   initializer=_worker_start, initargs=(os.getpid(),))
+        pool = ProcessPoolExecutor(
+            max_workers=self.workers,
+            mp_context=ctx,
+            initializer=_worker_start,
+            initargs=(os.getpid(),),
+        )
         try:
             # The workers start while the jobs are submitted. A Ctrl-C from the terminal
             # reaches every process of the group, so a worker that has not yet run its
@@ -147,8 +157,9 @@ class RayBackend(Backend):
         try:
             import ray  # noqa: F401
         except ImportError:
-            raise BackendUnavailable("the ray backend needs Ray, an optional extra: "
-                                     "pip install 'pyoppt[ray]'") from None
+            raise BackendUnavailable(
+                "the ray backend needs Ray, an optional extra: pip install 'pyoppt[ray]'"
+            ) from None
         self.workers, self.address = workers, address
 
     def run(self, fn, jobs, on_running, on_finished) -> None:
@@ -167,8 +178,9 @@ class RayBackend(Backend):
                 try:
                     ray.init(address=self.address, **quiet)
                 except (ConnectionError, RuntimeError, ValueError) as err:
-                    raise BackendUnavailable(f"cannot join the Ray cluster at "
-                                             f"{self.address!r}: {err}") from None
+                    raise BackendUnavailable(
+                        f"cannot join the Ray cluster at {self.address!r}: {err}"
+                    ) from None
             else:
                 ray.init(num_cpus=max(1, self.workers or 1), include_dashboard=False, **quiet)
             if on_term is not None and threading.current_thread() is threading.main_thread():

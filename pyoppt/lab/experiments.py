@@ -24,9 +24,10 @@ from __future__ import annotations
 
 import os
 import re
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any
 
 from pyoppt.contracts.errors import Problem, ProblemFileError, did_you_mean
 from pyoppt.lab.backends import Backend, make_backend
@@ -72,8 +73,14 @@ def _flatten(table: dict, prefix: str = "") -> list[tuple[str, Any]]:
     return out
 
 
-def _read_part(path: Path, i: int, raw: dict, lines: dict[tuple, int], seen: dict[str, int],
-               problems: list[Problem]) -> tuple[Part, dict] | None:
+def _read_part(
+    path: Path,
+    i: int,
+    raw: dict,
+    lines: dict[tuple, int],
+    seen: dict[str, int],
+    problems: list[Problem],
+) -> tuple[Part, dict] | None:
     """One ``[[part]]`` table: its Part and where each override it makes comes from, or None
     when it cannot be checked further. Adds what is wrong with it to ``problems``."""
 
@@ -94,8 +101,12 @@ def _read_part(path: Path, i: int, raw: dict, lines: dict[tuple, int], seen: dic
         if key not in PART_KEYS:
             bad((key,), key, f'unknown key "{key}"' + did_you_mean(key, PART_KEYS), fatal=False)
     if not isinstance(pname, str) or not _NAME.fullmatch(pname):
-        bad(("name",), "name", "expected a name of letters, digits, _ . - (it names the part's "
-                               "folder)" + (f"; given {toml_text(pname)}" if pname is not None else ""))
+        bad(
+            ("name",),
+            "name",
+            "expected a name of letters, digits, _ . - (it names the part's "
+            "folder)" + (f"; given {toml_text(pname)}" if pname is not None else ""),
+        )
     elif pname in seen:
         bad(("name",), "name", f"another part (number {seen[pname] + 1}) has this name")
     else:
@@ -103,8 +114,12 @@ def _read_part(path: Path, i: int, raw: dict, lines: dict[tuple, int], seen: dic
     file = raw.get("file")
     resolved = None
     if not isinstance(file, str):
-        bad(("file",), "file", "expected the part's problem file, relative to the experiment "
-                               "file" + (f"; given {toml_text(file)}" if file is not None else ""))
+        bad(
+            ("file",),
+            "file",
+            "expected the part's problem file, relative to the experiment "
+            "file" + (f"; given {toml_text(file)}" if file is not None else ""),
+        )
     else:
         resolved = Path(os.path.normpath(path.resolve().parent / file))
         if not resolved.is_file():
@@ -150,8 +165,11 @@ def _read_part(path: Path, i: int, raw: dict, lines: dict[tuple, int], seen: dic
         what = f'grid "{key}"'
         at = ("grid", key) if ("grid", key) in lines else ("grid", *key.split("."))
         if not isinstance(values, list) or not values:
-            bad(at, what, f"expected an array of one or more values, e.g. [1, 2]; given "
-                          f"{toml_text(values)}")
+            bad(
+                at,
+                what,
+                f"expected an array of one or more values, e.g. [1, 2]; given {toml_text(values)}",
+            )
             continue
         if key in (k for k, _ in grid):
             bad(at, what, "this key is given twice (quoted and as dotted keys)")
@@ -180,7 +198,7 @@ class Experiment:
     def relocate(self, part: Part, p: Problem) -> Problem:
         """A problem found loading a part's problem file, said in the experiment's terms."""
         if p.where.startswith("--set "):
-            hit = self.origins.get(part.name, {}).get(p.where[len("--set "):])
+            hit = self.origins.get(part.name, {}).get(p.where[len("--set ") :])
             if hit:
                 where, label, key = hit
                 at = f", at {p.key}" if p.key and p.key != key else ""
@@ -191,12 +209,14 @@ class Experiment:
         return {"parts": [asdict(p) for p in self.parts]}
 
     def about(self) -> dict:
-        return {"file": str(self.path.resolve()), "name": self.name,
-                "description": self.description}
+        return {
+            "file": str(self.path.resolve()),
+            "name": self.name,
+            "description": self.description,
+        }
 
 
-def load_experiment(path: str | Path, sets: Sequence[str] = (), check: bool = True
-                    ) -> Experiment:
+def load_experiment(path: str | Path, sets: Sequence[str] = (), check: bool = True) -> Experiment:
     """Read and validate an experiment file; ``sets`` are added to every part's overrides.
     With ``check``, every grid point's problem file is loaded too. Raises one
     ProblemFileError with every problem found."""
@@ -214,29 +234,54 @@ def load_experiment(path: str | Path, sets: Sequence[str] = (), check: bool = Tr
 
     for key in data:
         if key not in TOP_KEYS:
-            problems.append(Problem(at_top((key,)), key, f'unknown key "{key}"'
-                                    + did_you_mean(key, TOP_KEYS) + "; an experiment file has "
-                                    "[experiment] and [[part]] tables"))
+            problems.append(
+                Problem(
+                    at_top((key,)),
+                    key,
+                    f'unknown key "{key}"'
+                    + did_you_mean(key, TOP_KEYS)
+                    + "; an experiment file has "
+                    "[experiment] and [[part]] tables",
+                )
+            )
     head = data.get("experiment", {})
     if not isinstance(head, dict):
         problems.append(Problem(at_top(("experiment",)), "experiment", "expected a table"))
         head = {}
     for key in head:
         if key not in EXPERIMENT_KEYS:
-            problems.append(Problem(at_top(("experiment", key)), f"experiment.{key}",
-                                    f'unknown key "{key}"' + did_you_mean(key, EXPERIMENT_KEYS)))
+            problems.append(
+                Problem(
+                    at_top(("experiment", key)),
+                    f"experiment.{key}",
+                    f'unknown key "{key}"' + did_you_mean(key, EXPERIMENT_KEYS),
+                )
+            )
     name = head.get("name", path.stem)
     description = head.get("description", "")
     for key, value in (("name", name), ("description", description)):
         if not isinstance(value, str):
-            problems.append(Problem(at_top(("experiment", key)), f"experiment.{key}",
-                                    f"expected a string; given {toml_text(value)}"))
+            problems.append(
+                Problem(
+                    at_top(("experiment", key)),
+                    f"experiment.{key}",
+                    f"expected a string; given {toml_text(value)}",
+                )
+            )
 
     raw_parts = data.get("part")
-    if not isinstance(raw_parts, list) or not raw_parts or not all(
-            isinstance(p, dict) for p in raw_parts):
-        problems.append(Problem(at_top(("part",)), "part", "expected one or more [[part]] "
-                                "tables, each with a name, a file and a [part.grid]"))
+    if (
+        not isinstance(raw_parts, list)
+        or not raw_parts
+        or not all(isinstance(p, dict) for p in raw_parts)
+    ):
+        problems.append(
+            Problem(
+                at_top(("part",)),
+                "part",
+                "expected one or more [[part]] tables, each with a name, a file and a [part.grid]",
+            )
+        )
         raw_parts = []
     if len(part_lines) != len(raw_parts):
         part_lines = [{} for _ in raw_parts]  # an unusual layout: report without lines
@@ -252,8 +297,13 @@ def load_experiment(path: str | Path, sets: Sequence[str] = (), check: bool = Tr
             parts.append(part)
             origins[part.name] = origin
 
-    experiment = Experiment(path, name if isinstance(name, str) else path.stem,
-                            description if isinstance(description, str) else "", parts, origins)
+    experiment = Experiment(
+        path,
+        name if isinstance(name, str) else path.stem,
+        description if isinstance(description, str) else "",
+        parts,
+        origins,
+    )
     if check and parts:
         try:
             check_parts(parts, experiment.relocate)
@@ -264,13 +314,24 @@ def load_experiment(path: str | Path, sets: Sequence[str] = (), check: bool = Tr
     return experiment
 
 
-def run_experiment(path: str | Path, out: str | Path, workers: int | None = None,
-                   backend: str | Backend = "local", address: str | None = None,
-                   sets: Sequence[str] = (),
-                   on_progress: Callable[[dict], None] | None = None) -> dict:
+def run_experiment(
+    path: str | Path,
+    out: str | Path,
+    workers: int | None = None,
+    backend: str | Backend = "local",
+    address: str | None = None,
+    sets: Sequence[str] = (),
+    on_progress: Callable[[dict], None] | None = None,
+) -> dict:
     """Run (or resume) every part of an experiment file as one sweep into ``out``."""
     if isinstance(backend, str):
         backend = make_backend(backend, workers, address)
     experiment = load_experiment(path, sets)
-    return run_parts(experiment.parts, out, backend, experiment.spec(), experiment.about(),
-                     on_progress=on_progress)
+    return run_parts(
+        experiment.parts,
+        out,
+        backend,
+        experiment.spec(),
+        experiment.about(),
+        on_progress=on_progress,
+    )

@@ -21,9 +21,10 @@ Frames are written as one GIF or as one PNG per step (``step_000.png``, ...).
 from __future__ import annotations
 
 import json
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterator, Protocol, Sequence, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -49,8 +50,9 @@ class PlaybackView(Protocol):
         a list of numbers). Playback renders the world afterwards. Called only when the
         problem has a ``[world]``."""
 
-    def draw_belief(self, ax: Any, particles: np.ndarray, state: Sequence[float],
-                    record: dict) -> None:
+    def draw_belief(
+        self, ax: Any, particles: np.ndarray, state: Sequence[float], record: dict
+    ) -> None:
         """Draw the belief on the matplotlib ``Axes`` ``ax``: ``particles`` is the step's
         ``(N, d)`` float array of saved particles (``N`` may be 0), ``state`` the true state
         before the step and ``record`` the whole ``steps.jsonl`` line. Playback has already
@@ -68,19 +70,37 @@ class GenericView:
     def scene(self, world: Any, state: Sequence[float]) -> None:
         return None
 
-    def draw_belief(self, ax: Any, particles: np.ndarray, state: Sequence[float],
-                    record: dict) -> None:
+    def draw_belief(
+        self, ax: Any, particles: np.ndarray, state: Sequence[float], record: dict
+    ) -> None:
         p = np.asarray(particles, float).reshape(len(particles), -1)
         two = p.shape[1] >= 2
-        xy = p[:, :2] if two else np.column_stack([p[:, 0] if p.shape[1] else
-                                                   np.zeros(len(p)), np.zeros(len(p))])
+        xy = (
+            p[:, :2]
+            if two
+            else np.column_stack([p[:, 0] if p.shape[1] else np.zeros(len(p)), np.zeros(len(p))])
+        )
         if len(xy):
             pts, counts = np.unique(xy, axis=0, return_counts=True)
-            ax.scatter(pts[:, 0], pts[:, 1], s=12 * np.sqrt(counts), alpha=0.6,
-                       color="tab:blue", gid="particles", label="particles")
+            ax.scatter(
+                pts[:, 0],
+                pts[:, 1],
+                s=12 * np.sqrt(counts),
+                alpha=0.6,
+                color="tab:blue",
+                gid="particles",
+                label="particles",
+            )
         s = list(state) + [0.0, 0.0]
-        ax.scatter([s[0]], [s[1] if two else 0.0], marker="x", s=60, color="red",
-                   gid="true_state", label="true state")
+        ax.scatter(
+            [s[0]],
+            [s[1] if two else 0.0],
+            marker="x",
+            s=60,
+            color="red",
+            gid="true_state",
+            label="true state",
+        )
         names = self.state_names + ("", "")
         ax.set_xlabel(names[0] or "state[0]")
         ax.set_ylabel((names[1] or "state[1]") if two else "")
@@ -105,8 +125,9 @@ class Run:
         steps = sorted((s for s in self.steps if s["episode"] == episode), key=lambda s: s["step"])
         if not steps:
             have = ", ".join(map(str, self.episodes)) or "none"
-            raise PlaybackError(f"episode {episode} is not in the records of {self.path}; "
-                                f"recorded episodes: {have}")
+            raise PlaybackError(
+                f"episode {episode} is not in the records of {self.path}; recorded episodes: {have}"
+            )
         return steps
 
 
@@ -120,8 +141,10 @@ def load_run(run_dir: str | Path, registry: Any = None) -> Run:
     if not path.is_dir():
         raise PlaybackError(f"no such run folder: {path}")
     if not (path / "steps.jsonl").is_file():
-        raise PlaybackError(f"{path} is not a run folder: it has no steps.jsonl "
-                            "(made by `pyoppt run FILE --out DIR`)")
+        raise PlaybackError(
+            f"{path} is not a run folder: it has no steps.jsonl "
+            "(made by `pyoppt run FILE --out DIR`)"
+        )
     problem = run_problem_file(path)
     if problem is None:
         raise PlaybackError(f"{path} is not a run folder: it has no problem.toml")
@@ -143,8 +166,12 @@ def run_problem_file(path: Path) -> Path | None:
             continue
         folder = path.relative_to(root).as_posix()
         for c in about.get("combinations") or [] if isinstance(about, dict) else []:
-            if isinstance(c, dict) and c.get("folder") == folder and isinstance(
-                    c.get("problem"), str) and (root / c["problem"]).is_file():
+            if (
+                isinstance(c, dict)
+                and c.get("folder") == folder
+                and isinstance(c.get("problem"), str)
+                and (root / c["problem"]).is_file()
+            ):
                 return root / c["problem"]
     return None
 
@@ -178,13 +205,20 @@ def top_actions(record: dict, k: int = 5) -> list[dict]:
 
 def frame_text(record: dict, action_name: str, top: int = 5) -> tuple[str, str]:
     """The title (episode, step, action, reward) and the line of top actions of one frame."""
-    title = (f"episode {record['episode']}  step {record['step']}:  action {action_name}  "
-             f"reward {record['reward']:g}" + ("  (terminal)" if record.get("terminal") else ""))
+    title = (
+        f"episode {record['episode']}  step {record['step']}:  action {action_name}  "
+        f"reward {record['reward']:g}" + ("  (terminal)" if record.get("terminal") else "")
+    )
     best = top_actions(record, top)
     if best:
-        line = f"top {len(best)} of the planner (value, visits):" + _SEP + _SEP.join(
-            f"{i + 1}. {a['action']} {_num(a['value'])} ({a.get('visits', '?')})"
-            for i, a in enumerate(best))
+        line = (
+            f"top {len(best)} of the planner (value, visits):"
+            + _SEP
+            + _SEP.join(
+                f"{i + 1}. {a['action']} {_num(a['value'])} ({a.get('visits', '?')})"
+                for i, a in enumerate(best)
+            )
+        )
     else:
         line = "no action values recorded"
     return title, line
@@ -194,8 +228,15 @@ class Playback:
     """Frames of one recorded episode. ``hook`` is a pluggy hook relay (default: the process's
     plugin manager); ``size`` the scene picture in pixels (the belief panel is as tall)."""
 
-    def __init__(self, run: Run, episode: int, *, hook: Any = None,
-                 size: tuple[int, int] = (480, 360), top: int = 5) -> None:
+    def __init__(
+        self,
+        run: Run,
+        episode: int,
+        *,
+        hook: Any = None,
+        size: tuple[int, int] = (480, 360),
+        top: int = 5,
+    ) -> None:
         from pyoppt.lab.plots import require_matplotlib
         from pyoppt.problem.build import build_model, make_world
 
@@ -207,7 +248,8 @@ class Playback:
             raise PlaybackError(
                 f"the records of episode {episode} in {run.path} hold no belief particles: "
                 "playback needs them; run the problem with output.save_particles = true "
-                "(e.g. --set output.save_particles=true)")
+                "(e.g. --set output.save_particles=true)"
+            )
         self.size = (int(size[0]), int(size[1]))
         self.top = top
         if hook is None:
@@ -219,8 +261,7 @@ class Playback:
         model = build_model(loaded, "planning", self.world)
         self.action_names = tuple(model.action_space.names)
         view = hook.pyoppt_playback_view(problem=loaded)
-        self.view: PlaybackView = view if view is not None else GenericView(
-            model.state_space.names)
+        self.view: PlaybackView = view if view is not None else GenericView(model.state_space.names)
         self.camera = dict(getattr(self.view, "camera", None) or DEFAULT_CAMERA)
 
     def __len__(self) -> int:
@@ -264,24 +305,45 @@ class Playback:
         fig = Figure(figsize=(fig_w / dpi, fig_h / dpi), dpi=dpi)
         FigureCanvasAgg(fig)
         fig.suptitle(title, y=1 - 3 / fig_h, va="top", fontsize=fs * 1.15, fontweight="bold")
-        fig.text(0.5, 1 - (4 + 1.6 * line_px) / fig_h, "\n".join(lines), ha="center", va="top",
-                 fontsize=fs, gid="top_actions", linespacing=1.2)
+        fig.text(
+            0.5,
+            1 - (4 + 1.6 * line_px) / fig_h,
+            "\n".join(lines),
+            ha="center",
+            va="top",
+            fontsize=fs,
+            gid="top_actions",
+            linespacing=1.2,
+        )
         body = h / fig_h
         scene_ax = fig.add_axes((0, 0, w / fig_w, body), gid="scene")
         scene_ax.set_axis_off()
         image = self.scene_image(record["state"])
         if image is None:
             scene_ax.add_patch(_blank(scene_ax))
-            scene_ax.text(0.5, 0.5, "no [world] in the problem:\nno scene to render",
-                          ha="center", va="center", fontsize=fs, color="0.35",
-                          transform=scene_ax.transAxes)
+            scene_ax.text(
+                0.5,
+                0.5,
+                "no [world] in the problem:\nno scene to render",
+                ha="center",
+                va="center",
+                fontsize=fs,
+                color="0.35",
+                transform=scene_ax.transAxes,
+            )
         else:
             scene_ax.imshow(image, interpolation="nearest")
         pt = fs * dpi / 72  # pixels of one font size
         margin_l, margin_r, margin_b, margin_t = 6.5 * pt, 1.0 * pt, 3.4 * pt, 2.2 * pt
-        bel_ax = fig.add_axes(((w + margin_l) / fig_w, margin_b / fig_h,
-                               (bel_w - margin_l - margin_r) / fig_w,
-                               (h - margin_b - margin_t) / fig_h), gid="belief")
+        bel_ax = fig.add_axes(
+            (
+                (w + margin_l) / fig_w,
+                margin_b / fig_h,
+                (bel_w - margin_l - margin_r) / fig_w,
+                (h - margin_b - margin_t) / fig_h,
+            ),
+            gid="belief",
+        )
         bel_ax.tick_params(labelsize=fs * 0.8)
         bel_ax.xaxis.label.set_size(fs * 0.85)
         bel_ax.yaxis.label.set_size(fs * 0.85)
@@ -293,8 +355,15 @@ class Playback:
             self.view.draw_belief(bel_ax, particles, record["state"], record)
         else:
             bel_ax.set_title("belief", fontsize=fs)
-            bel_ax.text(0.5, 0.5, "no particles recorded\nfor this step", ha="center",
-                        va="center", fontsize=fs, transform=bel_ax.transAxes)
+            bel_ax.text(
+                0.5,
+                0.5,
+                "no particles recorded\nfor this step",
+                ha="center",
+                va="center",
+                fontsize=fs,
+                transform=bel_ax.transAxes,
+            )
         return fig
 
     def frame(self, index: int) -> np.ndarray:
@@ -307,8 +376,9 @@ class Playback:
         for i in range(len(self.steps)):
             yield self.frame(i)
 
-    def write_pngs(self, folder: str | Path,
-                   on_frame: Callable[[int, int], None] | None = None) -> list[Path]:
+    def write_pngs(
+        self, folder: str | Path, on_frame: Callable[[int, int], None] | None = None
+    ) -> list[Path]:
         """One PNG per step, ``step_000.png`` ...; returns their paths."""
         from PIL import Image
 
@@ -323,8 +393,12 @@ class Playback:
                 on_frame(i + 1, len(self))
         return paths
 
-    def write_gif(self, path: str | Path, frame_ms: int = 800,
-                  on_frame: Callable[[int, int], None] | None = None) -> Path:
+    def write_gif(
+        self,
+        path: str | Path,
+        frame_ms: int = 800,
+        on_frame: Callable[[int, int], None] | None = None,
+    ) -> Path:
         """One animated GIF, one frame per step, looping."""
         from PIL import Image
 
@@ -335,8 +409,9 @@ class Playback:
             images.append(Image.fromarray(rgb))
             if on_frame:
                 on_frame(i + 1, len(self))
-        images[0].save(path, save_all=True, append_images=images[1:], duration=frame_ms,
-                       loop=0, disposal=1)
+        images[0].save(
+            path, save_all=True, append_images=images[1:], duration=frame_ms, loop=0, disposal=1
+        )
         return path
 
 
@@ -346,8 +421,10 @@ def _pose_of(world: Any) -> list:
     out = []
     for bid in world.bodies.values():
         base = pb.getBasePositionAndOrientation(bid, physicsClientId=c)
-        joints = [pb.getJointState(bid, j, physicsClientId=c)[0]
-                  for j in range(pb.getNumJoints(bid, physicsClientId=c))]
+        joints = [
+            pb.getJointState(bid, j, physicsClientId=c)[0]
+            for j in range(pb.getNumJoints(bid, physicsClientId=c))
+        ]
         out.append((bid, base, joints))
     return out
 
@@ -366,9 +443,15 @@ def _blank(ax):
     return Rectangle((0, 0), 1, 1, transform=ax.transAxes, facecolor="0.95", edgecolor="0.8")
 
 
-def open_playback(run_dir: str | Path, episode: int | None = None, *,
-                  size: tuple[int, int] = (480, 360), top: int = 5, hook: Any = None,
-                  registry: Any = None) -> Playback:
+def open_playback(
+    run_dir: str | Path,
+    episode: int | None = None,
+    *,
+    size: tuple[int, int] = (480, 360),
+    top: int = 5,
+    hook: Any = None,
+    registry: Any = None,
+) -> Playback:
     """The :class:`Playback` of ``episode`` (default: the first recorded) of a run folder;
     every user mistake is a :class:`PlaybackError` raised here, before any frame is drawn."""
     run = load_run(run_dir, registry=registry)
@@ -379,11 +462,20 @@ def open_playback(run_dir: str | Path, episode: int | None = None, *,
     return Playback(run, episode, hook=hook, size=size, top=top)
 
 
-def playback(run_dir: str | Path, episode: int | None = None, *, gif: str | Path | None = None,
-             png_dir: str | Path | None = None, size: tuple[int, int] = (480, 360),
-             top: int = 5, frame_ms: int = 800, hook: Any = None, registry: Any = None,
-             on_start: Callable[[int], None] | None = None,
-             on_frame: Callable[[int, int], None] | None = None) -> list[Path]:
+def playback(
+    run_dir: str | Path,
+    episode: int | None = None,
+    *,
+    gif: str | Path | None = None,
+    png_dir: str | Path | None = None,
+    size: tuple[int, int] = (480, 360),
+    top: int = 5,
+    frame_ms: int = 800,
+    hook: Any = None,
+    registry: Any = None,
+    on_start: Callable[[int], None] | None = None,
+    on_frame: Callable[[int, int], None] | None = None,
+) -> list[Path]:
     """Replay ``episode`` (default: the first recorded) of a run folder into ``gif`` or
     ``png_dir`` (exactly one). Returns the written files. ``on_start(n)`` is called with the
     number of frames, ``on_frame(done, n)`` after each one."""

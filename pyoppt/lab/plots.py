@@ -23,10 +23,11 @@ import math
 import re
 import shlex
 import tomllib
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import Any
 
 #: The normal quantile of a two-sided 95% interval.
 Z95 = 1.959963984540054
@@ -36,8 +37,9 @@ TEXT_COLUMNS = frozenset({"combination", "part", "status", "error", "run"})
 #: Columns the sweep writes before the grid values.
 BASE_COLUMNS = ("combination", "seed", "status", "part")
 #: The first columns that can follow the grid values: episode fields, or a failure's error.
-AFTER_GRID = frozenset({"run", "episode", "discounted_return", "return", "steps", "success",
-                        "error"})
+AFTER_GRID = frozenset(
+    {"run", "episode", "discounted_return", "return", "steps", "success", "error"}
+)
 
 
 class SweepFolderError(Exception):
@@ -101,7 +103,7 @@ def t_quantile(df: int, confidence: float = 0.95) -> float:
         raise ValueError(f"confidence must be in (0, 1), got {confidence}")
     if df > 1000:
         z = _normal_quantile(confidence)
-        return z + (z ** 3 + z) / (4 * df) + (5 * z ** 5 + 16 * z ** 3 + 3 * z) / (96 * df ** 2)
+        return z + (z**3 + z) / (4 * df) + (5 * z**5 + 16 * z**3 + 3 * z) / (96 * df**2)
     lo, hi = 0.0, 1.0
     while _t_central(hi, df) < confidence:
         hi *= 2
@@ -125,8 +127,7 @@ def _normal_quantile(confidence: float) -> float:
     return (lo + hi) / 2
 
 
-def mean_interval(values: Sequence[float], confidence: float = 0.95
-                  ) -> tuple[float, float, float]:
+def mean_interval(values: Sequence[float], confidence: float = 0.95) -> tuple[float, float, float]:
     """``(mean, low, high)``: the Student-t interval ``mean +- t(n - 1) * s / sqrt(n)``.
 
     ``s`` is the sample standard deviation (divisor ``n - 1``) and ``t(n - 1)`` the quantile of
@@ -164,8 +165,12 @@ def mean_summary(values: Iterable[float]) -> dict:
     if not xs:
         return {"n": 0, "mean": None, "ci_low": None, "ci_high": None}
     mean, lo, hi = mean_interval(xs)
-    return {"n": len(xs), "mean": mean, "ci_low": None if math.isnan(lo) else lo,
-            "ci_high": None if math.isnan(hi) else hi}
+    return {
+        "n": len(xs),
+        "mean": mean,
+        "ci_low": None if math.isnan(lo) else lo,
+        "ci_high": None if math.isnan(hi) else hi,
+    }
 
 
 # Reading a sweep folder -----------------------------------------------------------------------
@@ -240,8 +245,11 @@ def _resume_hint(folder: Path, spec: dict | None) -> str:
         cmd = ["pyoppt", "sweep", "--experiment", about["file"], "--out", str(folder)]
         return lead + shlex.join(cmd)
     one = spec.get("spec", spec)
-    if isinstance(one, dict) and isinstance(one.get("file"), str) and isinstance(
-            one.get("grid"), list):
+    if (
+        isinstance(one, dict)
+        and isinstance(one.get("file"), str)
+        and isinstance(one.get("grid"), list)
+    ):
         try:
             cmd = ["pyoppt", "sweep", one["file"]]
             for key, values in one["grid"]:
@@ -253,8 +261,10 @@ def _resume_hint(folder: Path, spec: dict | None) -> str:
             return lead + shlex.join(cmd)
         except (TypeError, ValueError):
             pass
-    return (f"; run or resume the sweep with the same `pyoppt sweep` command and --out {folder} "
-            f"(finished combinations are kept)")
+    return (
+        f"; run or resume the sweep with the same `pyoppt sweep` command and --out {folder} "
+        f"(finished combinations are kept)"
+    )
 
 
 @dataclass
@@ -278,13 +288,14 @@ class SweepResults:
     _problems: dict = field(default_factory=dict, repr=False)
 
     @classmethod
-    def load(cls, folder: str | Path) -> "SweepResults":
+    def load(cls, folder: str | Path) -> SweepResults:
         """Read ``folder``; raises :class:`SweepFolderError` when it is no sweep folder or has no
         ``results.csv`` yet."""
         folder = Path(folder)
         if not folder.is_dir():
-            raise SweepFolderError(f"no sweep folder {folder}"
-                                   + ("" if not folder.exists() else " (it is a file)"))
+            raise SweepFolderError(
+                f"no sweep folder {folder}" + ("" if not folder.exists() else " (it is a file)")
+            )
         spec: dict = {}
         try:
             loaded = json.loads((folder / "sweep.json").read_text(encoding="utf-8"))
@@ -294,19 +305,25 @@ class SweepResults:
         path = folder / "results.csv"
         if not path.is_file():
             if not spec and not (folder / "runs").is_dir():
-                raise SweepFolderError(f"{folder} is not a sweep folder: no results.csv, "
-                                       f"sweep.json or runs/; make one with `pyoppt sweep FILE "
-                                       f"--out {folder} ...`")
-            raise SweepFolderError(f"{folder} has no results.csv (it is written when a sweep "
-                                   f"ends)" + _resume_hint(folder, spec))
+                raise SweepFolderError(
+                    f"{folder} is not a sweep folder: no results.csv, "
+                    f"sweep.json or runs/; make one with `pyoppt sweep FILE "
+                    f"--out {folder} ...`"
+                )
+            raise SweepFolderError(
+                f"{folder} has no results.csv (it is written when a sweep "
+                f"ends)" + _resume_hint(folder, spec)
+            )
         with open(path, newline="", encoding="utf-8") as f:
             reader = csv.DictReader(f)
             text_rows = [dict(r) for r in reader]
             fields = list(reader.fieldnames or [])
         if not fields:
             raise SweepFolderError(f"{path} is empty" + _resume_hint(folder, spec))
-        rows = [{k: ((v or None) if k in TEXT_COLUMNS else parse_value(v))
-                 for k, v in r.items()} for r in text_rows]
+        rows = [
+            {k: ((v or None) if k in TEXT_COLUMNS else parse_value(v)) for k, v in r.items()}
+            for r in text_rows
+        ]
         keys = [k for k in _grid_keys_in(spec) if k in fields]
         if not keys:  # no or unknown sweep.json: the columns between the base and the episode
             keys = []
@@ -340,8 +357,11 @@ class SweepResults:
         ``problem`` and ``status``, relative to the sweep folder); None when it has none."""
         listed = self.spec.get("combinations")
         for c in listed if isinstance(listed, list) else []:
-            if (isinstance(c, dict) and c.get("id") == combination
-                    and (c.get("part") or None) == (part or None)):
+            if (
+                isinstance(c, dict)
+                and c.get("id") == combination
+                and (c.get("part") or None) == (part or None)
+            ):
                 return c
         return None
 
@@ -407,16 +427,18 @@ class SweepResults:
 # Grouped numbers -----------------------------------------------------------------------------
 def _groupings(results: SweepResults, indices: list[int]) -> list[tuple[str, ...]]:
     """Each grid key with more than one value among these rows, then all of them together."""
-    varying = [k for k in results.grid_keys
-               if len({results.label(i, k) for i in indices} - {None}) > 1]
+    varying = [
+        k for k in results.grid_keys if len({results.label(i, k) for i in indices} - {None}) > 1
+    ]
     out = [(k,) for k in varying]
     if len(varying) > 1:
         out.append(tuple(varying))
     return out or [()]
 
 
-def group_numbers(results: SweepResults, indices: list[int], keys: tuple[str, ...],
-                  part: str | None = None) -> list[dict]:
+def group_numbers(
+    results: SweepResults, indices: list[int], keys: tuple[str, ...], part: str | None = None
+) -> list[dict]:
     """One record per group of rows by ``keys`` (groups in order of first appearance): ``n``
     episodes, ``successes``, ``success_rate`` with Wilson 95% interval, ``mean_return`` (of
     ``discounted_return``) with Student-t 95% interval, and ``failed`` combinations."""
@@ -429,23 +451,36 @@ def group_numbers(results: SweepResults, indices: list[int], keys: tuple[str, ..
     out = []
     for labels, members in groups.items():
         done = [results.rows[i] for i in members if results.rows[i].get("status") == "done"]
-        failed = {(results.rows[i].get("part"), results.rows[i].get("combination"))
-                  for i in members if results.rows[i].get("status") != "done"}
+        failed = {
+            (results.rows[i].get("part"), results.rows[i].get("combination"))
+            for i in members
+            if results.rows[i].get("status") != "done"
+        }
         succ = rate_summary(r["success"] for r in done if isinstance(r.get("success"), bool))
-        ret = mean_summary(r["discounted_return"] for r in done
-                           if isinstance(r.get("discounted_return"), (int, float))
-                           and not isinstance(r.get("discounted_return"), bool))
-        out.append({
-            "part": part or "",
-            "grouping": " x ".join(keys) if keys else "(all)",
-            "group": ", ".join(f"{k}={v}" for k, v in zip(keys, labels)) if keys else "all",
-            "values": dict(zip(keys, labels)),
-            "n": succ["n"], "successes": succ["count"], "success_rate": succ["rate"],
-            "success_ci_low": succ["ci_low"], "success_ci_high": succ["ci_high"],
-            "n_return": ret["n"], "mean_return": ret["mean"],
-            "return_ci_low": ret["ci_low"], "return_ci_high": ret["ci_high"],
-            "failed": len(failed),
-        })
+        ret = mean_summary(
+            r["discounted_return"]
+            for r in done
+            if isinstance(r.get("discounted_return"), (int, float))
+            and not isinstance(r.get("discounted_return"), bool)
+        )
+        out.append(
+            {
+                "part": part or "",
+                "grouping": " x ".join(keys) if keys else "(all)",
+                "group": ", ".join(f"{k}={v}" for k, v in zip(keys, labels)) if keys else "all",
+                "values": dict(zip(keys, labels)),
+                "n": succ["n"],
+                "successes": succ["count"],
+                "success_rate": succ["rate"],
+                "success_ci_low": succ["ci_low"],
+                "success_ci_high": succ["ci_high"],
+                "n_return": ret["n"],
+                "mean_return": ret["mean"],
+                "return_ci_low": ret["ci_low"],
+                "return_ci_high": ret["ci_high"],
+                "failed": len(failed),
+            }
+        )
     return out
 
 
@@ -460,14 +495,27 @@ def summary_tables(results: SweepResults) -> list[tuple[str | None, tuple[str, .
         for keys in _groupings(results, idx):
             tables.append((part, keys, group_numbers(results, idx, keys, part)))
     if results.has_parts and len(scopes) > 1:
-        tables.append((None, ("part",), group_numbers(results, list(range(len(results.rows))),
-                                                       ("part",))))
+        tables.append(
+            (None, ("part",), group_numbers(results, list(range(len(results.rows))), ("part",)))
+        )
     return tables
 
 
-SUMMARY_FIELDS = ("part", "grouping", "group", "n", "successes", "success_rate",
-                  "success_ci_low", "success_ci_high", "n_return", "mean_return",
-                  "return_ci_low", "return_ci_high", "failed")
+SUMMARY_FIELDS = (
+    "part",
+    "grouping",
+    "group",
+    "n",
+    "successes",
+    "success_rate",
+    "success_ci_low",
+    "success_ci_high",
+    "n_return",
+    "mean_return",
+    "return_ci_low",
+    "return_ci_high",
+    "failed",
+)
 
 
 def _fmt(v: Any, digits: int = 3) -> str:
@@ -488,24 +536,36 @@ def write_summary(results: SweepResults, tables, out_dir: Path) -> list[Path]:
         for _, _, groups in tables:
             for g in groups:
                 w.writerow({k: ("" if g[k] is None else g[k]) for k in SUMMARY_FIELDS})
-    lines = [f"# Sweep {results.folder}", "",
-             "n: episodes of finished combinations. Success rate with its Wilson 95% interval; "
-             "mean discounted return with its Student-t 95% interval; failed: combinations "
-             "that failed.", ""]
+    lines = [
+        f"# Sweep {results.folder}",
+        "",
+        "n: episodes of finished combinations. Success rate with its Wilson 95% interval; "
+        "mean discounted return with its Student-t 95% interval; failed: combinations "
+        "that failed.",
+        "",
+    ]
     for part, keys, groups in tables:
         title = ("by " + " x ".join(f"`{k}`" for k in keys)) if keys else "all episodes"
-        lines += [f"## {'part ' + part + ', ' if part else ''}{title}", "",
-                  "| group | n | successes | success rate [95% CI] | mean discounted return "
-                  "[95% CI] | failed |", "|---|---:|---:|---:|---:|---:|"]
+        lines += [
+            f"## {'part ' + part + ', ' if part else ''}{title}",
+            "",
+            "| group | n | successes | success rate [95% CI] | mean discounted return "
+            "[95% CI] | failed |",
+            "|---|---:|---:|---:|---:|---:|",
+        ]
         for g in groups:
-            rate = (f"{g['success_rate']:.3f} [{g['success_ci_low']:.3f}, "
-                    f"{g['success_ci_high']:.3f}]" if g["success_rate"] is not None else "-")
+            rate = (
+                f"{g['success_rate']:.3f} [{g['success_ci_low']:.3f}, {g['success_ci_high']:.3f}]"
+                if g["success_rate"] is not None
+                else "-"
+            )
             ret = _fmt(g["mean_return"], 2)
             if g["return_ci_low"] is not None:
                 ret += f" [{g['return_ci_low']:.2f}, {g['return_ci_high']:.2f}]"
             group = g["group"].replace("|", "\\|")
-            lines.append(f"| {group} | {g['n']} | {g['successes']} | {rate} | {ret} | "
-                         f"{g['failed']} |")
+            lines.append(
+                f"| {group} | {g['n']} | {g['successes']} | {rate} | {ret} | {g['failed']} |"
+            )
         lines.append("")
     md_path.write_text("\n".join(lines), encoding="utf-8")
     return [csv_path, md_path]
@@ -518,8 +578,9 @@ def require_matplotlib(who: str = "pyoppt's figures") -> None:
     try:
         import matplotlib  # noqa: F401
     except ImportError as exc:
-        raise ModuleNotFoundError(f'{who} need matplotlib: pip install "pyoppt[lab]"',
-                                  name="matplotlib") from exc
+        raise ModuleNotFoundError(
+            f'{who} need matplotlib: pip install "pyoppt[lab]"', name="matplotlib"
+        ) from exc
 
 
 def new_figure(width: float, height: float):
@@ -539,8 +600,9 @@ def safe_name(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9._-]+", "_", text).strip("_") or "all"
 
 
-def error_bars(estimates: Sequence[float | None], lows: Sequence[float | None],
-               highs: Sequence[float | None]) -> tuple[list[float], list[list[float]]]:
+def error_bars(
+    estimates: Sequence[float | None], lows: Sequence[float | None], highs: Sequence[float | None]
+) -> tuple[list[float], list[list[float]]]:
     """Bar heights (NaN where undefined) and matplotlib's ``yerr`` (distances below, above)."""
     h, below, above = [], [], []
     for e, lo, hi in zip(estimates, lows, highs):
@@ -550,24 +612,37 @@ def error_bars(estimates: Sequence[float | None], lows: Sequence[float | None],
     return h, [below, above]
 
 
-def grouping_figure(groups: list[dict], keys: tuple[str, ...], path: Path,
-                    title: str = "") -> Path:
+def grouping_figure(groups: list[dict], keys: tuple[str, ...], path: Path, title: str = "") -> Path:
     """Two panels of horizontal bars, one bar per group (in the grid's order, top down): success
     rate with its Wilson 95% interval and mean discounted return with its t 95% interval; each
     group is labelled with its values and its number of episodes."""
-    labels = [(", ".join(g["values"].values()) if keys else "all") + f"  (n={g['n']})"
-              for g in groups]
+    labels = [
+        (", ".join(g["values"].values()) if keys else "all") + f"  (n={g['n']})" for g in groups
+    ]
     longest = max(len(s) for s in labels)
     fig = new_figure(min(30.0, 9.0 + 0.07 * longest), min(80.0, 1.6 + 0.32 * len(groups)))
     axes = fig.subplots(1, 2, sharey=True)
     ys = list(range(len(groups)))
-    for ax, (est, lo, hi, name) in zip(axes, (
+    for ax, (est, lo, hi, name) in zip(
+        axes,
+        (
             ("success_rate", "success_ci_low", "success_ci_high", "success rate"),
-            ("mean_return", "return_ci_low", "return_ci_high", "mean discounted return"))):
-        w, err = error_bars([g[est] for g in groups], [g[lo] for g in groups],
-                            [g[hi] for g in groups])
-        ax.barh(ys, w, xerr=err, capsize=3, height=0.7, edgecolor="black", linewidth=0.5,
-                color="#4C72B0" if est == "success_rate" else "#55A868")
+            ("mean_return", "return_ci_low", "return_ci_high", "mean discounted return"),
+        ),
+    ):
+        w, err = error_bars(
+            [g[est] for g in groups], [g[lo] for g in groups], [g[hi] for g in groups]
+        )
+        ax.barh(
+            ys,
+            w,
+            xerr=err,
+            capsize=3,
+            height=0.7,
+            edgecolor="black",
+            linewidth=0.5,
+            color="#4C72B0" if est == "success_rate" else "#55A868",
+        )
         ax.set_xlabel(name + " (95% CI)")
         if est == "success_rate":
             ax.set_xlim(0, 1.02)
@@ -581,23 +656,40 @@ def grouping_figure(groups: list[dict], keys: tuple[str, ...], path: Path,
     return path
 
 
-def cell_map(ax, values: Sequence[Sequence[float]], texts: Sequence[Sequence[str]], *,
-             vmin: float, vmax: float, cmap: str = "viridis", x_ticks: Sequence[str] = (),
-             y_ticks: Sequence[str] = (), x_label: str = "", y_label: str = "",
-             title: str = "", fontsize: float = 7):
+def cell_map(
+    ax,
+    values: Sequence[Sequence[float]],
+    texts: Sequence[Sequence[str]],
+    *,
+    vmin: float,
+    vmax: float,
+    cmap: str = "viridis",
+    x_ticks: Sequence[str] = (),
+    y_ticks: Sequence[str] = (),
+    x_label: str = "",
+    y_label: str = "",
+    title: str = "",
+    fontsize: float = 7,
+):
     """Draw a map on ``ax``: ``values[r][c]`` (NaN where a cell has no episodes) coloured from
     ``vmin`` to ``vmax``, ``texts[r][c]`` written in each cell (white on the darker colours),
     row 0 at the top, the columns labelled ``x_ticks`` and the rows ``y_ticks``. Returns the
     image, for a colour bar."""
     import numpy as np
 
-    img = ax.imshow(np.array(values, dtype=float), vmin=vmin, vmax=vmax, cmap=cmap,
-                    origin="upper")
+    img = ax.imshow(np.array(values, dtype=float), vmin=vmin, vmax=vmax, cmap=cmap, origin="upper")
     for r, row in enumerate(values):
         for c, v in enumerate(row):
             light = math.isnan(v) or (v - vmin) / ((vmax - vmin) or 1) < 0.55
-            ax.text(c, r, texts[r][c], ha="center", va="center", fontsize=fontsize,
-                    color="white" if (light and not math.isnan(v)) else "black")
+            ax.text(
+                c,
+                r,
+                texts[r][c],
+                ha="center",
+                va="center",
+                fontsize=fontsize,
+                color="white" if (light and not math.isnan(v)) else "black",
+            )
     ax.set_xticks(range(len(x_ticks)), list(x_ticks), fontsize=fontsize)
     ax.set_yticks(range(len(y_ticks)), list(y_ticks), fontsize=fontsize)
     ax.set_xlabel(x_label)
@@ -611,8 +703,9 @@ def cell_map(ax, values: Sequence[Sequence[float]], texts: Sequence[Sequence[str
 MAP_MEASURES = ("success", "discounted_return")
 
 
-def map_cells(results: SweepResults, x_key: str, y_key: str, measure: Any,
-              part: str | None = None) -> tuple[list[str], list[str], dict]:
+def map_cells(
+    results: SweepResults, x_key: str, y_key: str, measure: Any, part: str | None = None
+) -> tuple[list[str], list[str], dict]:
     """The numbers of a map of one per-episode ``measure`` over two grid keys: the values of
     ``x_key`` and of ``y_key`` (as written in results.csv, in the order the sweep ran them)
     and, per cell ``(y, x)``, :func:`rate_summary` of the measure when its values are
@@ -635,14 +728,24 @@ def map_cells(results: SweepResults, x_key: str, y_key: str, measure: Any,
         if v is not None and not (isinstance(v, float) and math.isnan(v)):
             values.setdefault((y, x), []).append(v)
     rates = all(isinstance(v, bool) for vs in values.values() for v in vs)
-    cells = {k: rate_summary(vs) if rates else mean_summary(
-                 [float(v) for v in vs if isinstance(v, (int, float))]) for k, vs in values.items()}
+    cells = {
+        k: rate_summary(vs)
+        if rates
+        else mean_summary([float(v) for v in vs if isinstance(v, (int, float))])
+        for k, vs in values.items()
+    }
     return list(xs), list(ys), cells
 
 
-def measure_map(results: SweepResults, x_key: str, y_key: str, path: Path,
-                measures: Sequence[Any] = MAP_MEASURES, part: str | None = None,
-                title: str = "") -> Path | None:
+def measure_map(
+    results: SweepResults,
+    x_key: str,
+    y_key: str,
+    path: Path,
+    measures: Sequence[Any] = MAP_MEASURES,
+    part: str | None = None,
+    title: str = "",
+) -> Path | None:
     """A figure of maps over two grid keys, one panel per measure (:func:`map_cells`): each
     cell coloured by the rate (or mean) of its finished episodes, and labelled with it and its
     n. Rates run from 0 to 1, means over their range. Any sweep with two grid keys has one;
@@ -660,21 +763,48 @@ def measure_map(results: SweepResults, x_key: str, y_key: str, path: Path,
         if hi <= lo:
             lo, hi = lo - 1.0, hi + 1.0
         name = m if isinstance(m, str) else getattr(m, "__name__", "measure")
-        panels.append((xs, ys, cells, est, lo, hi,
-                       f"{name}: {'rate' if rate else 'mean'} (n per cell)"))
+        panels.append(
+            (xs, ys, cells, est, lo, hi, f"{name}: {'rate' if rate else 'mean'} (n per cell)")
+        )
     xs, ys = panels[0][0], panels[0][1]
-    fig = new_figure(min(40.0, len(panels) * (3.0 + 0.8 * len(xs))),
-                     min(40.0, 2.5 + 0.5 * len(ys)))
+    fig = new_figure(min(40.0, len(panels) * (3.0 + 0.8 * len(xs))), min(40.0, 2.5 + 0.5 * len(ys)))
     axes = fig.subplots(1, len(panels), squeeze=False)[0]
     for ax, (xs, ys, cells, est, lo, hi, label) in zip(axes, panels):
-        vals = [[(cells[(y, x)][est] if (y, x) in cells and cells[(y, x)][est] is not None
-                  else math.nan) for x in xs] for y in ys]
-        texts = [[(_map_text(cells[(y, x)][est]) + f"\nn={cells[(y, x)]['n']}"
-                   if (y, x) in cells and cells[(y, x)][est] is not None else "n=0")
-                  for x in xs] for y in ys]
-        img = cell_map(ax, vals, texts, vmin=lo, vmax=hi, cmap="viridis" if est == "rate"
-                       else "cividis", x_ticks=xs, y_ticks=ys, x_label=x_key, y_label=y_key,
-                       title=label)
+        vals = [
+            [
+                (
+                    cells[(y, x)][est]
+                    if (y, x) in cells and cells[(y, x)][est] is not None
+                    else math.nan
+                )
+                for x in xs
+            ]
+            for y in ys
+        ]
+        texts = [
+            [
+                (
+                    _map_text(cells[(y, x)][est]) + f"\nn={cells[(y, x)]['n']}"
+                    if (y, x) in cells and cells[(y, x)][est] is not None
+                    else "n=0"
+                )
+                for x in xs
+            ]
+            for y in ys
+        ]
+        img = cell_map(
+            ax,
+            vals,
+            texts,
+            vmin=lo,
+            vmax=hi,
+            cmap="viridis" if est == "rate" else "cividis",
+            x_ticks=xs,
+            y_ticks=ys,
+            x_label=x_key,
+            y_label=y_key,
+            title=label,
+        )
         if max(len(x) for x in xs) > 6:
             ax.tick_params(axis="x", labelrotation=45)
         fig.colorbar(img, ax=ax, shrink=0.8)
@@ -696,8 +826,9 @@ class PlotReport:
     errors: list[str] = field(default_factory=list)
 
 
-def plot_sweep(folder: str | Path, out_dir: str | Path | None = None, hook: Any = None
-               ) -> PlotReport:
+def plot_sweep(
+    folder: str | Path, out_dir: str | Path | None = None, hook: Any = None
+) -> PlotReport:
     """Write the generic figures and tables of a sweep into ``out_dir`` (default
     ``folder/figures``), then every plugin's ``pyoppt_sweep_figures``.
 
@@ -715,32 +846,47 @@ def plot_sweep(folder: str | Path, out_dir: str | Path | None = None, hook: Any 
         errors = [r.get("error") for r in results.rows if r.get("error")]
         raise SweepFolderError(
             f"{results.folder / 'results.csv'} has no finished episodes ("
-            + (", ".join(f"{n} row(s) {s}" for s, n in states.items()) or "no rows") + ")"
+            + (", ".join(f"{n} row(s) {s}" for s, n in states.items()) or "no rows")
+            + ")"
             + (f"; first error: {errors[0]}" if errors else "")
-            + _resume_hint(results.folder, results.spec))
+            + _resume_hint(results.folder, results.spec)
+        )
     out = Path(out_dir) if out_dir is not None else results.folder / "figures"
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as err:
-        raise SweepFolderError(f"cannot write the figures into {out}: {err.strerror or err}"
-                               ) from None
+        raise SweepFolderError(
+            f"cannot write the figures into {out}: {err.strerror or err}"
+        ) from None
     report = PlotReport()
     tables = summary_tables(results)
     report.files += write_summary(results, tables, out)
     for part, keys, groups in tables:
         if not groups:
             continue
-        stem = (safe_name(part) + "__" if part else "") + "by_" + (
-            "__".join(safe_name(k) for k in keys) if keys else "all")
+        stem = (
+            (safe_name(part) + "__" if part else "")
+            + "by_"
+            + ("__".join(safe_name(k) for k in keys) if keys else "all")
+        )
         title = (f"part {part}: " if part else "") + (
-            "by " + " x ".join(keys) if keys else "all episodes")
+            "by " + " x ".join(keys) if keys else "all episodes"
+        )
         report.files.append(grouping_figure(groups, keys, out / f"{stem}.png", title))
         if len(keys) == 2:  # two varying keys: maps over them too
-            name = (safe_name(part) + "__" if part else "") + "map_" + "__".join(
-                safe_name(k) for k in keys)
-            drawn = measure_map(results, keys[1], keys[0], out / f"{name}.png", part=part,
-                                title=(f"part {part}: " if part else "") + "map over "
-                                + " x ".join(keys))
+            name = (
+                (safe_name(part) + "__" if part else "")
+                + "map_"
+                + "__".join(safe_name(k) for k in keys)
+            )
+            drawn = measure_map(
+                results,
+                keys[1],
+                keys[0],
+                out / f"{name}.png",
+                part=part,
+                title=(f"part {part}: " if part else "") + "map over " + " x ".join(keys),
+            )
             if drawn:
                 report.files.append(drawn)
     if hook is None:

@@ -27,15 +27,16 @@ import re
 import time
 import tomllib
 import traceback
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any
 
 import tomli_w
 
 from pyoppt.contracts.errors import PluginError, Problem, ProblemFileError
-from pyoppt.running.recording import read_jsonl, write_json_atomic
 from pyoppt.lab.backends import Backend, WorkerLost, make_backend
+from pyoppt.running.recording import read_jsonl, write_json_atomic
 
 
 @dataclass(frozen=True)
@@ -86,8 +87,9 @@ def parse_grid(specs: Sequence[str]) -> list[tuple[str, list[str]]]:
         key, eq, values = spec.partition("=")
         vals = split_values(values) if eq else []
         if not eq or not key.strip() or not vals:
-            problems.append(Problem(f"--grid {spec}", "", "expected KEY=V1,V2,... with at least "
-                                                           "one value"))
+            problems.append(
+                Problem(f"--grid {spec}", "", "expected KEY=V1,V2,... with at least one value")
+            )
             continue
         grid.append((key.strip(), vals))
     if problems:
@@ -95,12 +97,14 @@ def parse_grid(specs: Sequence[str]) -> list[tuple[str, list[str]]]:
     return grid
 
 
-def combinations(grid: list[tuple[str, list[str]]], seeds: int, base_seed: int, part: str = ""
-                 ) -> list[Combination]:
+def combinations(
+    grid: list[tuple[str, list[str]]], seeds: int, base_seed: int, part: str = ""
+) -> list[Combination]:
     keys = [k for k, _ in grid]
     out = []
-    for i, (vals, s) in enumerate(itertools.product(
-            itertools.product(*[v for _, v in grid]), range(seeds))):
+    for i, (vals, s) in enumerate(
+        itertools.product(itertools.product(*[v for _, v in grid]), range(seeds))
+    ):
         out.append(Combination(i, tuple(zip(keys, vals)), base_seed + s, part))
     return out
 
@@ -108,29 +112,39 @@ def combinations(grid: list[tuple[str, list[str]]], seeds: int, base_seed: int, 
 # Running one combination (in a worker process) ---------------------------------------------
 def run_combination(file: str, sets: list[str], combo: Combination, folder: str) -> dict:
     """Run one combination into ``folder``; returns its final status (never raises)."""
-    from pyoppt.problem.config import load_problem
     from pyoppt.contracts.registry import default_manager
+    from pyoppt.problem.config import load_problem
     from pyoppt.running.runner import RunError, run
 
     out = Path(folder)
     out.mkdir(parents=True, exist_ok=True)
     status_file = out / "status.json"
-    status = {"id": combo.id, "values": dict(combo.values), "seed": combo.seed,
-              "state": "running", "pid": os.getpid(), "started": time.time()}
+    status = {
+        "id": combo.id,
+        "values": dict(combo.values),
+        "seed": combo.seed,
+        "state": "running",
+        "pid": os.getpid(),
+        "started": time.time(),
+    }
     if combo.part:
         status["part"] = combo.part
     write_json_atomic(status_file, status)
     try:
         manager = default_manager()
         loaded = load_problem(file, list(sets) + combo.overrides(), registry=manager.registry)
-        summary = run(loaded, seed=combo.seed, out=out, hook=manager.hook,
-                      versions=manager.registry.versions)
+        summary = run(
+            loaded, seed=combo.seed, out=out, hook=manager.hook, versions=manager.registry.versions
+        )
         status.update(state="done", summary=summary)
     except (ProblemFileError, RunError, PluginError) as err:
         status.update(state="failed", error=str(err))
     except Exception as err:  # a failure must not stop the sweep; keep its story
-        status.update(state="failed", error=f"{type(err).__name__}: {err}",
-                      traceback=traceback.format_exc(limit=8))
+        status.update(
+            state="failed",
+            error=f"{type(err).__name__}: {err}",
+            traceback=traceback.format_exc(limit=8),
+        )
     status["finished"] = time.time()
     write_json_atomic(status_file, status)
     return status
@@ -193,10 +207,18 @@ def check_parts(parts: Sequence[Part], relocate: Relocate | None = None) -> None
         raise ProblemFileError(problems)
 
 
-def sweep(file: str | Path, grid_specs: Sequence[str], seeds: int, out: str | Path,
-          workers: int | None = None, base_seed: int = 1, sets: Sequence[str] = (),
-          on_progress: Callable[[dict], None] | None = None,
-          backend: str | Backend = "local", address: str | None = None) -> dict:
+def sweep(
+    file: str | Path,
+    grid_specs: Sequence[str],
+    seeds: int,
+    out: str | Path,
+    workers: int | None = None,
+    base_seed: int = 1,
+    sets: Sequence[str] = (),
+    on_progress: Callable[[dict], None] | None = None,
+    backend: str | Backend = "local",
+    address: str | None = None,
+) -> dict:
     """Run (or resume) a sweep of one file; returns counts. Raises SweepInterrupted if a
     worker died, BackendUnavailable if the backend cannot run here."""
     if isinstance(backend, str):
@@ -209,9 +231,14 @@ def sweep(file: str | Path, grid_specs: Sequence[str], seeds: int, out: str | Pa
     return run_parts([part], out, backend, spec, on_progress=on_progress)
 
 
-def run_parts(parts: Sequence[Part], out: str | Path, backend: Backend, spec: dict,
-              about: dict | None = None,
-              on_progress: Callable[[dict], None] | None = None) -> dict:
+def run_parts(
+    parts: Sequence[Part],
+    out: str | Path,
+    backend: Backend,
+    spec: dict,
+    about: dict | None = None,
+    on_progress: Callable[[dict], None] | None = None,
+) -> dict:
     """Run (or resume) the combinations of checked ``parts`` into ``out`` on ``backend``.
     ``spec`` is what a resume must match; ``about`` goes into sweep.json as it is."""
     out = Path(out)
@@ -228,17 +255,26 @@ def run_parts(parts: Sequence[Part], out: str | Path, backend: Backend, spec: di
         olds = [old_spec, portable(old_spec, here)]  # an earlier version's absolute paths
         news = [spec] + ([portable(raw, Path(started))] if started else [])  # the same files
         if not any(_continues(o, n) for o in olds for n in news):
-            raise ProblemFileError([Problem(str(spec_file), "", "this folder holds a different "
-                                            "sweep (its files, grid, seeds or overrides differ; "
-                                            "paths are relative to the folder the sweep was "
-                                            f"started in, {started or 'not recorded'}; here "
-                                            f"{here}); use another --out or remove it")])
+            raise ProblemFileError(
+                [
+                    Problem(
+                        str(spec_file),
+                        "",
+                        "this folder holds a different "
+                        "sweep (its files, grid, seeds or overrides differ; "
+                        "paths are relative to the folder the sweep was "
+                        f"started in, {started or 'not recorded'}; here "
+                        f"{here}); use another --out or remove it",
+                    )
+                ]
+            )
     changed = changed_problems(parts, out)  # before sweep.json is rewritten: refuse first
     if changed:
         raise ProblemFileError(changed)
     about_sweep = describe(parts, spec, about)
-    write_json_atomic(spec_file, {**portable(about_sweep, here), "spec": spec,
-                                  "started_in": str(here)})
+    write_json_atomic(
+        spec_file, {**portable(about_sweep, here), "spec": spec, "started_in": str(here)}
+    )
 
     by_name = {part.name: part for part in parts}
 
@@ -264,8 +300,9 @@ def run_parts(parts: Sequence[Part], out: str | Path, backend: Backend, spec: di
     def on_finished(st: dict) -> None:
         counts["done" if st["state"] == "done" else "failed"] += 1
         # the pool starts a queued combination in its place: fewer run only at the end
-        counts["running"] = min(counts["running"], counts["total"] - counts["done"]
-                                - counts["failed"])
+        counts["running"] = min(
+            counts["running"], counts["total"] - counts["done"] - counts["failed"]
+        )
         # results.csv grows as the sweep goes, so `pyoppt plot` can draw a sweep in progress;
         # combinations not run yet are rows with status "missing"
         write_results(out, combos, keys, part_column=any(part.name for part in parts))
@@ -288,16 +325,19 @@ def _first_difference(old: Any, new: Any, key: str = "") -> str | None:
     if isinstance(old, dict) and isinstance(new, dict):
         for k in list(old) + [k for k in new if k not in old]:
             if k not in old or k not in new:
-                return f"{key}{k}: " + ("not in the finished run" if k not in old else
-                                        "not in the file now")
+                return f"{key}{k}: " + (
+                    "not in the finished run" if k not in old else "not in the file now"
+                )
             found = _first_difference(old[k], new[k], f"{key}{k}.")
             if found:
                 return found
         return None
     nan = isinstance(old, float) and isinstance(new, float) and math.isnan(old) and math.isnan(new)
     if old != new and not nan:
-        return (f"{key.rstrip('.')}: {json.dumps(old, default=str)} in the finished run, "
-                f"{json.dumps(new, default=str)} now")
+        return (
+            f"{key.rstrip('.')}: {json.dumps(old, default=str)} in the finished run, "
+            f"{json.dumps(new, default=str)} now"
+        )
     return None
 
 
@@ -326,13 +366,17 @@ def changed_problems(parts: Sequence[Part], out: Path) -> list[Problem]:
                 continue  # unreadable: not ours to judge; the combination stays finished
             diff = _first_difference(old, now[key])
             if diff:
-                problems.append(Problem(
-                    str(folder / "problem.toml"), "",
-                    f"this finished combination was run with another problem than "
-                    f"{part.file} gives now ({diff}); resuming would mix the two in one "
-                    f"results table. Restore the file (or, if you did not change it, the "
-                    f"pyoppt or plugin version that filled in its defaults), or use another "
-                    f"--out"))
+                problems.append(
+                    Problem(
+                        str(folder / "problem.toml"),
+                        "",
+                        f"this finished combination was run with another problem than "
+                        f"{part.file} gives now ({diff}); resuming would mix the two in one "
+                        f"results table. Restore the file (or, if you did not change it, the "
+                        f"pyoppt or plugin version that filled in its defaults), or use another "
+                        f"--out",
+                    )
+                )
                 if len(problems) == 3:
                     return problems
     return problems
@@ -357,8 +401,13 @@ def _continues(old: Any, new: Any) -> bool:
     with every part of the old one unchanged and new parts added (a study that grows)."""
     if old == new:
         return True
-    if not (isinstance(old, dict) and isinstance(new, dict) and set(old) == set(new) == {"parts"}
-            and isinstance(old["parts"], list) and isinstance(new["parts"], list)):
+    if not (
+        isinstance(old, dict)
+        and isinstance(new, dict)
+        and set(old) == set(new) == {"parts"}
+        and isinstance(old["parts"], list)
+        and isinstance(new["parts"], list)
+    ):
         return False
     by_name = {p.get("name"): p for p in new["parts"] if isinstance(p, dict)}
     return all(isinstance(p, dict) and by_name.get(p.get("name")) == p for p in old["parts"])
@@ -372,22 +421,42 @@ def describe(parts: Sequence[Part], spec: dict, about: dict | None = None) -> di
         "spec": spec,
         "experiment": about,
         "results": "results.csv",
-        "parts": [{"name": p.name, "file": p.file, "grid": {k: v for k, v in p.grid},
-                   "seeds": p.seeds, "first_seed": p.base_seed, "set": list(p.sets),
-                   "folder": f"runs/{p.name}" if p.name else "runs"} for p in parts],
-        "combinations": [{"part": c.part, "id": c.id, "seed": c.seed, "values": dict(c.values),
-                          "folder": c.folder, "problem": f"{c.folder}/problem.toml",
-                          "status": f"{c.folder}/status.json"}
-                         for p in parts for c in p.combinations()],
+        "parts": [
+            {
+                "name": p.name,
+                "file": p.file,
+                "grid": {k: v for k, v in p.grid},
+                "seeds": p.seeds,
+                "first_seed": p.base_seed,
+                "set": list(p.sets),
+                "folder": f"runs/{p.name}" if p.name else "runs",
+            }
+            for p in parts
+        ],
+        "combinations": [
+            {
+                "part": c.part,
+                "id": c.id,
+                "seed": c.seed,
+                "values": dict(c.values),
+                "folder": c.folder,
+                "problem": f"{c.folder}/problem.toml",
+                "status": f"{c.folder}/status.json",
+            }
+            for p in parts
+            for c in p.combinations()
+        ],
     }
 
 
 class SweepInterrupted(Exception):
     def __init__(self, counts: dict, out: Path, reason: str = "a worker process died") -> None:
         self.counts = counts
-        super().__init__(f"{reason}; {counts['done']} of {counts['total']} "
-                         f"combinations finished. Run the same command again to resume: "
-                         f"finished ones are kept, the others rerun (records in {out})")
+        super().__init__(
+            f"{reason}; {counts['done']} of {counts['total']} "
+            f"combinations finished. Run the same command again to resume: "
+            f"finished ones are kept, the others rerun (records in {out})"
+        )
 
 
 def cell_text(value: Any) -> str:
@@ -409,14 +478,18 @@ def rewrite_results(out: Path) -> Path:
     """Rewrite ``out``'s ``results.csv`` from its ``sweep.json`` and combination folders, as the
     sweep itself writes it (for tools that restore or amend a sweep's episode records)."""
     about = json.loads((out / "sweep.json").read_text(encoding="utf-8"))
-    combos = [Combination(int(c["id"]), tuple(c["values"].items()), c["seed"], c.get("part", ""))
-              for c in about["combinations"]]
-    return write_results(out, combos, grid_keys(about),
-                         part_column=any(c.get("part") for c in about["combinations"]))
+    combos = [
+        Combination(int(c["id"]), tuple(c["values"].items()), c["seed"], c.get("part", ""))
+        for c in about["combinations"]
+    ]
+    return write_results(
+        out, combos, grid_keys(about), part_column=any(c.get("part") for c in about["combinations"])
+    )
 
 
-def write_results(out: Path, combos: Iterable[Combination], keys: list[str],
-                  part_column: bool = False) -> Path:
+def write_results(
+    out: Path, combos: Iterable[Combination], keys: list[str], part_column: bool = False
+) -> Path:
     """``results.csv``: one row per episode of every finished combination, with its grid
     values (empty for a key its part has no grid over); failed combinations get one row with
     their error. ``part_column``: first column the combination's part (experiments)."""
@@ -424,8 +497,7 @@ def write_results(out: Path, combos: Iterable[Combination], keys: list[str],
     for c in combos:
         folder = out / c.folder
         st = _status(folder) or {"state": "missing"}
-        base = {"combination": c.id, "seed": c.seed, "status": st.get("state"),
-                **dict(c.values)}
+        base = {"combination": c.id, "seed": c.seed, "status": st.get("state"), **dict(c.values)}
         if part_column:
             base["part"] = c.part
         if st.get("state") == "done":
@@ -449,4 +521,3 @@ def write_results(out: Path, combos: Iterable[Combination], keys: list[str],
         w.writerows(rows)
     os.replace(tmp, path)
     return path
-

@@ -23,15 +23,17 @@ def _construct(cls: type[Component], options: Any, context: Any) -> Any:
     except PluginError:
         raise
     except Exception as exc:
-        raise PluginError(cls.kind, cls.name, f"could not be constructed: "
-                                              f"{type(exc).__name__}: {exc}") from exc
+        raise PluginError(
+            cls.kind, cls.name, f"could not be constructed: {type(exc).__name__}: {exc}"
+        ) from exc
 
 
 def build_model(loaded: Any, role: str, world: Any = None) -> Model:
     """The model of ``role`` ("planning" or "execution") of a :class:`LoadedProblem`."""
     p = loaded.problem
-    ctx = ModelContext(problem=p.name, role=role, discount=p.discount,
-                       world=world, shared=dict(loaded.model))
+    ctx = ModelContext(
+        problem=p.name, role=role, discount=p.discount, world=world, shared=dict(loaded.model)
+    )
     parts: dict[str, Any] = {}
     for kind in MODEL_KINDS:
         cls = loaded.classes[role].get(kind)
@@ -63,8 +65,10 @@ def make_world(loaded: Any):
     except (ImportError, ValueError):  # blocked or half removed
         found = False
     if not found:  # pybullet is the optional world extra: say so before loading anything
-        raise ModuleNotFoundError(f'the [world] table of {loaded.path} needs pybullet: '
-                                  'pip install "pyoppt[world]"', name="pybullet")
+        raise ModuleNotFoundError(
+            f'the [world] table of {loaded.path} needs pybullet: pip install "pyoppt[world]"',
+            name="pybullet",
+        )
     from pyoppt.contracts.errors import Problem, ProblemFileError
     from pyoppt.world import World, WorldSpec, resolve_urdf
 

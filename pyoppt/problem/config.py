@@ -17,9 +17,10 @@ from __future__ import annotations
 
 import copy
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Sequence
+from typing import TYPE_CHECKING, Any
 
 import tomli_w
 from pydantic import BaseModel, ValidationError
@@ -44,8 +45,13 @@ from pyoppt.problem.toml_positions import key_lines
 if TYPE_CHECKING:
     from pyoppt.contracts.registry import Registry
 
-__all__ = ["LoadedProblem", "component_options_schema", "key_lines", "load_problem",
-           "problem_schema"]
+__all__ = [
+    "LoadedProblem",
+    "component_options_schema",
+    "key_lines",
+    "load_problem",
+    "problem_schema",
+]
 
 
 @dataclass
@@ -69,17 +75,21 @@ class LoadedProblem:
 
     def to_toml(self) -> str:
         """The resolved problem file: no extends, overrides applied, execution spelled out."""
-        head = ["# Resolved problem file written by pyoppt; loading it gives the same problem.",
-                "# From: " + " <- ".join(str(p) for p in self.sources)]
+        head = [
+            "# Resolved problem file written by pyoppt; loading it gives the same problem.",
+            "# From: " + " <- ".join(str(p) for p in self.sources),
+        ]
         head += [f"# --set {s}" for s in self.overrides]
         return "\n".join(head) + "\n\n" + tomli_w.dumps(self.data)
 
 
-def load_problem(path: str | Path, overrides: Sequence[str] = (),
-                 registry: Registry | None = None) -> LoadedProblem:
+def load_problem(
+    path: str | Path, overrides: Sequence[str] = (), registry: Registry | None = None
+) -> LoadedProblem:
     """Load, merge and validate a problem file; raises ProblemFileError with every problem."""
     if registry is None:
         from pyoppt.contracts.registry import default_manager
+
         registry = default_manager().registry
     path = Path(path)
     problems: list[Problem] = []
@@ -116,8 +126,9 @@ def load_problem(path: str | Path, overrides: Sequence[str] = (),
     try:
         layout = ProblemFile.model_validate(data)
     except ValidationError as exc:
-        problems.extend(pydantic_problems(exc, data, (), where,
-                                           lambda p: unknown_key(data, p), missing_key))
+        problems.extend(
+            pydantic_problems(exc, data, (), where, lambda p: unknown_key(data, p), missing_key)
+        )
     comps = resolve_components(data, registry, where, problems)
     changes = resolve_changes(data, comps, where, problems)
 
@@ -141,7 +152,17 @@ def load_problem(path: str | Path, overrides: Sequence[str] = (),
             classes[c.role][c.kind], options[c.role][c.kind] = c.cls, c.options
     assert solver.cls is not None
     return LoadedProblem(
-        path=path, data=data, problem=layout.problem, solver_class=solver.cls,
-        solver_options=solver.options, classes=classes, options=options, output=layout.output,
-        world=data.get("world"), model=data.get("model", {}),
-        sources=[layer.path for layer in layers], overrides=list(overrides), changes=changes)
+        path=path,
+        data=data,
+        problem=layout.problem,
+        solver_class=solver.cls,
+        solver_options=solver.options,
+        classes=classes,
+        options=options,
+        output=layout.output,
+        world=data.get("world"),
+        model=data.get("model", {}),
+        sources=[layer.path for layer in layers],
+        overrides=list(overrides),
+        changes=changes,
+    )

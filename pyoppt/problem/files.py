@@ -76,7 +76,7 @@ def chain(main: Layer, extends_where: str | None) -> list[Layer]:
             raise Fatal([Problem(where, "extends", f"expected a file name; given {show(ext)}")])
         target = Path(os.path.normpath(layer.path.parent / ext))
         if target.resolve() in seen:
-            cycle = " -> ".join(str(x.path) for x in layers[seen.index(target.resolve()):])
+            cycle = " -> ".join(str(x.path) for x in layers[seen.index(target.resolve()) :])
             raise Fatal([Problem(where, "extends", f"extends cycle: {cycle} -> {target}")])
         layer = read_file(target, where)
         layers.append(layer)

@@ -38,8 +38,7 @@ def merge(base: dict, child: dict, path: KeyPath = (), root: dict | None = None)
     out = dict(base)
     # Options belong to their plugin: a child that swaps the plugin starts from its own
     # options only (none if it gives none), never from the other plugin's.
-    if (is_component(path) and "plugin" in child
-            and child["plugin"] != _plugin_of(root, path)):
+    if is_component(path) and "plugin" in child and child["plugin"] != _plugin_of(root, path):
         out.pop("options", None)
     for key, value in child.items():
         if isinstance(value, dict) and isinstance(out.get(key), dict):
@@ -62,7 +61,7 @@ def parse_set(arg: str) -> tuple[KeyPath, Any]:
     while isinstance(tree, dict):
         if len(tree) != 1:
             raise ValueError(f"{key.strip()!r} is not a single key path")
-        (name, tree), = tree.items()
+        ((name, tree),) = tree.items()
         path.append(name)
     try:
         parsed = tomllib.loads(f"v = {raw.strip()}")
@@ -72,8 +71,9 @@ def parse_set(arg: str) -> tuple[KeyPath, Any]:
     return tuple(path), value
 
 
-def apply_sets(data: dict, sets: list[tuple[str, KeyPath, Any]],
-                problems: list[Problem]) -> tuple[dict, dict[KeyPath, str]]:
+def apply_sets(
+    data: dict, sets: list[tuple[str, KeyPath, Any]], problems: list[Problem]
+) -> tuple[dict, dict[KeyPath, str]]:
     """The --set layer merged over ``data``, and the origin of every key it set."""
     layer: dict = {}
     origins: dict[KeyPath, str] = {}
@@ -87,8 +87,13 @@ def apply_sets(data: dict, sets: list[tuple[str, KeyPath, Any]],
                 blocked = (path[:n], found)
                 break
         if blocked:
-            problems.append(Problem(where, dotted(path), f"{dotted(blocked[0])} is "
-                                    f"{show(blocked[1])}, not a table, so it has no keys"))
+            problems.append(
+                Problem(
+                    where,
+                    dotted(path),
+                    f"{dotted(blocked[0])} is {show(blocked[1])}, not a table, so it has no keys",
+                )
+            )
             continue
         table = layer
         for n, part in enumerate(path[:-1], 1):

@@ -5,7 +5,8 @@ where a key came from, and pydantic's errors turned into located problems.
 from __future__ import annotations
 
 import json
-from typing import Any, Callable, Sequence, get_args
+from collections.abc import Callable, Sequence
+from typing import Any, get_args
 
 from pydantic import BaseModel, ValidationError
 
@@ -85,8 +86,11 @@ def pydantic_problems(
             path = ()
             cur: Any = data
             for part in loc:
-                if isinstance(cur, dict) and part in cur or (
-                        isinstance(cur, list) and isinstance(part, int) and part < len(cur)):
+                if (
+                    isinstance(cur, dict)
+                    and part in cur
+                    or (isinstance(cur, list) and isinstance(part, int) and part < len(cur))
+                ):
                     cur = cur[part]  # type: ignore[index]  # an int where cur is a list
                     path += (part,)
                 else:
@@ -100,21 +104,26 @@ def pydantic_problems(
         by_path.setdefault(path, [])
         if msg not in by_path[path]:
             by_path[path].append(msg)
-    return [Problem(where(base + p), dotted(base + p), " or ".join(msgs))
-            for p, msgs in by_path.items()]
+    return [
+        Problem(where(base + p), dotted(base + p), " or ".join(msgs)) for p, msgs in by_path.items()
+    ]
 
 
 def section_model(path: KeyPath) -> type[BaseModel] | None:
     """The layout model of the table at ``path``, if it is one of ours."""
     cls: Any = ProblemFile
     for part in path:
-        fld = (cls.model_fields.get(str(part))
-               if isinstance(cls, type) and issubclass(cls, BaseModel) else None)
+        fld = (
+            cls.model_fields.get(str(part))
+            if isinstance(cls, type) and issubclass(cls, BaseModel)
+            else None
+        )
         if fld is None:
             return None
         candidates = [fld.annotation, *get_args(fld.annotation)]
-        cls = next((c for c in candidates if isinstance(c, type) and issubclass(c, BaseModel)),
-                   None)
+        cls = next(
+            (c for c in candidates if isinstance(c, type) and issubclass(c, BaseModel)), None
+        )
     return cls
 
 

@@ -45,8 +45,15 @@ def component_entries(data: dict, where: Locator) -> list[ComponentEntry]:
     for kind in MODEL_KINDS:
         table = planning.get(kind)
         if isinstance(table, dict):
-            out.append(ComponentEntry("planning", kind, ("planning", kind),
-                                  table.get("plugin"), table.get("options", {})))
+            out.append(
+                ComponentEntry(
+                    "planning",
+                    kind,
+                    ("planning", kind),
+                    table.get("plugin"),
+                    table.get("options", {}),
+                )
+            )
     for kind in REQUIRED_KINDS:
         plan, table = planning.get(kind), execution.get(kind, {})
         if not isinstance(plan, dict) or not isinstance(table, dict):
@@ -62,13 +69,17 @@ def component_entries(data: dict, where: Locator) -> list[ComponentEntry]:
     solver = data.get("solver", {})
     if isinstance(solver, dict):
         data["solver"] = {"plugin": solver.get("plugin", DEFAULT_SOLVER), **solver}
-        out.append(ComponentEntry("solver", "solver", ("solver",), data["solver"]["plugin"],
-                              solver.get("options", {})))
+        out.append(
+            ComponentEntry(
+                "solver", "solver", ("solver",), data["solver"]["plugin"], solver.get("options", {})
+            )
+        )
     return out
 
 
-def resolve_components(data: dict, registry: Registry, where: Locator,
-                      problems: list[Problem]) -> list[ComponentEntry]:
+def resolve_components(
+    data: dict, registry: Registry, where: Locator, problems: list[Problem]
+) -> list[ComponentEntry]:
     comps = component_entries(data, where)
     for c in comps:  # the plugins
         if not isinstance(c.plugin, str):
@@ -90,10 +101,14 @@ def resolve_components(data: dict, registry: Registry, where: Locator,
         declared = sorted({n for c in comps for n in c.option_names})
         for key in model:
             if key not in declared:
-                problems.append(Problem(
-                    where(("model", key)), f"model.{key}",
-                    f'no selected component has an option "{key}"'
-                    + listing(key, declared, "options of the selected components")))
+                problems.append(
+                    Problem(
+                        where(("model", key)),
+                        f"model.{key}",
+                        f'no selected component has an option "{key}"'
+                        + listing(key, declared, "options of the selected components"),
+                    )
+                )
 
     for c in comps:  # shared values, then the options themselves
         if c.cls is None or not isinstance(c.options, dict):
@@ -123,17 +138,24 @@ def validate_options(c: ComponentEntry, where: Locator, problems: list[Problem])
 
     def missing(path: KeyPath) -> str:
         fld = cls.Options.model_fields.get(str(path[0])) if len(path) == 1 else None
-        return f"missing; required option: {fld.description}" if fld and fld.description \
+        return (
+            f"missing; required option: {fld.description}"
+            if fld and fld.description
             else "missing; required option"
+        )
 
     try:
         c.options = cls.Options.model_validate(c.options)
     except ValidationError as exc:
         problems.extend(pydantic_problems(exc, c.options, base, where, unknown, missing))
     except Exception as exc:  # a plugin's validator may raise anything; still no traceback
-        problems.append(Problem(where(base), dotted(base),
-                                f"options of {c.plugin} could not be checked: "
-                                f"{type(exc).__name__}: {exc}"))
+        problems.append(
+            Problem(
+                where(base),
+                dotted(base),
+                f"options of {c.plugin} could not be checked: {type(exc).__name__}: {exc}",
+            )
+        )
 
 
 @dataclass
@@ -148,19 +170,29 @@ class ModelChange:
     parts: dict[tuple[str, str], Any]
 
 
-def resolve_changes(data: dict, comps: list[ComponentEntry], where: Locator,
-                    problems: list[Problem]) -> list[ModelChange]:
+def resolve_changes(
+    data: dict, comps: list[ComponentEntry], where: Locator, problems: list[Problem]
+) -> list[ModelChange]:
     """Check each change against the components that are to apply it."""
     tables = data.get("changes")
     if not isinstance(tables, list) or not all(c.cls for c in comps):
         return []
     model_comps = [c for c in comps if c.role in ("planning", "execution")]
     solver = next((c for c in comps if c.role == "solver"), None)
-    if tables and solver is not None and solver.cls is not None and not overrides_method(
-            solver.cls, "model_changes"):
-        problems.append(Problem(where(("changes",)), "changes",
-                                f"solver {solver.plugin} does not support model changes "
-                                "(it implements no model_changes)"))
+    if (
+        tables
+        and solver is not None
+        and solver.cls is not None
+        and not overrides_method(solver.cls, "model_changes")
+    ):
+        problems.append(
+            Problem(
+                where(("changes",)),
+                "changes",
+                f"solver {solver.plugin} does not support model changes "
+                "(it implements no model_changes)",
+            )
+        )
         return []
     out = []
     for i, table in enumerate(tables):
@@ -174,24 +206,38 @@ def resolve_changes(data: dict, comps: list[ComponentEntry], where: Locator,
             chosen = [c for c in model_comps if c.cls is not None and c.cls.Change is not None]
             if not chosen:
                 names = ", ".join(sorted({str(c.plugin) for c in model_comps}))
-                problems.append(Problem(where(path), dotted(path),
-                                        f"the model changes at step {step}, but none of its "
-                                        f"plugins supports changes ({names}: none declares a "
-                                        "Change model with apply_change)"))
+                problems.append(
+                    Problem(
+                        where(path),
+                        dotted(path),
+                        f"the model changes at step {step}, but none of its "
+                        f"plugins supports changes ({names}: none declares a "
+                        "Change model with apply_change)",
+                    )
+                )
                 continue
         else:
             unknown = [k for k in kinds if k not in MODEL_KINDS]
             for k in unknown:
-                problems.append(Problem(where(path + ("kinds",)), dotted(path + ("kinds",)),
-                                        f'unknown component kind "{k}"'
-                                        + listing(k, MODEL_KINDS, "kinds")))
+                problems.append(
+                    Problem(
+                        where(path + ("kinds",)),
+                        dotted(path + ("kinds",)),
+                        f'unknown component kind "{k}"' + listing(k, MODEL_KINDS, "kinds"),
+                    )
+                )
             chosen = [c for c in model_comps if c.kind in kinds]
             lacking = [c for c in chosen if c.cls is None or c.cls.Change is None]
             for c in lacking:
-                problems.append(Problem(where(path + ("kinds",)), dotted(path + ("kinds",)),
-                                        f"{c.role} {c.kind} plugin {c.plugin} cannot change "
-                                        f"at step {step}: it declares no Change model with "
-                                        "apply_change"))
+                problems.append(
+                    Problem(
+                        where(path + ("kinds",)),
+                        dotted(path + ("kinds",)),
+                        f"{c.role} {c.kind} plugin {c.plugin} cannot change "
+                        f"at step {step}: it declares no Change model with "
+                        "apply_change",
+                    )
+                )
             if unknown or lacking:
                 continue
         known = sorted({k for c in chosen for k in c.cls.Change.model_fields})  # type: ignore[union-attr]
@@ -199,9 +245,14 @@ def resolve_changes(data: dict, comps: list[ComponentEntry], where: Locator,
         for key in payload:
             if key not in known:
                 bad = True
-                problems.append(Problem(where(path + (key,)), dotted(path + (key,)),
-                                        f'unknown change key "{key}"'
-                                        + listing(key, known, "keys the changing plugins take")))
+                problems.append(
+                    Problem(
+                        where(path + (key,)),
+                        dotted(path + (key,)),
+                        f'unknown change key "{key}"'
+                        + listing(key, known, "keys the changing plugins take"),
+                    )
+                )
         if bad:
             continue
         parts: dict[tuple[str, str], Any] = {}
@@ -211,9 +262,16 @@ def resolve_changes(data: dict, comps: list[ComponentEntry], where: Locator,
             try:
                 parts[(c.role, c.kind)] = model.model_validate(mine)
             except ValidationError as exc:
-                problems.extend(pydantic_problems(
-                    exc, mine, path, where, lambda p: f'unknown change key "{p[-1]}"',
-                    lambda p: f"missing; {c.plugin} needs it for a change"))
+                problems.extend(
+                    pydantic_problems(
+                        exc,
+                        mine,
+                        path,
+                        where,
+                        lambda p: f'unknown change key "{p[-1]}"',
+                        lambda p: f"missing; {c.plugin} needs it for a change",
+                    )
+                )
                 bad = True
         if not bad:
             out.append(ModelChange(step, where(path), payload, parts))

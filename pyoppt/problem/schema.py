@@ -15,14 +15,21 @@ from pyoppt.world.spec import WorldSpec
 
 #: The kinds every problem must define; a heuristic is optional and planning-only.
 REQUIRED_KINDS: tuple[str, ...] = (
-    "transition", "observation", "reward", "terminal", "initial_belief")
+    "transition",
+    "observation",
+    "reward",
+    "terminal",
+    "initial_belief",
+)
 ROLES: tuple[str, ...] = ("planning", "execution")
 DEFAULT_SOLVER = "abt"
 
 KeyPath = tuple[str | int, ...]
 
-_OPTIONS_NOTE = ("The plugin's options, validated by its own Options model; "
-                 "`pyoppt plugins --schema` prints each plugin's options schema.")
+_OPTIONS_NOTE = (
+    "The plugin's options, validated by its own Options model; "
+    "`pyoppt plugins --schema` prints each plugin's options schema."
+)
 
 
 # --------------------------------------------------------------------------------------------
@@ -59,7 +66,8 @@ class ExecutionComponentTable(_Section):
     plugin: str | None = Field(None, description="defaults to the planning plugin")
     options: dict[str, Any] = Field(
         default_factory=dict,
-        description="with the same plugin, updates the planning options. " + _OPTIONS_NOTE)
+        description="with the same plugin, updates the planning options. " + _OPTIONS_NOTE,
+    )
 
 
 class SolverTable(_Section):
@@ -95,11 +103,14 @@ class ChangeTable(BaseModel):
 
     model_config = ConfigDict(extra="allow", strict=True)
 
-    step: int = Field(ge=1, description="the change happens after this many steps, before "
-                                        "the next is planned")
+    step: int = Field(
+        ge=1, description="the change happens after this many steps, before the next is planned"
+    )
     kinds: list[str] | None = Field(
-        None, description="the component kinds that change; default: every component whose "
-                          "plugin supports changes")
+        None,
+        description="the component kinds that change; default: every component whose "
+        "plugin supports changes",
+    )
 
 
 class ProblemFile(_Section):
@@ -110,20 +121,23 @@ class ProblemFile(_Section):
     solver: SolverTable = Field(default_factory=lambda: SolverTable())
     model: dict[str, Any] = Field(
         default_factory=dict,
-        description="shared options, merged into every component whose Options declare them")
+        description="shared options, merged into every component whose Options declare them",
+    )
     planning: PlanningTables = Field(description="the components the solver plans with")
-    execution: ExecutionTables = Field(default_factory=ExecutionTables,
-                                       description="the simulated world, where it differs")
+    execution: ExecutionTables = Field(
+        default_factory=ExecutionTables, description="the simulated world, where it differs"
+    )
     output: OutputSection = Field(default_factory=lambda: OutputSection())
     world: WorldSpec | None = Field(None, description="the pybullet scene: bodies by name")
-    changes: list[ChangeTable] = Field(default_factory=list,
-                                       description="changes of the model during an episode")
+    changes: list[ChangeTable] = Field(
+        default_factory=list, description="changes of the model during an episode"
+    )
 
 
 def problem_schema() -> dict:
     """JSON schema of the problem file format (component options appear as free objects)."""
     schema = ProblemFile.model_json_schema()
-    schema["description"] = ("A pyoppt problem file. " + _OPTIONS_NOTE)
+    schema["description"] = "A pyoppt problem file. " + _OPTIONS_NOTE
     return schema
 
 

@@ -106,10 +106,10 @@ class KeyLineScanner:
             start = self.i
             if s[self.i] == '"':
                 self._basic_string()
-                parts.append(tomllib.loads("k = " + s[start:self.i])["k"])
+                parts.append(tomllib.loads("k = " + s[start : self.i])["k"])
             elif s[self.i] == "'":
                 end = s.index("'", self.i + 1)
-                parts.append(s[self.i + 1:end])
+                parts.append(s[self.i + 1 : end])
                 self.i = end + 1
             else:
                 m = BARE_KEY.match(s, self.i)

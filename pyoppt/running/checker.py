@@ -13,9 +13,9 @@ or ``pyoppt check FILE --deep``. Every check draws from generators seeded by ``s
 from __future__ import annotations
 
 import random
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Sequence
 
 import numpy as np
 
@@ -44,8 +44,11 @@ class CheckReport:
         return [f for f in self.findings if not f.ok]
 
     def render(self) -> str:
-        lines = [f"{'ok  ' if f.ok else 'FAIL'} {f.component}: {f.check}"
-                 + (f" - {f.detail}" if f.detail else "") for f in self.findings]
+        lines = [
+            f"{'ok  ' if f.ok else 'FAIL'} {f.component}: {f.check}"
+            + (f" - {f.detail}" if f.detail else "")
+            for f in self.findings
+        ]
         n = len(self.failures)
         lines.append("all checks passed" if n == 0 else f"{n} check(s) failed")
         return "\n".join(lines)
@@ -83,8 +86,10 @@ def _close_in_distribution(a: np.ndarray, b: np.ndarray, what: str) -> str | Non
     z = np.abs(a.mean(axis=0) - b.mean(axis=0)) / se
     worst = int(np.argmax(z))
     if z[worst] > 5.0:
-        return (f"{what}: single-state and batched samples differ in dimension {worst} "
-                f"(means {a.mean(axis=0)[worst]:.4g} vs {b.mean(axis=0)[worst]:.4g})")
+        return (
+            f"{what}: single-state and batched samples differ in dimension {worst} "
+            f"(means {a.mean(axis=0)[worst]:.4g} vs {b.mean(axis=0)[worst]:.4g})"
+        )
     return None
 
 
@@ -111,10 +116,18 @@ def check_model(model: Model, n: int = 256, seed: int = 0) -> CheckReport:
         return report
     ib("shape", lambda: _shape(states, (n, d), "sample_batch"))
     ib("finite", lambda: _finite(states, "sample_batch"))
-    ib("within the state space", lambda: None if sp.contains(states).all()
-       else f"{int((~sp.contains(states)).sum())} states outside the bounds")
-    ib("deterministic under a fixed seed",
-       lambda: None if np.array_equal(states, model.initial_batch(n, rng(1))) else "differs")
+    ib(
+        "within the state space",
+        lambda: (
+            None
+            if sp.contains(states).all()
+            else f"{int((~sp.contains(states)).sum())} states outside the bounds"
+        ),
+    )
+    ib(
+        "deterministic under a fixed seed",
+        lambda: None if np.array_equal(states, model.initial_batch(n, rng(1))) else "differs",
+    )
 
     acts = np.random.default_rng([seed, 2]).integers(model.action_space.n, size=n)
     single_s = [sp.to_single(s) for s in states]
@@ -126,10 +139,18 @@ def check_model(model: Model, n: int = 256, seed: int = 0) -> CheckReport:
     nxt, info = out
     tr("shape", lambda: _shape(nxt, (n, d), "propagate next states"))
     tr("finite", lambda: _finite(nxt, "propagate next states"))
-    tr("info arrays have length B", lambda: next(
-        (f"info[{k!r}] has length {len(v)}" for k, v in info.items() if len(v) != n), None))
-    tr("deterministic under a fixed seed", lambda: None if np.array_equal(
-        nxt, model.step_batch(states, acts, rng(3))[0]) else "differs")
+    tr(
+        "info arrays have length B",
+        lambda: next(
+            (f"info[{k!r}] has length {len(v)}" for k, v in info.items() if len(v) != n), None
+        ),
+    )
+    tr(
+        "deterministic under a fixed seed",
+        lambda: (
+            None if np.array_equal(nxt, model.step_batch(states, acts, rng(3))[0]) else "differs"
+        ),
+    )
 
     def transition_agrees():
         rand = random.Random(seed)
@@ -140,6 +161,7 @@ def check_model(model: Model, n: int = 256, seed: int = 0) -> CheckReport:
             if problem:
                 return problem
         return None
+
     if overrides(model.transition, "step") and overrides(model.transition, "step_batch"):
         tr("single-state step agrees with propagate", transition_agrees)
 
@@ -148,21 +170,30 @@ def check_model(model: Model, n: int = 256, seed: int = 0) -> CheckReport:
     if obs is not None:
         ob("shape", lambda: _shape(obs, (n, o), "sample_batch"))
         ob("finite", lambda: _finite(obs, "sample_batch"))
-        ob("deterministic under a fixed seed", lambda: None if np.array_equal(
-            obs, model.sample_batch(nxt, acts, rng(5))) else "differs")
+        ob(
+            "deterministic under a fixed seed",
+            lambda: (
+                None if np.array_equal(obs, model.sample_batch(nxt, acts, rng(5))) else "differs"
+            ),
+        )
     if obs is not None and overrides(model.observation, "likelihood_batch"):
+
         def likelihood_ok():
             for i in range(min(n, 32)):
-                w = model.likelihood_batch(obs[i], nxt[i:i + 1], acts[i:i + 1])
+                w = model.likelihood_batch(obs[i], nxt[i : i + 1], acts[i : i + 1])
                 if w.shape != (1,):
                     return f"likelihood returned shape {w.shape}, expected (1,)"
                 if not np.isfinite(w).all() or w[0] < 0:
                     return f"likelihood {w[0]} is not a finite non-negative number"
                 if w[0] <= 0:
-                    return f"a sampled observation {tuple(obs[i])} has likelihood 0 at its own state"
+                    return (
+                        f"a sampled observation {tuple(obs[i])} has likelihood 0 at its own state"
+                    )
             return None
+
         ob("likelihood is positive for its own samples", likelihood_ok)
     if overrides(model.observation, "sample") and overrides(model.observation, "sample_batch"):
+
         def single_obs_agrees():
             rand = random.Random(seed)
             for s, a in zip(nxt[:16], acts[:16].tolist()):
@@ -173,6 +204,7 @@ def check_model(model: Model, n: int = 256, seed: int = 0) -> CheckReport:
                 if problem:
                     return problem
             return None
+
         ob("single-state sample agrees with sample_batch", single_obs_agrees)
 
     rw = _Checks(report, f"reward {model.reward.name}")
@@ -191,8 +223,9 @@ def check_model(model: Model, n: int = 256, seed: int = 0) -> CheckReport:
         rand = random.Random(seed)
         for s, a in list(zip(single_s, acts.tolist()))[:64]:
             s2, i = model.transition_step(s, a, rand)
-            rb = model.reward_batch(sp.to_batch([s]), np.array([a]), sp.to_batch([s2]),
-                               _batch(i))[0]
+            rb = model.reward_batch(sp.to_batch([s]), np.array([a]), sp.to_batch([s2]), _batch(i))[
+                0
+            ]
             rs = model.reward_value(s, a, s2, i)
             if not np.isclose(rs, rb):
                 return f"reward differs at {s}, action {a}: single {rs}, batched {rb}"
@@ -201,6 +234,7 @@ def check_model(model: Model, n: int = 256, seed: int = 0) -> CheckReport:
             if bool(ts) != bool(tb):
                 return f"terminal differs at {s2}: single {ts}, batched {tb}"
         return None
+
     if r is not None and t is not None:
         rw("single-state reward and terminal agree with batched", single_matches_batch)
 
@@ -208,15 +242,21 @@ def check_model(model: Model, n: int = 256, seed: int = 0) -> CheckReport:
     if heuristic is not None:
         he = _Checks(report, f"heuristic {heuristic.name}")
         if overrides(heuristic, "value_batch"):
-            v = produce(he, "value_batch",
-                        lambda: np.asarray(heuristic.value_batch(states), float))
+            v = produce(he, "value_batch", lambda: np.asarray(heuristic.value_batch(states), float))
             if v is not None:
                 he("shape", lambda: _shape(v, (n,), "value_batch"))
                 he("finite", lambda: _finite(v, "value_batch"))
-                he("single-state value agrees with value_batch", lambda: next(
-                    (f"value differs at {s}: {model.heuristic_value(s)} vs {b}"
-                     for s, b in zip(single_s, v) if not np.isclose(model.heuristic_value(s), b)),
-                    None))
+                he(
+                    "single-state value agrees with value_batch",
+                    lambda: next(
+                        (
+                            f"value differs at {s}: {model.heuristic_value(s)} vs {b}"
+                            for s, b in zip(single_s, v)
+                            if not np.isclose(model.heuristic_value(s), b)
+                        ),
+                        None,
+                    ),
+                )
         else:
             he("finite", lambda: _finite([model.heuristic_value(s) for s in single_s], "value"))
     return report
@@ -228,8 +268,9 @@ def _batch(info):
     return batch_info([info])
 
 
-def check_problem(path: str | Path, overrides: Sequence[str] = (), n: int = 256,
-                  seed: int = 0) -> CheckReport:
+def check_problem(
+    path: str | Path, overrides: Sequence[str] = (), n: int = 256, seed: int = 0
+) -> CheckReport:
     """Load a problem file, build its planning model and check it."""
     from pyoppt.problem.build import build_model
     from pyoppt.problem.config import load_problem

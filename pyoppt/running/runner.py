@@ -12,15 +12,16 @@ import math
 import random
 import time
 import traceback
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
-from pyoppt.problem.build import Built, build
 from pyoppt.contracts.components import ChangeFlag, Component, overrides
 from pyoppt.contracts.errors import PluginError
+from pyoppt.problem.build import Built, build
 from pyoppt.running.recording import RunRecorder
 
 
@@ -43,12 +44,15 @@ class RunError(Exception):
     def __init__(self, error: PluginError, run_id: str, episode: int, step: int) -> None:
         self.error = error
         self.run_id, self.episode, self.step = run_id, episode, step
-        super().__init__(f"{error.kind} plugin {error.name!r} failed in run {run_id}, "
-                         f"episode {episode}, step {step}: {error.message}")
+        super().__init__(
+            f"{error.kind} plugin {error.name!r} failed in run {run_id}, "
+            f"episode {episode}, step {step}: {error.message}"
+        )
 
 
-def episode_streams(seed: int, episode: int) -> tuple[np.random.Generator, np.random.Generator,
-                                                      random.Random]:
+def episode_streams(
+    seed: int, episode: int
+) -> tuple[np.random.Generator, np.random.Generator, random.Random]:
     """(start-state generator, planner generator, world stream) of one episode."""
     start, plan, world = np.random.SeedSequence([seed, episode]).spawn(3)
     world_seed = int(world.generate_state(2, np.uint64)[0])
@@ -84,10 +88,18 @@ def _sample_particles(particles: np.ndarray, k: int, rng: np.random.Generator) -
     return particles[np.sort(rng.choice(len(particles), size=k, replace=False))]
 
 
-def run(loaded: Any, *, runs: int | None = None, seed: int | None = None,
-        episodes: list[int] | None = None, out: Path | None = None, hook: Any = None, versions: dict | None = None,
-        on_step: Callable[[int, int, float], None] | None = None,
-        on_episode: Callable[[int, dict, dict], None] | None = None) -> dict:
+def run(
+    loaded: Any,
+    *,
+    runs: int | None = None,
+    seed: int | None = None,
+    episodes: list[int] | None = None,
+    out: Path | None = None,
+    hook: Any = None,
+    versions: dict | None = None,
+    on_step: Callable[[int, int, float], None] | None = None,
+    on_episode: Callable[[int, dict, dict], None] | None = None,
+) -> dict:
     """Run the episodes of ``loaded``; returns the summary. Raises RunError on plugin failure.
 
     ``episodes`` picks episode indices to run (a replay of chosen episodes); by default
@@ -101,10 +113,13 @@ def run(loaded: Any, *, runs: int | None = None, seed: int | None = None,
     recorder = RunRecorder(out)
     recorder.write_problem(loaded.to_toml(), versions or {})
     ctx = RunContext(loaded, built, out, run_id, seed, runs)
-    call = (lambda name, **kw: getattr(hook, name)(**kw)) if hook is not None else (
-        lambda name, **kw: [])
+    call = (
+        (lambda name, **kw: getattr(hook, name)(**kw))
+        if hook is not None
+        else (lambda name, **kw: [])
+    )
     call("pyoppt_run_start", run=ctx)
-    for episode in (episodes if episodes is not None else range(runs)):
+    for episode in episodes if episodes is not None else range(runs):
         try:
             record = _episode(ctx, episode, recorder, call, on_step)
         except RunError as err:
@@ -120,8 +135,7 @@ def run(loaded: Any, *, runs: int | None = None, seed: int | None = None,
     return summary
 
 
-def _apply_changes(changes: list, planning: Any, world: Any, solver: Any,
-                   steps_left: int) -> dict:
+def _apply_changes(changes: list, planning: Any, world: Any, solver: Any, steps_left: int) -> dict:
     """Changes reach the execution model and the planning model at the same step (as in
     TAPIR's simulator); the solver applies the planning side, or not (``on_change``)."""
     execution_parts, planning_parts = [], []
@@ -129,17 +143,20 @@ def _apply_changes(changes: list, planning: Any, world: Any, solver: Any,
         for (role, kind), value in change.parts.items():
             model = world if role == "execution" else planning
             component = getattr(model, kind)
-            (execution_parts if role == "execution" else planning_parts).append(
-                (component, value))
+            (execution_parts if role == "execution" else planning_parts).append((component, value))
     for component, value in execution_parts:
         try:
             component.apply_change(value)
         except Exception as exc:
-            raise PluginError(component.kind, component.name,
-                              f"apply_change failed: {type(exc).__name__}: {exc}") from exc
+            raise PluginError(
+                component.kind, component.name, f"apply_change failed: {type(exc).__name__}: {exc}"
+            ) from exc
     stats = solver.model_changes(planning_parts, steps_left)
-    return {"applied": [c.payload for c in changes], "solver": stats,
-            "flags": [(c, v) for c, v in execution_parts]}
+    return {
+        "applied": [c.payload for c in changes],
+        "solver": stats,
+        "flags": [(c, v) for c, v in execution_parts],
+    }
 
 
 def _true_state_flags(parts: list, state: tuple, space: Any) -> int:
@@ -179,42 +196,78 @@ def _episode(ctx: RunContext, episode: int, recorder: RunRecorder, call, on_step
         for step_i in range(p.steps):
             changed = None
             if step_i in changes_at:
-                changed = _apply_changes(changes_at[step_i], planning, world, solver,
-                                         p.steps - step_i)
-                if _true_state_flags(changed.pop("flags"), state,
-                                     world.state_space) & ChangeFlag.DELETED:
+                changed = _apply_changes(
+                    changes_at[step_i], planning, world, solver, p.steps - step_i
+                )
+                if (
+                    _true_state_flags(changed.pop("flags"), state, world.state_space)
+                    & ChangeFlag.DELETED
+                ):
                     # TAPIR ends the run here; the episode ends, unsuccessful, and says why
                     invalidated = True
-                    recorder.step({"run": ctx.run_id, "episode": episode, "step": step_i,
-                                   "state": state, "changes": changed, "invalidated": True})
+                    recorder.step(
+                        {
+                            "run": ctx.run_id,
+                            "episode": episode,
+                            "step": step_i,
+                            "state": state,
+                            "changes": changed,
+                            "invalidated": True,
+                        }
+                    )
                     break
             particles = solver.belief() if has_belief or output.save_particles else None
-            belief_mean = (tuple(float(v) for v in np.mean(particles, axis=0))
-                           if particles is not None and len(particles) else None)
+            belief_mean = (
+                tuple(float(v) for v in np.mean(particles, axis=0))
+                if particles is not None and len(particles)
+                else None
+            )
             t0 = time.process_time()
             action, stats = solver.plan(p.steps - step_i)
             cpu += time.process_time() - t0
             searched += stats.get("episodes", 0)
-            call("pyoppt_after_plan", run=ctx, episode=episode, step=step_i,
-                 tree=solver.tree(), stats=stats)
+            call(
+                "pyoppt_after_plan",
+                run=ctx,
+                episode=episode,
+                step=step_i,
+                tree=solver.tree(),
+                stats=stats,
+            )
             next_state, obs, reward, term, info = world.simulate(state, action, world_rand)
             _check_finite("transition", world.transition.name, "next state", next_state)
             _check_finite("observation", world.observation.name, "observation", obs)
             total += reward
             disc_total += weight * reward
             line = {
-                "run": ctx.run_id, "episode": episode, "step": step_i,
-                "action": names[action], "action_index": action,
-                "state": state, "next_state": next_state, "observation": obs,
-                "reward": reward, "discounted_reward": weight * reward, "terminal": term,
-                "solver": stats, "belief_mean": belief_mean,
+                "run": ctx.run_id,
+                "episode": episode,
+                "step": step_i,
+                "action": names[action],
+                "action_index": action,
+                "state": state,
+                "next_state": next_state,
+                "observation": obs,
+                "reward": reward,
+                "discounted_reward": weight * reward,
+                "terminal": term,
+                "solver": stats,
+                "belief_mean": belief_mean,
             }
             if changed is not None:
                 line["changes"] = changed
             weight *= p.discount
-            trajectory.append({"state": state, "action": action, "next_state": next_state,
-                               "observation": obs, "reward": reward, "info": info,
-                               "belief_mean": belief_mean})
+            trajectory.append(
+                {
+                    "state": state,
+                    "action": action,
+                    "next_state": next_state,
+                    "observation": obs,
+                    "reward": reward,
+                    "info": info,
+                    "belief_mean": belief_mean,
+                }
+            )
             if term:
                 terminated = True
                 success = bool(world.terminal.is_success(next_state, info))
@@ -222,7 +275,10 @@ def _episode(ctx: RunContext, episode: int, recorder: RunRecorder, call, on_step
                 line["belief"] = solver.update(action, obs)
             if output.save_particles and particles is not None:
                 line["particles"] = _sample_particles(
-                    particles, output.max_saved_particles, np.random.default_rng([ctx.seed, episode, step_i]))
+                    particles,
+                    output.max_saved_particles,
+                    np.random.default_rng([ctx.seed, episode, step_i]),
+                )
             recorder.step(line)
             call("pyoppt_step_end", run=ctx, episode=episode, record=line)
             if on_step is not None:
@@ -231,10 +287,16 @@ def _episode(ctx: RunContext, episode: int, recorder: RunRecorder, call, on_step
             if term:
                 break
         record = {
-            "run": ctx.run_id, "episode": episode, "discounted_return": disc_total,
-            "return": total, "steps": len(trajectory), "success": success,
-            "terminated": terminated, "planning_cpu_s": round(cpu, 6),
-            "search_episodes": searched, "start_state": start_state,
+            "run": ctx.run_id,
+            "episode": episode,
+            "discounted_return": disc_total,
+            "return": total,
+            "steps": len(trajectory),
+            "success": success,
+            "terminated": terminated,
+            "planning_cpu_s": round(cpu, 6),
+            "search_episodes": searched,
+            "start_state": start_state,
         }
         if loaded.changes:
             record["invalidated_by_change"] = invalidated

@@ -20,7 +20,6 @@ import sys
 import time
 from pathlib import Path
 
-
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -40,6 +39,7 @@ def plan_steps(loaded, steps: int, wrap: bool):
         def rec_h(s):
             calls_h.append(s)
             return h(s)
+
         model.step, model.heuristic_value = rec_step, rec_h
     world = built.execution
     from pyoppt.running.runner import episode_streams
@@ -84,8 +84,9 @@ def main() -> int:
     args = ap.parse_args()
     rows = []
     for name in args.problems.split(","):
-        loaded = load_problem(ROOT / "problems" / f"{name}.toml",
-                              [f"solver.options.episodes={args.episodes}"])
+        loaded = load_problem(
+            ROOT / "problems" / f"{name}.toml", [f"solver.options.episodes={args.episodes}"]
+        )
         cpu, n, _, _, _ = plan_steps(loaded, args.steps, wrap=False)
         _, n2, calls_step, calls_h, model = plan_steps(loaded, args.steps, wrap=True)
         # The wrapped run records its inputs; the timed replay uses the unwrapped functions.
@@ -94,11 +95,15 @@ def main() -> int:
         model = build(loaded).planning
         model_cpu = replay(model, calls_step, calls_h)
         rows.append((name, n, cpu, len(calls_step), len(calls_h), model_cpu))
-    print(f"{'problem':16} {'episodes':>9} {'ABT eps/CPU s':>14} {'model calls':>12} "
-          f"{'model-only CPU s':>17} {'ABT CPU s':>10} {'solver share':>13}")
+    print(
+        f"{'problem':16} {'episodes':>9} {'ABT eps/CPU s':>14} {'model calls':>12} "
+        f"{'model-only CPU s':>17} {'ABT CPU s':>10} {'solver share':>13}"
+    )
     for name, n, cpu, ns, nh, mc in rows:
-        print(f"{name:16} {n:9d} {n / cpu:14.0f} {ns + nh:12d} {mc:17.3f} {cpu:10.3f} "
-              f"{(cpu - mc) / cpu:13.1%}")
+        print(
+            f"{name:16} {n:9d} {n / cpu:14.0f} {ns + nh:12d} {mc:17.3f} {cpu:10.3f} "
+            f"{(cpu - mc) / cpu:13.1%}"
+        )
     print("solver share = (ABT CPU - model-only CPU) / ABT CPU, the same calls replayed bare")
     return 0
 

@@ -48,8 +48,9 @@ def run_side(tree: Path, args: list[str], out: Path) -> subprocess.Popen:
     env = dict(os.environ, PYTHONPATH=source_path(tree))
     env.pop("PYTHONHASHSEED", None)
     cmd = [sys.executable, "-m", "pyoppt.cli", "run", *args, "--out", str(out), "--quiet"]
-    return subprocess.Popen(cmd, env=env, cwd=tree, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        cmd, env=env, cwd=tree, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+    )
 
 
 def wait_cpu(proc: subprocess.Popen) -> float:
@@ -63,8 +64,9 @@ def figures(out: Path, cpu: float) -> dict:
     summary = json.loads((out / "summary.json").read_text())
     steps = [json.loads(line) for line in (out / "steps.jsonl").read_text().splitlines()]
     depths = [s["solver"].get("depth") for s in steps if isinstance(s.get("solver"), dict)]
-    planning = [s["solver"].get("planning_cpu_s", 0.0) for s in steps
-                if isinstance(s.get("solver"), dict)]
+    planning = [
+        s["solver"].get("planning_cpu_s", 0.0) for s in steps if isinstance(s.get("solver"), dict)
+    ]
     n = max(len(steps), 1)
     return {
         "episodes": summary["n_episodes"],
@@ -76,8 +78,11 @@ def figures(out: Path, cpu: float) -> dict:
         "search episodes per CPU s": summary.get("episodes_per_cpu_s"),
         "planning CPU s per step": sum(planning) / n,
         "process CPU s per step": cpu / n,
-        "deepest level per step": (sum(d for d in depths if d is not None) / len(depths)
-                                   if depths and None not in depths else None),
+        "deepest level per step": (
+            sum(d for d in depths if d is not None) / len(depths)
+            if depths and None not in depths
+            else None
+        ),
     }
 
 
@@ -89,8 +94,10 @@ def table(base: dict, cur: dict, base_name: str) -> str:
             return f"{v:,.4g}" if abs(v) < 1000 else f"{v:,.0f}"
         return str(v)
 
-    rows = [f"| measure | baseline {base_name} | this checkout | this / baseline |",
-            "|---|---|---|---|"]
+    rows = [
+        f"| measure | baseline {base_name} | this checkout | this / baseline |",
+        "|---|---|---|---|",
+    ]
     for key in base:
         b, c = base[key], cur[key]
         if key == "return":
@@ -98,14 +105,20 @@ def table(base: dict, cur: dict, base_name: str) -> str:
             cs = f"{c:.2f} ± {cur['stderr']:.2f}" if cur["stderr"] is not None else f"{c:.2f}"
             diff = c - b
             se = math.hypot(base["stderr"] or 0.0, cur["stderr"] or 0.0)
-            rows.append(f"| mean discounted return ± s.e. | {bs} | {cs} | difference "
-                        f"{diff:+.2f} ({diff / se:+.1f} s.e.) |" if se else
-                        f"| mean discounted return | {bs} | {cs} | {diff:+.2f} |")
+            rows.append(
+                f"| mean discounted return ± s.e. | {bs} | {cs} | difference "
+                f"{diff:+.2f} ({diff / se:+.1f} s.e.) |"
+                if se
+                else f"| mean discounted return | {bs} | {cs} | {diff:+.2f} |"
+            )
             continue
         if key == "stderr":
             continue
-        ratio = (f"{c / b:.3f}" if isinstance(b, (int, float)) and isinstance(c, (int, float))
-                 and b else "-")
+        ratio = (
+            f"{c / b:.3f}"
+            if isinstance(b, (int, float)) and isinstance(c, (int, float)) and b
+            else "-"
+        )
         rows.append(f"| {key} | {fmt(b)} | {fmt(c)} | {ratio} |")
     return "\n".join(rows)
 
@@ -113,8 +126,10 @@ def table(base: dict, cur: dict, base_name: str) -> str:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if "--" not in argv:
-        print("usage: against.py BASELINE [--sequential] [--json FILE] -- PYOPPT-RUN-ARGS",
-              file=sys.stderr)
+        print(
+            "usage: against.py BASELINE [--sequential] [--json FILE] -- PYOPPT-RUN-ARGS",
+            file=sys.stderr,
+        )
         return 2
     cut = argv.index("--")
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -123,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path)
     ap.add_argument("--keep", type=Path, help="keep both run folders under this folder")
     opts = ap.parse_args(argv[:cut])
-    run_args = argv[cut + 1:]
+    run_args = argv[cut + 1 :]
     work = Path(tempfile.mkdtemp(prefix="pyoppt-against-"))
     worktree = None
     try:
@@ -131,12 +146,26 @@ def main(argv: list[str] | None = None) -> int:
             base_tree = Path(opts.baseline).resolve()
         else:
             worktree = work / "baseline-src"
-            subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", "--quiet",
-                            str(worktree), opts.baseline], check=True)
+            subprocess.run(
+                [
+                    "git",
+                    "-C",
+                    str(ROOT),
+                    "worktree",
+                    "add",
+                    "--detach",
+                    "--quiet",
+                    str(worktree),
+                    opts.baseline,
+                ],
+                check=True,
+            )
             base_tree = worktree
         # Problem files given relative to this checkout mean the same file in the baseline.
-        outs = {"baseline": (opts.keep or work) / "baseline", "current": (opts.keep or work) /
-                "current"}
+        outs = {
+            "baseline": (opts.keep or work) / "baseline",
+            "current": (opts.keep or work) / "current",
+        }
         for out in outs.values():
             if out.exists():
                 shutil.rmtree(out)
@@ -161,14 +190,23 @@ def main(argv: list[str] | None = None) -> int:
         print("pyoppt run " + " ".join(run_args))
         print(table(base, cur, opts.baseline))
         if opts.json:
-            opts.json.write_text(json.dumps({"baseline": opts.baseline, "args": run_args,
-                                             "figures": {"baseline": base, "current": cur}},
-                                            indent=1))
+            opts.json.write_text(
+                json.dumps(
+                    {
+                        "baseline": opts.baseline,
+                        "args": run_args,
+                        "figures": {"baseline": base, "current": cur},
+                    },
+                    indent=1,
+                )
+            )
         return 0
     finally:
         if worktree is not None:
-            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force",
-                            str(worktree)], check=False)
+            subprocess.run(
+                ["git", "-C", str(ROOT), "worktree", "remove", "--force", str(worktree)],
+                check=False,
+            )
         shutil.rmtree(work, ignore_errors=True)
 
 

@@ -82,26 +82,44 @@ def main() -> int:
         procs = []
         for name in pair:
             problem, sets = CONFIGS[name]
-            cmd = [sys.executable, "-m", "pyoppt.cli", "run", str(ROOT / "problems" / problem),
-                   "--runs", str(args.runs), "--seed", str(args.seed), "--quiet",
-                   "--out", str(out / name.replace(" ", "_")),
-                   "--set", f"solver.options.episodes={args.episodes}"]
+            cmd = [
+                sys.executable,
+                "-m",
+                "pyoppt.cli",
+                "run",
+                str(ROOT / "problems" / problem),
+                "--runs",
+                str(args.runs),
+                "--seed",
+                str(args.seed),
+                "--quiet",
+                "--out",
+                str(out / name.replace(" ", "_")),
+                "--set",
+                f"solver.options.episodes={args.episodes}",
+            ]
             cmd += [x for s in sets for x in ("--set", s)]
             procs.append(subprocess.Popen(cmd, stdout=subprocess.DEVNULL))
         for p in procs:
             if p.wait():
                 print("a run failed:", p.args, file=sys.stderr)
                 return 1
-    print(f"{args.problem}, TAPIR's {PROBLEMS[args.problem][2]}, {args.episodes} search "
-          f"episodes per step, {args.runs} episodes, seed {args.seed}")
-    print("| on_change | return ± s.e., every episode | episodes no change invalidated | "
-          "invalidated | change CPU s per episode | histories revised / deleted per episode |")
+    print(
+        f"{args.problem}, TAPIR's {PROBLEMS[args.problem][2]}, {args.episodes} search "
+        f"episodes per step, {args.runs} episodes, seed {args.seed}"
+    )
+    print(
+        "| on_change | return ± s.e., every episode | episodes no change invalidated | "
+        "invalidated | change CPU s per episode | histories revised / deleted per episode |"
+    )
     print("|---|---|---|---|---|---|")
     for name in names:
         s = summarise(out / name.replace(" ", "_"))
-        print(f"| {name} | {s['all'][0]:.2f} ± {s['all'][1]:.2f} | {s['valid'][0]:.2f} ± "
-              f"{s['valid'][1]:.2f} | {s['invalidated']} of {s['episodes']} | "
-              f"{s['change_cpu_s']:.3f} | {s['revised']:.0f} / {s['deleted']:.0f} |")
+        print(
+            f"| {name} | {s['all'][0]:.2f} ± {s['all'][1]:.2f} | {s['valid'][0]:.2f} ± "
+            f"{s['valid'][1]:.2f} | {s['invalidated']} of {s['episodes']} | "
+            f"{s['change_cpu_s']:.3f} | {s['revised']:.0f} / {s['deleted']:.0f} |"
+        )
     print(f"runs in {out}")
     return 0
 

@@ -43,23 +43,42 @@ def main() -> int:
         problem, sets = CONFIGS[name]
         folder = out / name
         summary_file = folder / "summary.json"
-        done = summary_file.exists() and json.loads(summary_file.read_text()).get(
-            "n_episodes") == args.runs and "failed" not in json.loads(summary_file.read_text())
+        done = (
+            summary_file.exists()
+            and json.loads(summary_file.read_text()).get("n_episodes") == args.runs
+            and "failed" not in json.loads(summary_file.read_text())
+        )
         if not done:
-            cmd = [sys.executable, "-m", "pyoppt.cli", "run", str(ROOT / "problems" / problem),
-                   "--runs", str(args.runs), "--seed", str(args.seed), "--out", str(folder),
-                   "--quiet"] + [x for s in sets for x in ("--set", s)]
+            cmd = [
+                sys.executable,
+                "-m",
+                "pyoppt.cli",
+                "run",
+                str(ROOT / "problems" / problem),
+                "--runs",
+                str(args.runs),
+                "--seed",
+                str(args.seed),
+                "--out",
+                str(folder),
+                "--quiet",
+            ] + [x for s in sets for x in ("--set", s)]
             print("running", name, flush=True)
             subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
         s = json.loads(summary_file.read_text())
         rows.append((name, s))
-    lines = ["| configuration | episodes | mean discounted return ± s.e. | success | steps | "
-             "search episodes per step | per CPU second |", "|---|---|---|---|---|---|---|"]
+    lines = [
+        "| configuration | episodes | mean discounted return ± s.e. | success | steps | "
+        "search episodes per step | per CPU second |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for name, s in rows:
-        lines.append(f"| {name} | {s['n_episodes']} | {s['mean_discounted_return']:.2f} ± "
-                     f"{s['stderr_discounted_return']:.2f} | {s['success_rate']:.0%} | "
-                     f"{s['mean_steps']:.1f} | {s['mean_episodes_per_step']:.0f} | "
-                     f"{s['episodes_per_cpu_s']:.0f} |")
+        lines.append(
+            f"| {name} | {s['n_episodes']} | {s['mean_discounted_return']:.2f} ± "
+            f"{s['stderr_discounted_return']:.2f} | {s['success_rate']:.0%} | "
+            f"{s['mean_steps']:.1f} | {s['mean_episodes_per_step']:.0f} | "
+            f"{s['episodes_per_cpu_s']:.0f} |"
+        )
     table = "\n".join(lines)
     print(table)
     (out / "table.md").write_text(table + "\n")

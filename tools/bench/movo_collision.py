@@ -41,12 +41,14 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 
+
 def _imports():
     for p in (ROOT, ROOT / "plugins"):
         if str(p) not in sys.path:
             sys.path.insert(0, str(p))
     from pyoppt_movo import collision as col
     from pyoppt_movo import scene
+
     return col, scene
 
 
@@ -76,8 +78,18 @@ def make_queries(rng, shapes, kind, n, col, left):
         p0 = tuple(float(v) for v in c - 0.5 * length * u)
         p1 = tuple(float(v) for v in c + 0.5 * length * u)
         quat = col.quat_z_to(u)
-        out.append(dict(k=k, r=r, p0=p0, p1=p1, pos=tuple(float(v) for v in c), quat=quat,
-                        quat_wxyz=np.array((quat[3], quat[0], quat[1], quat[2])), **extra))
+        out.append(
+            dict(
+                k=k,
+                r=r,
+                p0=p0,
+                p1=p1,
+                pos=tuple(float(v) for v in c),
+                quat=quat,
+                quat_wxyz=np.array((quat[3], quat[0], quat[1], quat[2])),
+                **extra,
+            )
+        )
     return out
 
 
@@ -106,8 +118,8 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=3, help="timing passes (best is kept)")
     args = ap.parse_args(argv)
 
-    import numpy as np
     import fcl
+    import numpy as np
     import pybullet as pb
 
     col, scene = _imports()
@@ -121,8 +133,10 @@ def main(argv=None):
     tmin, tmax = col.TABLE_BOX_MIN, col.TABLE_BOX_MAX
     z0, z1, rc = col.TABLE_TOP, col.TABLE_TOP + col.OBJECT_HEIGHT, col.OBJECT_RADIUS
     rng = np.random.default_rng(args.seed)
-    queries = {kind: make_queries(rng, shapes, kind, args.n, col, left)
-               for kind in ("capsule", "box", "cylinder")}
+    queries = {
+        kind: make_queries(rng, shapes, kind, args.n, col, left)
+        for kind in ("capsule", "box", "cylinder")
+    }
 
     # ---- fcl: objects built once
     f_caps = [fcl.CollisionObject(fcl.Capsule(r, length), fcl.Transform()) for length, r in shapes]
@@ -130,11 +144,15 @@ def main(argv=None):
     for a, b, r in left:
         mid = np.add(a, b) / 2
         qx, qy, qz, qw = col.quat_z_to(np.subtract(b, a))
-        f_left.append(fcl.CollisionObject(fcl.Capsule(r, math.dist(a, b)),
-                                          fcl.Transform(np.array((qw, qx, qy, qz)), mid)))
+        f_left.append(
+            fcl.CollisionObject(
+                fcl.Capsule(r, math.dist(a, b)), fcl.Transform(np.array((qw, qx, qy, qz)), mid)
+            )
+        )
     half = np.subtract(tmax, tmin) / 2
-    f_table = fcl.CollisionObject(fcl.Box(*(2 * half)),
-                                  fcl.Transform(np.eye(3), np.add(tmin, half)))
+    f_table = fcl.CollisionObject(
+        fcl.Box(*(2 * half)), fcl.Transform(np.eye(3), np.add(tmin, half))
+    )
     f_obj = fcl.CollisionObject(fcl.Cylinder(rc, z1 - z0), fcl.Transform())
     f_req = fcl.DistanceRequest(enable_signed_distance=True)
 
@@ -142,23 +160,36 @@ def main(argv=None):
     cid = pb.connect(pb.DIRECT)
     b_caps = []
     for length, r in shapes:
-        shape = pb.createCollisionShape(pb.GEOM_CAPSULE, radius=r, height=length,
-                                        physicsClientId=cid)
+        shape = pb.createCollisionShape(
+            pb.GEOM_CAPSULE, radius=r, height=length, physicsClientId=cid
+        )
         b_caps.append(pb.createMultiBody(0, shape, physicsClientId=cid))
     b_left = []
     for a, b, r in left:
-        shape = pb.createCollisionShape(pb.GEOM_CAPSULE, radius=r, height=math.dist(a, b),
-                                        physicsClientId=cid)
-        b_left.append(pb.createMultiBody(0, shape, basePosition=list(np.add(a, b) / 2),
-                                         baseOrientation=col.quat_z_to(np.subtract(b, a)),
-                                         physicsClientId=cid))
-    b_table = pb.createMultiBody(0, pb.createCollisionShape(pb.GEOM_BOX, halfExtents=list(half),
-                                                            physicsClientId=cid),
-                                 basePosition=list(np.add(tmin, half)), physicsClientId=cid)
+        shape = pb.createCollisionShape(
+            pb.GEOM_CAPSULE, radius=r, height=math.dist(a, b), physicsClientId=cid
+        )
+        b_left.append(
+            pb.createMultiBody(
+                0,
+                shape,
+                basePosition=list(np.add(a, b) / 2),
+                baseOrientation=col.quat_z_to(np.subtract(b, a)),
+                physicsClientId=cid,
+            )
+        )
+    b_table = pb.createMultiBody(
+        0,
+        pb.createCollisionShape(pb.GEOM_BOX, halfExtents=list(half), physicsClientId=cid),
+        basePosition=list(np.add(tmin, half)),
+        physicsClientId=cid,
+    )
     pb.changeDynamics(b_table, -1, collisionMargin=0.0, physicsClientId=cid)
-    b_obj = pb.createMultiBody(0, pb.createCollisionShape(pb.GEOM_CYLINDER, radius=rc,
-                                                          height=z1 - z0, physicsClientId=cid),
-                               physicsClientId=cid)
+    b_obj = pb.createMultiBody(
+        0,
+        pb.createCollisionShape(pb.GEOM_CYLINDER, radius=rc, height=z1 - z0, physicsClientId=cid),
+        physicsClientId=cid,
+    )
     pb.changeDynamics(b_obj, -1, collisionMargin=0.0, physicsClientId=cid)
     zc = 0.5 * (z0 + z1)
     ident = (0.0, 0.0, 0.0, 1.0)
@@ -222,8 +253,11 @@ def main(argv=None):
         return out
 
     def batch_arrays(qs):
-        return (np.array([q["p0"] for q in qs]), np.array([q["p1"] for q in qs]),
-                np.array([q["r"] for q in qs]))
+        return (
+            np.array([q["p0"] for q in qs]),
+            np.array([q["p1"] for q in qs]),
+            np.array([q["r"] for q in qs]),
+        )
 
     def np_capsule(qs):
         p0, p1, r = batch_arrays(qs)
@@ -248,29 +282,55 @@ def main(argv=None):
             return True
         if kind == "box":
             return col.segment_box_distance(q["p0"], q["p1"], tmin, tmax)[0] > 1e-9
-        return col.capsule_vertical_cylinder_exact(q["p0"], q["p1"], 0.0, q["cx"], q["cy"], z0,
-                                                   z1, rc)[0] > 1e-9
+        return (
+            col.capsule_vertical_cylinder_exact(
+                q["p0"], q["p1"], 0.0, q["cx"], q["cy"], z0, z1, rc
+            )[0]
+            > 1e-9
+        )
 
     cases = {
-        "capsule": ("capsule-capsule", py_capsule,
-                    [("python-fcl", lambda qs: fcl_run(qs, f_left)),
-                     ("pybullet", lambda qs: pb_run(qs, b_left))], np_capsule),
-        "box": ("capsule-box", py_box,
-                [("python golden 20 it.", py_box_golden),
-                 ("python-fcl", lambda qs: fcl_run(qs, f_table)),
-                 ("pybullet", lambda qs: pb_run(qs, b_table))], np_box),
-        "cylinder": ("capsule-cylinder", py_cyl,
-                     [("python exact (golden 60 it.)", py_cyl_exact),
-                      ("python-fcl", lambda qs: fcl_run(qs, None)),
-                      ("pybullet", lambda qs: pb_run(qs, None))], np_cyl),
+        "capsule": (
+            "capsule-capsule",
+            py_capsule,
+            [
+                ("python-fcl", lambda qs: fcl_run(qs, f_left)),
+                ("pybullet", lambda qs: pb_run(qs, b_left)),
+            ],
+            np_capsule,
+        ),
+        "box": (
+            "capsule-box",
+            py_box,
+            [
+                ("python golden 20 it.", py_box_golden),
+                ("python-fcl", lambda qs: fcl_run(qs, f_table)),
+                ("pybullet", lambda qs: pb_run(qs, b_table)),
+            ],
+            np_box,
+        ),
+        "cylinder": (
+            "capsule-cylinder",
+            py_cyl,
+            [
+                ("python exact (golden 60 it.)", py_cyl_exact),
+                ("python-fcl", lambda qs: fcl_run(qs, None)),
+                ("pybullet", lambda qs: pb_run(qs, None)),
+            ],
+            np_cyl,
+        ),
     }
 
     n = args.n
     lines = []
     head = f"{'query':17s} {'backend':28s} {'us/query':>9s} {'x python':>9s} {'max |dgap| m':>13s}"
-    lines += [f"MOVO collision queries: n = {n} per type, seed {args.seed}, best of "
-              f"{args.repeat}; python-fcl {_version('python-fcl')}, "
-              f"pybullet {_version('pybullet')}, numpy {np.__version__}", head, "-" * len(head)]
+    lines += [
+        f"MOVO collision queries: n = {n} per type, seed {args.seed}, best of "
+        f"{args.repeat}; python-fcl {_version('python-fcl')}, "
+        f"pybullet {_version('pybullet')}, numpy {np.__version__}",
+        head,
+        "-" * len(head),
+    ]
     python_rows = {py_box_golden, py_cyl_exact}
     for kind, (label, base_fn, others, np_fn) in cases.items():
         qs = queries[kind]
@@ -279,8 +339,10 @@ def main(argv=None):
         t_base = best_time(lambda: base_fn(args_), args.repeat) / n * 1e6
         keep = [i for i, q in enumerate(qs) if axis_outside(kind, q)]
         n_hit = sum(g < 0 for g in base)
-        lines.append(f"{label:17s} {'python (collision.py)':28s} {t_base:9.2f} {1.0:9.2f} "
-                     f"{'-':>13s}   ({n_hit} of {n} in contact)")
+        lines.append(
+            f"{label:17s} {'python (collision.py)':28s} {t_base:9.2f} {1.0:9.2f} "
+            f"{'-':>13s}   ({n_hit} of {n} in contact)"
+        )
         vals_by = {}
         for name, fn in others:
             inp = args_ if fn in python_rows else qs
@@ -292,17 +354,20 @@ def main(argv=None):
         vals = batch()
         t = best_time(batch, args.repeat) / n * 1e6
         err = max(abs(vals[i] - base[i]) for i in range(n))
-        lines.append(f"{'':17s} {f'numpy batch (B = {n})':28s} {t:9.2f} {t / t_base:9.2f} "
-                     f"{err:13.1e}")
+        lines.append(
+            f"{'':17s} {f'numpy batch (B = {n})':28s} {t:9.2f} {t / t_base:9.2f} {err:13.1e}"
+        )
         if kind == "cylinder":
             ex = vals_by["python exact (golden 60 it.)"]
             err = [ex[i] - base[i] for i in keep]
-            lines.append(f"{'':17s} conservative bound vs exact: max {max(err):.4f} m, mean "
-                         f"{sum(err) / len(err):.4f} m, exact (< 1e-9) in "
-                         f"{sum(e < 1e-9 for e in err) / len(err):.0%}; vs exact: python-fcl max "
-                         f"{max(abs(vals_by['python-fcl'][i] - ex[i]) for i in keep):.1e} m, "
-                         f"pybullet max "
-                         f"{max(abs(vals_by['pybullet'][i] - ex[i]) for i in keep):.1e} m")
+            lines.append(
+                f"{'':17s} conservative bound vs exact: max {max(err):.4f} m, mean "
+                f"{sum(err) / len(err):.4f} m, exact (< 1e-9) in "
+                f"{sum(e < 1e-9 for e in err) / len(err):.0%}; vs exact: python-fcl max "
+                f"{max(abs(vals_by['python-fcl'][i] - ex[i]) for i in keep):.1e} m, "
+                f"pybullet max "
+                f"{max(abs(vals_by['pybullet'][i] - ex[i]) for i in keep):.1e} m"
+            )
     # broad phase
     qs = queries["box"]
     table_box = col.box_aabb(tmin, tmax)
@@ -314,10 +379,12 @@ def main(argv=None):
     t = best_time(broad, args.repeat) / n * 1e6
     lines.append(f"{'broad phase':17s} {'segment_aabb + aabb_overlap':28s} {t:9.2f}")
     lines.append("")
-    lines.append("hot path: the plain-Python functions of collision.py (B = 1, tuples from "
-                 "the FK): no conversion to library poses per call and the fastest per query "
-                 "(see 'x python'); the numpy batches are for belief updates over many "
-                 "particles.")
+    lines.append(
+        "hot path: the plain-Python functions of collision.py (B = 1, tuples from "
+        "the FK): no conversion to library poses per call and the fastest per query "
+        "(see 'x python'); the numpy batches are for belief updates over many "
+        "particles."
+    )
     pb.disconnect(cid)
     print("\n".join(lines))
 

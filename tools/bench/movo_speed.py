@@ -56,20 +56,31 @@ def main() -> int:
         def run(reps):
             for i in range(reps):
                 f(i % args.n)
+
         return run
 
     b = args.batch
     sb, ab, nb = states[:b], actions[:b], nxt[:b]
     rows = [
         ("right-arm FK (baseline)", per_call(loop(lambda i: fk(singles[i][6:12])), args.n), None),
-        ("transition step", per_call(loop(lambda i: tr.step(singles[i], acts[i], rand)), args.n),
-         per_call(lambda r: [tr.step_batch(sb, ab, rng) for _ in range(r)], 3) / b),
-        ("observation sample", per_call(loop(lambda i: ob.sample(singles[i], acts[i], rand)),
-                                        args.n),
-         per_call(lambda r: [ob.sample_batch(nb, ab, rng) for _ in range(r)], 50) / b),
-        ("likelihood_batch", per_call(loop(lambda i: ob.likelihood_batch(obs[i], nxt[i:i + 1],
-                                                             actions[i:i + 1])), args.n),
-         per_call(lambda r: [ob.likelihood_batch(obs[0], nb, ab) for _ in range(r)], 50) / b),
+        (
+            "transition step",
+            per_call(loop(lambda i: tr.step(singles[i], acts[i], rand)), args.n),
+            per_call(lambda r: [tr.step_batch(sb, ab, rng) for _ in range(r)], 3) / b,
+        ),
+        (
+            "observation sample",
+            per_call(loop(lambda i: ob.sample(singles[i], acts[i], rand)), args.n),
+            per_call(lambda r: [ob.sample_batch(nb, ab, rng) for _ in range(r)], 50) / b,
+        ),
+        (
+            "likelihood_batch",
+            per_call(
+                loop(lambda i: ob.likelihood_batch(obs[i], nxt[i : i + 1], actions[i : i + 1])),
+                args.n,
+            ),
+            per_call(lambda r: [ob.likelihood_batch(obs[0], nb, ab) for _ in range(r)], 50) / b,
+        ),
     ]
     base = rows[0][1]
     print(f"{'call':24} {'B=1 µs':>10} {'x FK':>7} {'B=' + str(b) + ' µs/state':>18}")

@@ -169,8 +169,9 @@ import sys
 import tempfile
 import time
 import types
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -180,8 +181,14 @@ MAX_STEPS = 90
 PROBLEM_FILES = {"rocksample": "problems/rocksample_7_8.toml", "tag": "problems/tag.toml"}
 TITLES = {"rocksample": "RockSample(7,8)", "tag": "Tag (29 cells)"}
 POMCP_DEFAULTS: dict[str, dict[str, Any]] = {
-    # pomdp_py 1.3.5.1 rocksample_problem.main(): max_depth=30, exploration_const=5, num_visits_init=1
-    "rocksample": {"exploration_const": 5.0, "max_depth": 30, "num_visits_init": 1, "particles": 1000},
+    # pomdp_py 1.3.5.1 rocksample_problem.main(): max_depth=30, exploration_const=5,
+    # num_visits_init=1
+    "rocksample": {
+        "exploration_const": 5.0,
+        "max_depth": 30,
+        "num_visits_init": 1,
+        "particles": 1000,
+    },
     # pomdp_py 1.3.5.1 tag/problem.py main(): max_depth=15, exploration_const=20
     "tag": {"exploration_const": 20.0, "max_depth": 15, "num_visits_init": 0, "particles": 5000},
 }
@@ -230,7 +237,9 @@ def summarise(episodes: list[dict]) -> dict:
         "sims_per_cpu_s": sims / cpu if cpu > 0 else float("nan"),
     }
     if all("planning_wall_s" in e for e in episodes):
-        out["wall_s_per_step"] = sum(e["planning_wall_s"] for e in episodes) / steps if steps else float("nan")
+        out["wall_s_per_step"] = (
+            sum(e["planning_wall_s"] for e in episodes) / steps if steps else float("nan")
+        )
     for key in ("deprivations", "reinvigorations", "update_cpu_s"):
         if all(key in e for e in episodes):
             out[key] = sum(e[key] for e in episodes)
@@ -246,15 +255,21 @@ def import_pomdp_py():
     try:
         import pomdp_py  # noqa: F401
     except ImportError as e:  # pragma: no cover - depends on the environment
-        sys.exit(f"pomdp_py is not installed ({e}); install the bench extra: pip install 'pyoppt[bench]'")
+        sys.exit(
+            f"pomdp_py is not installed ({e}); install the bench extra: pip install 'pyoppt[bench]'"
+        )
     try:
         from importlib.metadata import version
+
         found = version("pomdp-py")
     except Exception:
         found = None
     if found != "1.3.5.1":
-        print(f"warning: pomdp-py {found} found; this script was written for 1.3.5.1, whose "
-              "internals (module names, the po_uct clock) it relies on", file=sys.stderr)
+        print(
+            f"warning: pomdp-py {found} found; this script was written for 1.3.5.1, whose "
+            "internals (module names, the po_uct clock) it relies on",
+            file=sys.stderr,
+        )
     return pomdp_py
 
 
@@ -296,15 +311,19 @@ def patch_tag() -> None:
     def policy_rollout(self, state, history=None):
         return random.choice(list(self.get_all_actions(state=state, history=history)))
 
-    def motion_random(self, robot_position, target_position, valid_target_motion_actions, mpe=False):
+    def motion_random(
+        self, robot_position, target_position, valid_target_motion_actions, mpe=False
+    ):
         # Same logic as TagTargetMotionPolicy.random in pomdp_py 1.3.5.1. Only the draw changed.
         if mpe or random.uniform(0, 1) > self._pr_stay:
             candidates = self._compute_candidate_actions(
-                robot_position, target_position, valid_target_motion_actions)
+                robot_position, target_position, valid_target_motion_actions
+            )
             if len(candidates) == 0:
                 return target_position
             return TagTransitionModel.if_move_by(
-                self._grid_map, target_position, random.choice(list(candidates)))
+                self._grid_map, target_position, random.choice(list(candidates))
+            )
         return target_position
 
     TagPolicyModel.sample = policy_sample
@@ -339,8 +358,14 @@ def patch_tag() -> None:
 class Instance:
     """One episode's agent, environment and problem-specific hooks."""
 
-    def __init__(self, agent, env, done: Callable[[Any], bool], success: Callable[[Any], bool],
-                 consistent: Callable[[Any, Any, list], list]):
+    def __init__(
+        self,
+        agent,
+        env,
+        done: Callable[[Any], bool],
+        success: Callable[[Any], bool],
+        consistent: Callable[[Any, Any, list], list],
+    ):
         self.agent, self.env = agent, env
         self.done, self.success = done, success
         # consistent(action, observation, propagated_old_particles) -> states consistent with
@@ -351,15 +376,22 @@ class Instance:
 def make_rocksample(cfg: dict) -> Instance:
     import pomdp_py
     from pomdp_py.problems.rocksample.rocksample_problem import (
-        CheckAction, RockSampleProblem, RockType, State)
+        CheckAction,
+        RockSampleProblem,
+        RockType,
+        State,
+    )
 
     k = len(RS_ROCKS)
     rock_locs = {pos: i for i, pos in enumerate(RS_ROCKS)}
     true_state = State(RS_START, tuple(RockType.random() for _ in range(k)), False)
-    particles = [State(RS_START, tuple(RockType.random() for _ in range(k)), False)
-                 for _ in range(int(cfg["particles"]))]
-    problem = RockSampleProblem(7, k, true_state, rock_locs, pomdp_py.Particles(particles),
-                                half_efficiency_dist=20)
+    particles = [
+        State(RS_START, tuple(RockType.random() for _ in range(k)), False)
+        for _ in range(int(cfg["particles"]))
+    ]
+    problem = RockSampleProblem(
+        7, k, true_state, rock_locs, pomdp_py.Particles(particles), half_efficiency_dist=20
+    )
 
     def consistent(action, obs, propagated):
         if isinstance(action, CheckAction) and obs.quality is not None:
@@ -371,12 +403,18 @@ def make_rocksample(cfg: dict) -> Instance:
             return out
         return propagated
 
-    return Instance(problem.agent, problem.env,
-                    done=lambda s: s.terminal, success=lambda s: s.terminal, consistent=consistent)
+    return Instance(
+        problem.agent,
+        problem.env,
+        done=lambda s: s.terminal,
+        success=lambda s: s.terminal,
+        consistent=consistent,
+    )
 
 
 def make_tag(cfg: dict) -> Instance:
     import pomdp_py
+
     # Import the agent module, not tag.problem or tag.env. Those import the visualiser, which
     # needs pygame and cv2.
     from pomdp_py.problems.tag.agent.agent import GridMap, TagAgent, initialize_particles_belief
@@ -390,8 +428,9 @@ def make_tag(cfg: dict) -> Instance:
     robot0, target0 = random.choice(free), random.choice(free)
     belief = initialize_particles_belief(grid_map, robot0, num_particles=int(cfg["particles"]))
     agent = TagAgent(belief, grid_map, pr_stay=0.2, small=1, big=10)
-    env = pomdp_py.Environment(TagState(robot0, target0, False), agent.transition_model,
-                               agent.reward_model)
+    env = pomdp_py.Environment(
+        TagState(robot0, target0, False), agent.transition_model, agent.reward_model
+    )
 
     def consistent(action, obs, propagated):
         robot = env.state.robot_position  # deterministic and known to the agent
@@ -399,8 +438,13 @@ def make_tag(cfg: dict) -> Instance:
             return [TagState(robot, obs.target_position, False)]
         return [TagState(robot, c, False) for c in free if c != robot]
 
-    return Instance(agent, env, done=lambda s: s.target_found, success=lambda s: s.target_found,
-                    consistent=consistent)
+    return Instance(
+        agent,
+        env,
+        done=lambda s: s.target_found,
+        success=lambda s: s.target_found,
+        consistent=consistent,
+    )
 
 
 MAKERS = {"rocksample": make_rocksample, "tag": make_tag}
@@ -450,11 +494,13 @@ def run_pomdp_py_episode(problem: str, episode: int, seed: int, budget: dict, cf
     inst = MAKERS[problem](cfg)  # the true start state is the first thing drawn
     agent, env = inst.agent, inst.env
     planner = pomdp_py.POMCP(
-        max_depth=int(cfg["max_depth"]), discount_factor=GAMMA,
+        max_depth=int(cfg["max_depth"]),
+        discount_factor=GAMMA,
         exploration_const=float(cfg["exploration_const"]),
         num_visits_init=int(cfg["num_visits_init"]),
         rollout_policy=agent.policy_model,  # the default RandomRollout() cannot list actions
-        **budget)
+        **budget,
+    )
     n_particles = int(cfg["particles"])
     G, g, R = 0.0, 1.0, 0.0
     step_sims, step_cpu, step_wall = [], [], []
@@ -514,19 +560,39 @@ def run_pomdp_py(problem: str, args, cfg: dict, log) -> dict:
     for ep in range(args.runs):
         e = run_pomdp_py_episode(problem, ep, args.seed, budget, cfg)
         episodes.append(e)
-        log(f"  pomdp_py {problem} episode {ep + 1}/{args.runs}: return {e['discounted_return']:.2f}, "
-            f"{e['steps']} steps, {e['search_episodes'] / max(e['steps'], 1):.0f} sims/step")
+        log(
+            f"  pomdp_py {problem} episode {ep + 1}/{args.runs}: "
+            f"return {e['discounted_return']:.2f}, "
+            f"{e['steps']} steps, {e['search_episodes'] / max(e['steps'], 1):.0f} sims/step"
+        )
     r1 = resource.getrusage(resource.RUSAGE_SELF)
-    return {"summary": summarise(episodes), "episodes": episodes, "settings": cfg,
-            "budget": budget, "budget_clock": "wall" if args.pomcp_wall_clock else "cpu",
-            "process_cpu_s": (r1.ru_utime + r1.ru_stime) - (r0.ru_utime + r0.ru_stime)}
+    return {
+        "summary": summarise(episodes),
+        "episodes": episodes,
+        "settings": cfg,
+        "budget": budget,
+        "budget_clock": "wall" if args.pomcp_wall_clock else "cpu",
+        "process_cpu_s": (r1.ru_utime + r1.ru_stime) - (r0.ru_utime + r0.ru_stime),
+    }
 
 
 # ----------------------------------------------------------------------------------------------
 # pyoppt: a subprocess of the pyoppt command line
 def run_pyoppt(problem: str, args, outdir: Path, log) -> dict:
-    cmd = [sys.executable, "-m", "pyoppt.cli", "run", str(REPO / PROBLEM_FILES[problem]),
-           "--runs", str(args.runs), "--seed", str(args.seed), "--out", str(outdir), "--quiet"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "pyoppt.cli",
+        "run",
+        str(REPO / PROBLEM_FILES[problem]),
+        "--runs",
+        str(args.runs),
+        "--seed",
+        str(args.seed),
+        "--out",
+        str(outdir),
+        "--quiet",
+    ]
     if args.sims:
         cmd += ["--set", f"solver.options.episodes={args.sims}"]
     else:
@@ -536,15 +602,24 @@ def run_pyoppt(problem: str, args, outdir: Path, log) -> dict:
     # From a checkout that is not pip-installed, `python -m pyoppt.cli` finds pyoppt in the
     # working directory, but not the bundled plugins, which live in plugins/classic. Put both
     # on the subprocess's path in that case. An installed pyoppt is used as it is.
-    if importlib.util.find_spec("pyoppt_classic") is None and (REPO / "plugins" / "classic").is_dir():
+    if (
+        importlib.util.find_spec("pyoppt_classic") is None
+        and (REPO / "plugins" / "classic").is_dir()
+    ):
         extra_path = [str(REPO), str(REPO / "plugins" / "classic")]
         env["PYTHONPATH"] = os.pathsep.join(extra_path + [p for p in [env.get("PYTHONPATH")] if p])
-    log("  " + (f"PYTHONPATH+={os.pathsep.join(extra_path)} " if extra_path else "") + " ".join(cmd))
+    log(
+        "  " + (f"PYTHONPATH+={os.pathsep.join(extra_path)} " if extra_path else "") + " ".join(cmd)
+    )
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     proc = subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True)
     r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    result: dict[str, Any] = {"command": cmd, "pythonpath_added": extra_path, "returncode": proc.returncode,
-                              "process_cpu_s": (r1.ru_utime + r1.ru_stime) - (r0.ru_utime + r0.ru_stime)}
+    result: dict[str, Any] = {
+        "command": cmd,
+        "pythonpath_added": extra_path,
+        "returncode": proc.returncode,
+        "process_cpu_s": (r1.ru_utime + r1.ru_stime) - (r0.ru_utime + r0.ru_stime),
+    }
     if proc.returncode != 0:
         tail = (proc.stderr or proc.stdout).strip().splitlines()[-15:]
         result["error"] = "\n".join(tail)
@@ -592,9 +667,14 @@ def table(problem: str, res: dict, args) -> str:
         budget = f"{args.time:g} s/step (pyoppt: CPU s; pomdp_py: wall s, unpatched)"
     else:
         budget = f"{args.time:g} CPU s/step"
-    lines = [f"{TITLES[problem]}: {budget}, {args.runs} episode(s), seed {args.seed}, γ={GAMMA}, "
-             f"max {MAX_STEPS} steps"]
-    head = f"  {'planner':<16}{'disc. return':>18}{'steps':>8}{'sims/step':>11}{'CPU s/step':>12}{'sims/CPU s':>12}"
+    lines = [
+        f"{TITLES[problem]}: {budget}, {args.runs} episode(s), seed {args.seed}, γ={GAMMA}, "
+        f"max {MAX_STEPS} steps"
+    ]
+    head = (
+        f"  {'planner':<16}{'disc. return':>18}{'steps':>8}{'sims/step':>11}"
+        f"{'CPU s/step':>12}{'sims/CPU s':>12}"
+    )
     lines += [head, "  " + "-" * (len(head) - 2)]
     names = {"pyoppt": "pyoppt ABT", "pomdp_py": "pomdp_py POMCP"}
     for key in ("pyoppt", "pomdp_py"):
@@ -605,31 +685,43 @@ def table(problem: str, res: dict, args) -> str:
             lines.append(f"  {names[key]:<16}  failed: {r.get('error', '?').splitlines()[-1]}")
             continue
         s = r["summary"]
-        ret = f"{fmt(s['mean_discounted_return'], '.2f')} ± {fmt(s['stderr_discounted_return'], '.2f')}"
-        lines.append(f"  {names[key]:<16}{ret:>18}{fmt(s['mean_steps'], '.1f'):>8}"
-                     f"{fmt(s['sims_per_step'], '.0f'):>11}{fmt(s['cpu_s_per_step'], '.3f'):>12}"
-                     f"{fmt(s['sims_per_cpu_s'], '.0f'):>12}")
+        ret = (
+            f"{fmt(s['mean_discounted_return'], '.2f')} ± "
+            f"{fmt(s['stderr_discounted_return'], '.2f')}"
+        )
+        lines.append(
+            f"  {names[key]:<16}{ret:>18}{fmt(s['mean_steps'], '.1f'):>8}"
+            f"{fmt(s['sims_per_step'], '.0f'):>11}{fmt(s['cpu_s_per_step'], '.3f'):>12}"
+            f"{fmt(s['sims_per_cpu_s'], '.0f'):>12}"
+        )
     ratio = res.get("ratio_sims_per_cpu_s")
     if ratio is not None:
         lines.append(f"  ratio pyoppt/pomdp_py, simulations per CPU second: {ratio:.2f}")
     p = res.get("pomdp_py", {}).get("summary")
     if p:
-        lines.append(f"  pomdp_py: wall s/step {fmt(p.get('wall_s_per_step'), '.3f')} "
-                     f"(budget clock: {res['pomdp_py']['budget_clock']}), belief-update CPU "
-                     f"{fmt(p['update_cpu_s'], '.1f')} s in all, deprivation fallbacks "
-                     f"{p['deprivations']}, reinvigorations {p['reinvigorations']}")
+        lines.append(
+            f"  pomdp_py: wall s/step {fmt(p.get('wall_s_per_step'), '.3f')} "
+            f"(budget clock: {res['pomdp_py']['budget_clock']}), belief-update CPU "
+            f"{fmt(p['update_cpu_s'], '.1f')} s in all, deprivation fallbacks "
+            f"{p['deprivations']}, reinvigorations {p['reinvigorations']}"
+        )
     return "\n".join(lines)
 
 
 def environment_info() -> dict:
-    info = {"python": sys.version, "platform": platform.platform(), "cpu_count": os.cpu_count(),
-            "PYTHONHASHSEED": os.environ.get("PYTHONHASHSEED")}
+    info = {
+        "python": sys.version,
+        "platform": platform.platform(),
+        "cpu_count": os.cpu_count(),
+        "PYTHONHASHSEED": os.environ.get("PYTHONHASHSEED"),
+    }
     try:
         info["loadavg"] = os.getloadavg()
     except OSError:
         pass
     try:
         from importlib.metadata import version
+
         info["pomdp_py"] = version("pomdp-py")
     except Exception:
         pass
@@ -646,8 +738,10 @@ def parse_pomcp_overrides(items: list[str]) -> dict[str, dict[str, Any]]:
         except ValueError:
             sys.exit(f"--pomcp wants PROBLEM.KEY=VALUE, got {item!r}")
         if prob not in cfg or name not in cfg[prob]:
-            sys.exit(f"--pomcp: unknown setting {key!r}; known: "
-                     + ", ".join(f"{p}.{k}" for p in cfg for k in cfg[p]))
+            sys.exit(
+                f"--pomcp: unknown setting {key!r}; known: "
+                + ", ".join(f"{p}.{k}" for p in cfg for k in cfg[p])
+            )
         try:
             cfg[prob][name] = float(value) if name == "exploration_const" else int(value)
         except ValueError:
@@ -657,23 +751,46 @@ def parse_pomcp_overrides(items: list[str]) -> dict[str, dict[str, Any]]:
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(
-        description="pyoppt ABT vs pomdp_py POMCP on RockSample(7,8) and Tag, same machine, same budget.")
+        description=(
+            "pyoppt ABT vs pomdp_py POMCP on RockSample(7,8) and Tag, same machine, same budget."
+        )
+    )
     budget = ap.add_mutually_exclusive_group()
-    budget.add_argument("--time", type=float, default=None,
-                        help="planning CPU seconds per step (default 1.0; 0.05 with --quick)")
-    budget.add_argument("--sims", type=int, default=None,
-                        help="a fixed number of simulations (search episodes) per step instead")
-    ap.add_argument("--runs", type=int, default=None, help="episodes per planner and problem (default 25)")
+    budget.add_argument(
+        "--time",
+        type=float,
+        default=None,
+        help="planning CPU seconds per step (default 1.0; 0.05 with --quick)",
+    )
+    budget.add_argument(
+        "--sims",
+        type=int,
+        default=None,
+        help="a fixed number of simulations (search episodes) per step instead",
+    )
+    ap.add_argument(
+        "--runs", type=int, default=None, help="episodes per planner and problem (default 25)"
+    )
     ap.add_argument("--seed", type=int, default=1, help="base seed (default 1)")
     ap.add_argument("--problems", default="rocksample,tag", help="comma list of: rocksample, tag")
     ap.add_argument("--planners", default="pyoppt,pomdp_py", help="comma list of: pyoppt, pomdp_py")
-    ap.add_argument("--out", default=None, help="save pomdp_py_compare.json and pyoppt's run folders here")
+    ap.add_argument(
+        "--out", default=None, help="save pomdp_py_compare.json and pyoppt's run folders here"
+    )
     ap.add_argument("--quick", action="store_true", help="smoke run: 2 episodes at 0.05 s/step")
-    ap.add_argument("--pomcp", action="append", default=[], metavar="PROBLEM.KEY=VALUE",
-                    help="change a POMCP setting, e.g. rocksample.max_depth=90 "
-                         "(keys: exploration_const, max_depth, num_visits_init, particles)")
-    ap.add_argument("--pomcp-wall-clock", action="store_true",
-                    help="keep pomdp_py's wall-clock planning_time budget (default: patched to CPU time)")
+    ap.add_argument(
+        "--pomcp",
+        action="append",
+        default=[],
+        metavar="PROBLEM.KEY=VALUE",
+        help="change a POMCP setting, e.g. rocksample.max_depth=90 "
+        "(keys: exploration_const, max_depth, num_visits_init, particles)",
+    )
+    ap.add_argument(
+        "--pomcp-wall-clock",
+        action="store_true",
+        help="keep pomdp_py's wall-clock planning_time budget (default: patched to CPU time)",
+    )
     ap.add_argument("--verbose", "-v", action="store_true", help="print progress per episode")
     args = ap.parse_args(argv)
     if args.runs is None:
@@ -698,7 +815,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    log = (lambda msg: print(msg, file=sys.stderr, flush=True)) if args.verbose else (lambda msg: None)
+    log = (
+        (lambda msg: print(msg, file=sys.stderr, flush=True))
+        if args.verbose
+        else (lambda msg: None)
+    )
     if "pomdp_py" in args.planners:
         import_pomdp_py()
         patch_budget_clock(cpu=not args.pomcp_wall_clock)
@@ -711,11 +832,18 @@ def main(argv: list[str] | None = None) -> int:
         out.mkdir(parents=True, exist_ok=True)
         pyoppt_root = out
     record: dict[str, Any] = {
-        "config": {"time_per_step": None if args.sims else args.time, "sims_per_step": args.sims,
-                   "runs": args.runs, "seed": args.seed, "gamma": GAMMA, "max_steps": MAX_STEPS,
-                   "problems": args.problems, "planners": args.planners,
-                   "pomcp": {p: args.pomcp_cfg[p] for p in args.problems},
-                   "pomcp_budget_clock": "wall" if args.pomcp_wall_clock else "cpu"},
+        "config": {
+            "time_per_step": None if args.sims else args.time,
+            "sims_per_step": args.sims,
+            "runs": args.runs,
+            "seed": args.seed,
+            "gamma": GAMMA,
+            "max_steps": MAX_STEPS,
+            "problems": args.problems,
+            "planners": args.planners,
+            "pomcp": {p: args.pomcp_cfg[p] for p in args.problems},
+            "pomcp_budget_clock": "wall" if args.pomcp_wall_clock else "cpu",
+        },
         "environment": environment_info(),
         "results": {},
     }
@@ -739,7 +867,8 @@ def main(argv: list[str] | None = None) -> int:
             print()
             if out is not None:  # rewrite after each problem, so a killed run keeps what finished
                 (out / "pomdp_py_compare.json").write_text(
-                    json.dumps(record, indent=1, allow_nan=True) + "\n", encoding="utf-8")
+                    json.dumps(record, indent=1, allow_nan=True) + "\n", encoding="utf-8"
+                )
     finally:
         if tmp is not None:
             tmp.cleanup()

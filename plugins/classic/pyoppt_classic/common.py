@@ -38,14 +38,19 @@ class ObstacleChange(Options):
     """Obstacles (walls) added or removed, each a rectangle of cells given as in TAPIR's change
     files: ``[row0, column0, row1, column1]``, both corners included (row 0 at the top)."""
 
-    add_obstacles: list[Rectangle] = Field(default_factory=list,
-                                           description="rectangles that become obstacles")
-    remove_obstacles: list[Rectangle] = Field(default_factory=list,
-                                              description="rectangles that become free again")
+    add_obstacles: list[Rectangle] = Field(
+        default_factory=list, description="rectangles that become obstacles"
+    )
+    remove_obstacles: list[Rectangle] = Field(
+        default_factory=list, description="rectangles that become free again"
+    )
 
 
 def rectangle_cells(rect: Rectangle, grow: int = 0) -> set[tuple[int, int]]:
     """The ``(col, row)`` cells of ``rect``, widened by ``grow`` cells on every side."""
     r0, c0, r1, c1 = rect
-    return {(x, y) for y in range(min(r0, r1) - grow, max(r0, r1) + grow + 1)
-            for x in range(min(c0, c1) - grow, max(c0, c1) + grow + 1)}
+    return {
+        (x, y)
+        for y in range(min(r0, r1) - grow, max(r0, r1) + grow + 1)
+        for x in range(min(c0, c1) - grow, max(c0, c1) + grow + 1)
+    }

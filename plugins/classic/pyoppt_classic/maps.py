@@ -7,7 +7,7 @@ Maps are read from the ``maps/`` folder next to this module (package data) and p
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 MAP_DIR = Path(__file__).resolve().parent / "maps"
@@ -57,13 +57,15 @@ def parse_rocksample(rows: list[str]) -> RockSampleMap:
     return RockSampleMap(n=n, rocks=tuple(rocks), start=starts[0])
 
 
-@lru_cache(maxsize=None)
+@cache
 def rocksample_map(name: str) -> RockSampleMap:
     """The bundled RockSample map ``name`` (``"7_8"`` or ``"11_11"``)."""
     try:
         filename = ROCKSAMPLE_MAPS[name]
     except KeyError:
-        raise KeyError(f"no RockSample map {name!r}; maps are {', '.join(ROCKSAMPLE_MAPS)}") from None
+        raise KeyError(
+            f"no RockSample map {name!r}; maps are {', '.join(ROCKSAMPLE_MAPS)}"
+        ) from None
     return parse_rocksample(_read_rows(filename))
 
 
@@ -80,8 +82,9 @@ class GridMap:
     @property
     def walls(self) -> tuple[tuple[int, int], ...]:
         free = set(self.cells)
-        return tuple((c, r) for r in range(self.n_rows) for c in range(self.n_cols)
-                     if (c, r) not in free)
+        return tuple(
+            (c, r) for r in range(self.n_rows) for c in range(self.n_cols) if (c, r) not in free
+        )
 
     @property
     def all_cells(self) -> tuple[tuple[int, int], ...]:
@@ -105,7 +108,7 @@ def parse_grid(rows: list[str]) -> GridMap:
     return GridMap(n_rows=len(rows), n_cols=len(rows[0]), cells=tuple(cells))
 
 
-@lru_cache(maxsize=None)
+@cache
 def tag_map() -> GridMap:
     """The standard Tag map: 29 free cells."""
     return parse_grid(_read_rows("tag.txt"))

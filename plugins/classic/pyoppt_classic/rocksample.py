@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 import random
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache, lru_cache
 from typing import Any, Literal
 
 import numpy as np
@@ -77,8 +77,10 @@ class Tables:
 Cells = frozenset  # of (x, y)
 
 
-@lru_cache(maxsize=None)
-def tables(map_name: str, obstacles: Cells = frozenset(), buried: frozenset = frozenset()) -> Tables:
+@cache
+def tables(
+    map_name: str, obstacles: Cells = frozenset(), buried: frozenset = frozenset()
+) -> Tables:
     """The lookup tables of a map, with ``obstacles`` (cells a move into leaves the robot where
     it is, as off the grid) and ``buried`` rocks (rocks an obstacle once covered: their cell is
     empty ground for good, as in TAPIR)."""
@@ -104,14 +106,22 @@ def tables(map_name: str, obstacles: Cells = frozenset(), buried: frozenset = fr
         move.append(tuple(mrows)), code.append(tuple(crows))
     rock_at = tuple(
         tuple(EXITED if x == n else rock_index.get((x, y), NO_ROCK) for x in range(n + 1))
-        for y in range(n))
+        for y in range(n)
+    )
     move_arr = np.array(move, dtype=np.int64)  # (4, n, n + 1, 2)
     return Tables(
-        n=n, k=m.k, start=m.start, rocks=m.rocks,
-        move=tuple(move), move_code=tuple(code), rock_at=rock_at,
-        move_x=frozen(move_arr[..., 0]), move_y=frozen(move_arr[..., 1]),
+        n=n,
+        k=m.k,
+        start=m.start,
+        rocks=m.rocks,
+        move=tuple(move),
+        move_code=tuple(code),
+        rock_at=rock_at,
+        move_x=frozen(move_arr[..., 0]),
+        move_y=frozen(move_arr[..., 1]),
         move_code_arr=frozen(np.array(code, dtype=np.int64)),
-        rock_arr=frozen(np.array(rock_at, dtype=np.int64)))
+        rock_arr=frozen(np.array(rock_at, dtype=np.int64)),
+    )
 
 
 def _as_int_arrays(*arrays: np.ndarray) -> list[np.ndarray]:
@@ -133,8 +143,11 @@ class _Obstacles:
     tables: Tables
 
     def _map_tables(self) -> Tables:
-        return tables(self.options.map, getattr(self, "_obstacles", frozenset()),
-                      getattr(self, "_buried", frozenset()))
+        return tables(
+            self.options.map,
+            getattr(self, "_obstacles", frozenset()),
+            getattr(self, "_buried", frozenset()),
+        )
 
     def apply_change(self, change: RockSampleChange) -> None:
         obstacles = set(getattr(self, "_obstacles", frozenset()))
@@ -193,7 +206,8 @@ class RockSampleTransition(_Obstacles, Transition):
             Dimension("rocks", 0, (1 << t.k) - 1, discrete=True),
         )
         self.action_space = ActionSpace(
-            ("north", "south", "east", "west", "sample") + tuple(f"check_{i}" for i in range(t.k)))
+            ("north", "south", "east", "west", "sample") + tuple(f"check_{i}" for i in range(t.k))
+        )
 
     def _derive(self, t: Tables) -> None:
         self.tables = t
@@ -205,11 +219,16 @@ class RockSampleTransition(_Obstacles, Transition):
         checks = tuple(range(CHECK0, CHECK0 + t.k))
         every = tuple(range(CHECK0 + t.k))
         self._legal = tuple(
-            tuple(every if x == t.n else
-                  tuple(a for a in range(4) if t.move_code[a][y][x] in (MOVE_OK, MOVE_EXIT))
-                  + ((SAMPLE,) if t.rock_at[y][x] >= 0 else ()) + checks
-                  for x in range(t.n + 1))
-            for y in range(t.n))
+            tuple(
+                every
+                if x == t.n
+                else tuple(a for a in range(4) if t.move_code[a][y][x] in (MOVE_OK, MOVE_EXIT))
+                + ((SAMPLE,) if t.rock_at[y][x] >= 0 else ())
+                + checks
+                for x in range(t.n + 1)
+            )
+            for y in range(t.n)
+        )
 
     def legal_actions(self, state: tuple) -> tuple[int, ...]:
         return self._legal[state[1]][state[0]]
@@ -225,8 +244,9 @@ class RockSampleTransition(_Obstacles, Transition):
                 return (x, y, r ^ (1 << i)), None  # a sampled good rock turns bad
         return state, None
 
-    def step_batch(self, states: np.ndarray, actions: np.ndarray,
-                  rng: np.random.Generator) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    def step_batch(
+        self, states: np.ndarray, actions: np.ndarray, rng: np.random.Generator
+    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         states, actions = _as_int_arrays(states, actions)
         t = self.tables
         x, y, r = states[:, 0], states[:, 1], states[:, 2]
@@ -243,7 +263,7 @@ class RockSampleTransition(_Obstacles, Transition):
 
 
 # Observation ---------------------------------------------------------------------------------
-@lru_cache(maxsize=None)
+@cache
 def accuracy_tables(map_name: str, half_efficiency_distance: float) -> tuple[tuple, np.ndarray]:
     """P(check i is correct) from each cell: ``[i][y][x]`` tuples and a ``(k, n, n+1)`` array."""
     t = tables(map_name)
@@ -264,7 +284,8 @@ class RockSampleObservation(Observation):
     class Options(Options):
         map: MapName = MAP_FIELD
         half_efficiency_distance: float = Field(
-            20.0, gt=0, description="d0: the distance at which a check's efficiency halves.")
+            20.0, gt=0, description="d0: the distance at which a check's efficiency halves."
+        )
 
     def __init__(self, options: Options, context: ModelContext) -> None:
         super().__init__(options, context)
@@ -290,15 +311,17 @@ class RockSampleObservation(Observation):
         good = ((r >> i) & 1) == 1
         return checking, good, self._acc_arr[i, y, x]
 
-    def sample_batch(self, next_states: np.ndarray, actions: np.ndarray,
-                     rng: np.random.Generator) -> np.ndarray:
+    def sample_batch(
+        self, next_states: np.ndarray, actions: np.ndarray, rng: np.random.Generator
+    ) -> np.ndarray:
         checking, good, acc = self._check_parts(next_states, actions)
         correct = rng.random(len(acc)) < acc
         obs = np.where(checking, np.where(good == correct, 1, 2), 0)
         return obs.astype(np.int64)[:, None]
 
-    def likelihood_batch(self, observation: np.ndarray, next_states: np.ndarray,
-                   actions: np.ndarray) -> np.ndarray:
+    def likelihood_batch(
+        self, observation: np.ndarray, next_states: np.ndarray, actions: np.ndarray
+    ) -> np.ndarray:
         o = int(np.asarray(observation).reshape(-1)[0])
         checking, good, acc = self._check_parts(next_states, actions)
         if o == 1:
@@ -319,11 +342,15 @@ class RockSampleReward(_Obstacles, Reward):
     class Options(Options):
         map: MapName = MAP_FIELD
         sample_reward: float = Field(
-            10.0, ge=0, description="Reward for sampling a good rock; a bad one costs as much.")
+            10.0, ge=0, description="Reward for sampling a good rock; a bad one costs as much."
+        )
         exit_reward: float = Field(10.0, description="Reward for leaving through the east edge.")
         illegal_penalty: float = Field(
-            -100.0, le=0, description="Reward (negative) for moving off the north, south or west "
-                                      "edge, or sampling where there is no rock.")
+            -100.0,
+            le=0,
+            description="Reward (negative) for moving off the north, south or west "
+            "edge, or sampling where there is no rock.",
+        )
 
     def __init__(self, options: Options, context: ModelContext) -> None:
         super().__init__(options, context)
@@ -332,10 +359,15 @@ class RockSampleReward(_Obstacles, Reward):
     def _derive(self, t: Tables) -> None:
         self.tables = t
         o = self.options
-        by_code = {MOVE_OK: 0.0, MOVE_EXIT: float(o.exit_reward),
-                   MOVE_ILLEGAL: float(o.illegal_penalty), MOVE_NONE: 0.0}
-        self._move_r = tuple(tuple(tuple(by_code[c] for c in row) for row in rows)
-                             for rows in t.move_code)
+        by_code = {
+            MOVE_OK: 0.0,
+            MOVE_EXIT: float(o.exit_reward),
+            MOVE_ILLEGAL: float(o.illegal_penalty),
+            MOVE_NONE: 0.0,
+        }
+        self._move_r = tuple(
+            tuple(tuple(by_code[c] for c in row) for row in rows) for rows in t.move_code
+        )
         self._move_r_arr = np.array(self._move_r, dtype=float)
         self._rock_at = t.rock_at
         self._good, self._bad = float(o.sample_reward), -float(o.sample_reward)
@@ -352,16 +384,24 @@ class RockSampleReward(_Obstacles, Reward):
             return self._illegal if i == NO_ROCK else 0.0  # EXITED: absorbing, no reward
         return 0.0
 
-    def reward_batch(self, states: np.ndarray, actions: np.ndarray, next_states: np.ndarray,
-                     info: dict[str, np.ndarray]) -> np.ndarray:
+    def reward_batch(
+        self,
+        states: np.ndarray,
+        actions: np.ndarray,
+        next_states: np.ndarray,
+        info: dict[str, np.ndarray],
+    ) -> np.ndarray:
         states, actions = _as_int_arrays(states, actions)
         x, y, r = states[:, 0], states[:, 1], states[:, 2]
         moving = actions < 4
         move_r = self._move_r_arr[np.where(moving, actions, 0), y, x]
         i = self.tables.rock_arr[y, x]
         good = ((r >> np.maximum(i, 0)) & 1) == 1
-        sample_r = np.where(i >= 0, np.where(good, self._good, self._bad),
-                            np.where(i == NO_ROCK, self._illegal, 0.0))
+        sample_r = np.where(
+            i >= 0,
+            np.where(good, self._good, self._bad),
+            np.where(i == NO_ROCK, self._illegal, 0.0),
+        )
         return np.where(moving, move_r, np.where(actions == SAMPLE, sample_r, 0.0))
 
 
@@ -412,9 +452,15 @@ class RockSampleInitialBelief(InitialBelief):
 
 # Heuristic: the fully observed (MDP) value ---------------------------------------------------
 @lru_cache(maxsize=8)
-def mdp_values(map_name: str, discount: float, sample_reward: float, exit_reward: float,
-               illegal_penalty: float, obstacles: Cells = frozenset(),
-               buried: frozenset = frozenset()) -> tuple[np.ndarray, list[float]]:
+def mdp_values(
+    map_name: str,
+    discount: float,
+    sample_reward: float,
+    exit_reward: float,
+    illegal_penalty: float,
+    obstacles: Cells = frozenset(),
+    buried: frozenset = frozenset(),
+) -> tuple[np.ndarray, list[float]]:
     """Optimal values with rock types known, as a ``(2^k, n, n)`` array ``[mask, y, x]`` and the
     same values flattened into a list (index ``(mask * n + y) * n + x``) for O(1) lookups.
 
@@ -445,8 +491,7 @@ def mdp_values(map_name: str, discount: float, sample_reward: float, exit_reward
     bit = np.left_shift(1, np.maximum(i, 0))
     good = (i >= 0) & ((mask & bit) != 0)
     nexts.append(np.where(good, (mask ^ bit) * nn + cell, here))
-    rewards.append(np.where(i >= 0, np.where(good, sample_reward, -sample_reward),
-                            illegal_penalty))
+    rewards.append(np.where(i >= 0, np.where(good, sample_reward, -sample_reward), illegal_penalty))
     if k:  # every check is the same self-loop with reward 0
         nexts.append(here)
         rewards.append(np.zeros(size))
@@ -476,18 +521,23 @@ class RockSampleMDP(_Obstacles, Heuristic):
     class Options(Options):
         map: MapName = MAP_FIELD
         sample_reward: float = Field(
-            10.0, ge=0, description="As rocksample_reward's; that component's value wins.")
+            10.0, ge=0, description="As rocksample_reward's; that component's value wins."
+        )
         exit_reward: float = Field(
-            10.0, description="As rocksample_reward's; that component's value wins.")
+            10.0, description="As rocksample_reward's; that component's value wins."
+        )
         illegal_penalty: float = Field(
-            -100.0, le=0, description="As rocksample_reward's; that component's value wins.")
+            -100.0, le=0, description="As rocksample_reward's; that component's value wins."
+        )
 
     def __init__(self, options: Options, context: ModelContext) -> None:
         super().__init__(options, context)
         t = tables(options.map)
         self._n = t.n
-        rw = {f: float(component_option(context, RockSampleReward, f, getattr(options, f)))
-              for f in ("sample_reward", "exit_reward", "illegal_penalty")}
+        rw = {
+            f: float(component_option(context, RockSampleReward, f, getattr(options, f)))
+            for f in ("sample_reward", "exit_reward", "illegal_penalty")
+        }
         self._rewards = rw
         self.tables = t
         self._derive(t)
@@ -497,9 +547,14 @@ class RockSampleMDP(_Obstacles, Heuristic):
         rw = self._rewards
         self.tables = t
         self.table, self._values = mdp_values(
-            self.options.map, discount, rw["sample_reward"], rw["exit_reward"],
-            rw["illegal_penalty"], getattr(self, "_obstacles", frozenset()),
-            getattr(self, "_buried", frozenset()))
+            self.options.map,
+            discount,
+            rw["sample_reward"],
+            rw["exit_reward"],
+            rw["illegal_penalty"],
+            getattr(self, "_obstacles", frozenset()),
+            getattr(self, "_buried", frozenset()),
+        )
 
     def apply_change(self, change: RockSampleChange) -> None:
         self._before = self.table
@@ -533,5 +588,11 @@ class RockSampleMDP(_Obstacles, Heuristic):
         return np.where(exited, 0.0, v)
 
 
-COMPONENTS: list[type] = [RockSampleTransition, RockSampleObservation, RockSampleReward,
-                          RockSampleTerminal, RockSampleInitialBelief, RockSampleMDP]
+COMPONENTS: list[type] = [
+    RockSampleTransition,
+    RockSampleObservation,
+    RockSampleReward,
+    RockSampleTerminal,
+    RockSampleInitialBelief,
+    RockSampleMDP,
+]

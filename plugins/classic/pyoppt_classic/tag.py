@@ -20,7 +20,7 @@ import math
 import random
 from collections import deque
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 from typing import Any
 
 import numpy as np
@@ -83,7 +83,7 @@ def opponent_moves(robot: tuple[int, int], opponent: tuple[int, int]) -> tuple[i
     return vertical + horizontal
 
 
-@lru_cache(maxsize=None)
+@cache
 def grid(walls: frozenset | None = None) -> Grid:
     """The grid of the Tag map with ``walls`` as ``(col, row)`` cells (default: the map's).
     A move into a wall or off the grid leaves the mover where it is; distances between cells
@@ -102,7 +102,8 @@ def grid(walls: frozenset | None = None) -> Grid:
     move = tuple(tuple(target(i, dc, dr) for i in range(n)) for dc, dr in _DELTAS)
     candidates = tuple(
         tuple(tuple(move[a][o] for a in opponent_moves(cells[r], cells[o])) for o in range(n))
-        for r in range(n))
+        for r in range(n)
+    )
     distance = []
     for src in range(n):  # BFS from every cell
         dist = [-1] * n
@@ -116,14 +117,22 @@ def grid(walls: frozenset | None = None) -> Grid:
                     dist[nb] = dist[c] + 1
                     queue.append(nb)
         distance.append(tuple(dist))
-    return Grid(n_cells=n, n_free=len(m.cells), cells=cells, walls=walls, move=move,
-                candidates=candidates,
-                distance=tuple(distance), move_arr=frozen(np.array(move, dtype=np.int64)),
-                candidates_arr=frozen(np.array(candidates, dtype=np.int64)))
+    return Grid(
+        n_cells=n,
+        n_free=len(m.cells),
+        cells=cells,
+        walls=walls,
+        move=move,
+        candidates=candidates,
+        distance=tuple(distance),
+        move_arr=frozen(np.array(move, dtype=np.int64)),
+        candidates_arr=frozen(np.array(candidates, dtype=np.int64)),
+    )
 
 
-STAY_FIELD = Field(0.2, ge=0.0, le=1.0,
-                   description="Probability that the opponent stays put in a step.")
+STAY_FIELD = Field(
+    0.2, ge=0.0, le=1.0, description="Probability that the opponent stays put in a step."
+)
 
 
 # Changes: walls that appear and disappear (TAPIR's Tag changes) ------------------------------
@@ -219,8 +228,9 @@ class TagTransition(_Walls, Transition):
             return outcomes[0], None
         return outcomes[1 + int((u - stay) * self._scale)], None
 
-    def step_batch(self, states: np.ndarray, actions: np.ndarray,
-                  rng: np.random.Generator) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    def step_batch(
+        self, states: np.ndarray, actions: np.ndarray, rng: np.random.Generator
+    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         states = np.asarray(states, dtype=np.int64)
         actions = np.asarray(actions, dtype=np.int64)
         g = self.grid
@@ -262,12 +272,14 @@ class TagObservation(Observation):
         seen = (next_states[:, 0] == next_states[:, 1]).astype(np.int64)
         return np.stack([next_states[:, 0], seen], axis=1)
 
-    def sample_batch(self, next_states: np.ndarray, actions: np.ndarray,
-                     rng: np.random.Generator) -> np.ndarray:
+    def sample_batch(
+        self, next_states: np.ndarray, actions: np.ndarray, rng: np.random.Generator
+    ) -> np.ndarray:
         return self._observe(next_states)
 
-    def likelihood_batch(self, observation: np.ndarray, next_states: np.ndarray,
-                   actions: np.ndarray) -> np.ndarray:
+    def likelihood_batch(
+        self, observation: np.ndarray, next_states: np.ndarray, actions: np.ndarray
+    ) -> np.ndarray:
         o = np.asarray(observation, dtype=np.int64).reshape(-1)
         return np.all(self._observe(next_states) == o[:2], axis=1).astype(float)
 
@@ -297,8 +309,13 @@ class TagReward(Reward):
             return self._tag_reward if r == o else self._tag_penalty
         return self._move_cost
 
-    def reward_batch(self, states: np.ndarray, actions: np.ndarray, next_states: np.ndarray,
-                     info: dict[str, np.ndarray]) -> np.ndarray:
+    def reward_batch(
+        self,
+        states: np.ndarray,
+        actions: np.ndarray,
+        next_states: np.ndarray,
+        info: dict[str, np.ndarray],
+    ) -> np.ndarray:
         states = np.asarray(states, dtype=np.int64)
         actions = np.asarray(actions, dtype=np.int64)
         tag = np.where(states[:, 0] == states[:, 1], self._tag_reward, self._tag_penalty)
@@ -337,8 +354,13 @@ class TagInitialBelief(InitialBelief):
 
 
 # Heuristic -----------------------------------------------------------------------------------
-def tapir_value(distance: int, discount: float, stay_probability: float,
-                tag_reward: float = 10.0, move_cost: float = -1.0) -> float:
+def tapir_value(
+    distance: int,
+    discount: float,
+    stay_probability: float,
+    tag_reward: float = 10.0,
+    move_cost: float = -1.0,
+) -> float:
     """TAPIR's Tag heuristic: pay ``move_cost`` for n = d / stay_probability steps, then tag.
 
     With the standard rewards this is ``-(1 - γ^n) / (1 - γ) + γ^n * 10``.
@@ -351,7 +373,7 @@ def tapir_value(distance: int, discount: float, stay_probability: float,
         steps = distance / stay_probability
     else:
         steps = math.inf
-    final = discount ** steps
+    final = discount**steps
     moving = steps if discount == 1.0 else (1.0 - final) / (1.0 - discount)
     return move_cost * moving + final * tag_reward
 
@@ -363,19 +385,24 @@ class TagDistance(_Walls, Heuristic):
 
     class Options(Options):
         stay_probability: float = Field(
-            0.2, ge=0.0, le=1.0, description="As tag_transition's; that component's value wins.")
+            0.2, ge=0.0, le=1.0, description="As tag_transition's; that component's value wins."
+        )
         tag_reward: float = Field(10.0, description="As tag_reward's; that component's value wins.")
         move_cost: float = Field(
-            -1.0, le=0, description="As tag_reward's; that component's value wins.")
+            -1.0, le=0, description="As tag_reward's; that component's value wins."
+        )
 
     def __init__(self, options: Options, context: ModelContext) -> None:
         super().__init__(options, context)
-        self._stay = float(component_option(context, TagTransition, "stay_probability",
-                                            options.stay_probability))
-        self._tag_reward = float(component_option(context, TagReward, "tag_reward",
-                                                  options.tag_reward))
-        self._move_cost = float(component_option(context, TagReward, "move_cost",
-                                                 options.move_cost))
+        self._stay = float(
+            component_option(context, TagTransition, "stay_probability", options.stay_probability)
+        )
+        self._tag_reward = float(
+            component_option(context, TagReward, "tag_reward", options.tag_reward)
+        )
+        self._move_cost = float(
+            component_option(context, TagReward, "move_cost", options.move_cost)
+        )
         self._derive(grid())
 
     def _derive(self, g: Grid) -> None:
@@ -384,8 +411,14 @@ class TagDistance(_Walls, Heuristic):
         discount = float(self.context.discount if self.context.discount is not None else 0.95)
         n = g.n_cells
         self._table = np.array(
-            [[tapir_value(g.distance[r][o], discount, stay, tag_reward, move_cost)
-              for o in range(n)] for r in range(n)])
+            [
+                [
+                    tapir_value(g.distance[r][o], discount, stay, tag_reward, move_cost)
+                    for o in range(n)
+                ]
+                for r in range(n)
+            ]
+        )
         # One dict lookup per call; tagged states are worth 0.
         self._values = {(r, o, 0): float(self._table[r, o]) for r in range(n) for o in range(n)}
         self._values.update({(r, o, 1): 0.0 for r in range(n) for o in range(n)})
@@ -400,8 +433,9 @@ class TagDistance(_Walls, Heuristic):
 
         flags = super().change_flags(change, states)
         s = np.asarray(states, dtype=np.int64)
-        moved = (s[:, 2] == 0) & (np.abs(self._table[s[:, 0], s[:, 1]]
-                                         - self._before[s[:, 0], s[:, 1]]) > 1e-5)
+        moved = (s[:, 2] == 0) & (
+            np.abs(self._table[s[:, 0], s[:, 1]] - self._before[s[:, 0], s[:, 1]]) > 1e-5
+        )
         flags[moved] |= int(ChangeFlag.HEURISTIC)
         return flags
 
@@ -414,5 +448,11 @@ class TagDistance(_Walls, Heuristic):
         return np.where(states[:, 2] == 1, 0.0, v)
 
 
-COMPONENTS: list[type] = [TagTransition, TagObservation, TagReward, TagTerminal,
-                          TagInitialBelief, TagDistance]
+COMPONENTS: list[type] = [
+    TagTransition,
+    TagObservation,
+    TagReward,
+    TagTerminal,
+    TagInitialBelief,
+    TagDistance,
+]

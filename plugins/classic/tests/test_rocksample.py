@@ -24,8 +24,9 @@ class Parts:
 
         def make(cls):
             fields = cls.Options.model_fields
-            comp = cls(cls.Options(map=map_name, **{k: v for k, v in model.items() if k in fields}),
-                       ctx)
+            comp = cls(
+                cls.Options(map=map_name, **{k: v for k, v in model.items() if k in fields}), ctx
+            )
             ctx.components[comp.kind] = comp
             return comp
 
@@ -44,16 +45,23 @@ class Parts:
         """The composed single-state step: (next_state, observation, reward, terminal)."""
         rand = rand or random.Random(0)
         s2, info = self.tr.step(s, a, rand)
-        return s2, self.ob.sample(s2, a, rand), self.rw.reward(s, a, s2, info), \
-            self.te.is_terminal(s2, info)
+        return (
+            s2,
+            self.ob.sample(s2, a, rand),
+            self.rw.reward(s, a, s2, info),
+            self.te.is_terminal(s2, info),
+        )
 
     def step_batch(self, s, a, seed=0):
         rng = np.random.default_rng(seed)
         states, actions = np.array([s]), np.array([a])
         s2, info = self.tr.step_batch(states, actions, rng)
-        return (tuple(s2[0].tolist()), tuple(self.ob.sample_batch(s2, actions, rng)[0].tolist()),
-                float(self.rw.reward_batch(states, actions, s2, info)[0]),
-                bool(self.te.is_terminal_batch(s2, info)[0]))
+        return (
+            tuple(s2[0].tolist()),
+            tuple(self.ob.sample_batch(s2, actions, rng)[0].tolist()),
+            float(self.rw.reward_batch(states, actions, s2, info)[0]),
+            bool(self.te.is_terminal_batch(s2, info)[0]),
+        )
 
 
 @pytest.fixture(scope="module")
@@ -127,8 +135,9 @@ def test_check_changes_nothing_and_reports_type(p: Parts) -> None:
             for _ in range(200):
                 s2, o, r, done = p.step((x, y, mask), CHECK0 + i, rand)
                 assert (s2, o, r, done) == ((x, y, mask), expect, 0.0, False)
-        obs = p.ob.sample_batch(np.array([[x, y, 1 << i]] * 500), np.full(500, CHECK0 + i),
-                                np.random.default_rng(i))
+        obs = p.ob.sample_batch(
+            np.array([[x, y, 1 << i]] * 500), np.full(500, CHECK0 + i), np.random.default_rng(i)
+        )
         assert (obs == 1).all()
 
 
@@ -143,12 +152,22 @@ def test_check_accuracy_matches_formula(p: Parts) -> None:
     assert abs(single - acc) < tol
     assert abs((batch[:, 0] == 1).mean() - acc) < tol
     states = np.array([s, (0, 6, 0)])
-    assert p.ob.likelihood_batch(np.array([1]), states, np.full(2, a)) == pytest.approx([acc, 1 - acc])
-    assert p.ob.likelihood_batch(np.array([2]), states, np.full(2, a)) == pytest.approx([1 - acc, acc])
+    assert p.ob.likelihood_batch(np.array([1]), states, np.full(2, a)) == pytest.approx(
+        [acc, 1 - acc]
+    )
+    assert p.ob.likelihood_batch(np.array([2]), states, np.full(2, a)) == pytest.approx(
+        [1 - acc, acc]
+    )
     assert p.ob.likelihood_batch(np.array([0]), states, np.full(2, a)).tolist() == [0.0, 0.0]
     # Other actions always observe "none".
-    assert p.ob.likelihood_batch(np.array([0]), states, np.array([NORTH, SAMPLE])).tolist() == [1, 1]
-    assert p.ob.likelihood_batch(np.array([1]), states, np.array([NORTH, SAMPLE])).tolist() == [0, 0]
+    assert p.ob.likelihood_batch(np.array([0]), states, np.array([NORTH, SAMPLE])).tolist() == [
+        1,
+        1,
+    ]
+    assert p.ob.likelihood_batch(np.array([1]), states, np.array([NORTH, SAMPLE])).tolist() == [
+        0,
+        0,
+    ]
 
 
 def _random_states(p: Parts, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -170,8 +189,14 @@ def test_single_and_batch_agree_on_deterministic_parts(p: Parts) -> None:
     done = p.te.is_terminal_batch(nxt, info)
     values = p.h.value_batch(states)
     rand = random.Random(3)
-    for s, a, s2b, rb, db, vb in zip(states.tolist(), actions.tolist(), nxt.tolist(),
-                                     rewards.tolist(), done.tolist(), values.tolist()):
+    for s, a, s2b, rb, db, vb in zip(
+        states.tolist(),
+        actions.tolist(),
+        nxt.tolist(),
+        rewards.tolist(),
+        done.tolist(),
+        values.tolist(),
+    ):
         s = tuple(s)
         s2, inf = p.tr.step(s, a, rand)
         assert s2 == tuple(s2b)
@@ -183,8 +208,12 @@ def test_single_and_batch_agree_on_deterministic_parts(p: Parts) -> None:
 def test_single_and_batch_observations_agree(p: Parts) -> None:
     n = 4000
     rng = np.random.default_rng(11)
-    for s, a in [((2, 5, 0b10000000), CHECK0 + 7), ((0, 0, 0b11), CHECK0 + 1),
-                 ((3, 3, 0), CHECK0 + 2), ((3, 3, 0), NORTH)]:
+    for s, a in [
+        ((2, 5, 0b10000000), CHECK0 + 7),
+        ((0, 0, 0b11), CHECK0 + 1),
+        ((3, 3, 0), CHECK0 + 2),
+        ((3, 3, 0), NORTH),
+    ]:
         rand = random.Random(a)
         single = np.array([p.ob.sample(s, a, rand)[0] for _ in range(n)])
         batch = p.ob.sample_batch(np.array([s] * n), np.full(n, a), rng)[:, 0]
@@ -201,15 +230,15 @@ def test_initial_belief(p: Parts) -> None:
 
 
 def test_mdp_heuristic_values(p: Parts) -> None:
-    assert p.h.value((0, 3, 0)) == pytest.approx(10 * GAMMA ** 6, rel=1e-12)
+    assert p.h.value((0, 3, 0)) == pytest.approx(10 * GAMMA**6, rel=1e-12)
     for x in range(7):  # no good rocks: walk east and exit
         assert p.h.value((x, 5, 0)) == pytest.approx(10 * GAMMA ** (7 - x - 1), rel=1e-12)
     assert p.h.value((7, 3, 255)) == 0.0
     # Rock 4 at (6, 3), on the way: 6 moves, sample (+10), exit (+10).
-    assert p.h.value((0, 3, 1 << 4)) == pytest.approx(10 * GAMMA ** 6 + 10 * GAMMA ** 7)
+    assert p.h.value((0, 3, 1 << 4)) == pytest.approx(10 * GAMMA**6 + 10 * GAMMA**7)
     # Rock 0 at (1, 0): 4 moves, sample at t = 4, 5 moves to the last column, exit at t = 10.
-    assert p.h.value((0, 3, 1)) == pytest.approx(10 * GAMMA ** 4 + 10 * GAMMA ** 10)
-    assert p.h.value((1, 0, 1)) == pytest.approx(10 + 10 * GAMMA ** 6)
+    assert p.h.value((0, 3, 1)) == pytest.approx(10 * GAMMA**4 + 10 * GAMMA**10)
+    assert p.h.value((1, 0, 1)) == pytest.approx(10 + 10 * GAMMA**6)
 
 
 def test_mdp_heuristic_is_the_bellman_fixed_point_of_the_model(p: Parts) -> None:
@@ -229,7 +258,7 @@ def test_mdp_heuristic_is_the_bellman_fixed_point_of_the_model(p: Parts) -> None
 def test_mdp_heuristic_11_11_is_exact_enough() -> None:
     q = Parts("11_11")
     assert q.h.table.shape == (2048, 11, 11)
-    assert q.h.value((0, 5, 0)) == pytest.approx(10 * GAMMA ** 10, rel=1e-12)
+    assert q.h.value((0, 5, 0)) == pytest.approx(10 * GAMMA**10, rel=1e-12)
     assert q.h.value((10, 9, 0)) == pytest.approx(10.0)
 
 
@@ -253,10 +282,19 @@ def test_plugin_registers_every_component() -> None:
 
     names = {(c.kind, c.name) for c in plugin.pyoppt_register_components()}
     assert {n for _, n in names} == {
-        "rocksample_transition", "rocksample_observation", "rocksample_reward",
-        "rocksample_terminal", "rocksample_initial_belief", "rocksample_mdp",
-        "tag_transition", "tag_observation", "tag_reward", "tag_terminal",
-        "tag_initial_belief", "tag_distance"}
+        "rocksample_transition",
+        "rocksample_observation",
+        "rocksample_reward",
+        "rocksample_terminal",
+        "rocksample_initial_belief",
+        "rocksample_mdp",
+        "tag_transition",
+        "tag_observation",
+        "tag_reward",
+        "tag_terminal",
+        "tag_initial_belief",
+        "tag_distance",
+    }
 
 
 def test_legal_actions_exclude_edges_and_empty_samples():

@@ -10,7 +10,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from pyoppt_classic import rocksample as rs
 
 from pyoppt.contracts.components import ChangeFlag
 from pyoppt.problem.build import build_model
@@ -18,6 +17,7 @@ from pyoppt.problem.config import load_problem
 from pyoppt.solvers.abt import ABT
 from pyoppt.solvers.abt.history import values_from_histories
 from pyoppt.solvers.abt.tree import child_nodes
+from pyoppt_classic import rocksample as rs
 
 ROOT = Path(__file__).resolve().parents[3]
 PROBLEM = ROOT / "problems" / "rocksample_7_8_changes.toml"
@@ -115,16 +115,17 @@ def test_adapt_revises_the_histories_a_change_touches_and_keeps_the_rest(model, 
     solver.plan(90)
     before = {id(h[1]): h for h in solver.histories}
     # an obstacle just east of the start (row 3, column 1) and one far away
-    changes = [(c, change(add=[(3, 1, 3, 1), (0, 6, 0, 6)]))
-               for c in (model.transition, model.reward, model.heuristic)]
+    changes = [
+        (c, change(add=[(3, 1, 3, 1), (0, 6, 0, 6)]))
+        for c in (model.transition, model.reward, model.heuristic)
+    ]
     stats = solver.model_changes(changes, 90)
     assert stats["histories_revised"] > 0 and stats["histories_deleted"] == 0
     assert len(solver.histories) == 3000
     untouched = sum(id(h[1]) in before for h in solver.histories)
     assert 0 < untouched < 3000  # some histories never went near the obstacles
     _histories_follow_the_model(solver)
-    expected = values_from_histories(solver.root, solver.histories, model.discount,
-                                     backup == "max")
+    expected = values_from_histories(solver.root, solver.histories, model.discount, backup == "max")
     stack = [solver.root]
     while stack:
         node = stack.pop()
@@ -150,8 +151,9 @@ def test_adapt_deletes_the_histories_and_particles_a_new_obstacle_swallows(model
 
 
 def test_rebuild_keeps_the_possible_particles_and_starts_a_fresh_tree(model):
-    solver = ABT(ABT.Options(episodes=500, ucb_c=5.0, min_particles=300, on_change="rebuild"),
-                 model)
+    solver = ABT(
+        ABT.Options(episodes=500, ucb_c=5.0, min_particles=300, on_change="rebuild"), model
+    )
     solver.reset(np.random.default_rng(0))
     solver.plan(90)
     old_root = solver.root
@@ -161,8 +163,7 @@ def test_rebuild_keeps_the_possible_particles_and_starts_a_fresh_tree(model):
 
 
 def test_ignore_plans_with_the_old_model(model):
-    solver = ABT(ABT.Options(episodes=200, ucb_c=5.0, min_particles=100, on_change="ignore"),
-                 model)
+    solver = ABT(ABT.Options(episodes=200, ucb_c=5.0, min_particles=100, on_change="ignore"), model)
     solver.reset(np.random.default_rng(0))
     solver.plan(90)
     solver.model_changes([(model.transition, change(add=[(0, 4, 0, 4)]))], 90)
@@ -171,10 +172,26 @@ def test_ignore_plans_with_the_old_model(model):
 
 def test_a_run_with_tapirs_changes_records_them_and_the_world_changes_too(tmp_path):
     out = tmp_path / "run"
-    r = subprocess.run([sys.executable, "-m", "pyoppt.cli", "run", str(PROBLEM), "--runs", "3",
-                        "--seed", "1", "--out", str(out), "--quiet",
-                        "--set", "solver.options.episodes=300"],
-                       capture_output=True, text=True)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pyoppt.cli",
+            "run",
+            str(PROBLEM),
+            "--runs",
+            "3",
+            "--seed",
+            "1",
+            "--out",
+            str(out),
+            "--quiet",
+            "--set",
+            "solver.options.episodes=300",
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert r.returncode == 0, r.stderr
     steps = [json.loads(line) for line in (out / "steps.jsonl").read_text().splitlines()]
     episodes = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
@@ -189,8 +206,12 @@ def test_a_run_with_tapirs_changes_records_them_and_the_world_changes_too(tmp_pa
     assert first["applied"] == [{"add_obstacles": [[0, 4, 0, 4]]}]
     assert first["solver"]["on_change"] == "adapt" and "change_cpu_s" in first["solver"]
     # the true robot never stands in an obstacle that is there
-    obstacles_at = {3: {(4, 0)}, 5: {(1, 1), (2, 1), (3, 1)}, 9: {(1, 4), (2, 4), (3, 4)},
-                    12: {(6, 2)}}
+    obstacles_at = {
+        3: {(4, 0)},
+        5: {(1, 1), (2, 1), (3, 1)},
+        9: {(1, 4), (2, 4), (3, 4)},
+        12: {(6, 2)},
+    }
     for s in steps:
         if "next_state" not in s:
             continue

@@ -44,8 +44,12 @@ class Parts:
 
     def step(self, s, a, rand):
         s2, info = self.tr.step(s, a, rand)
-        return s2, self.ob.sample(s2, a, rand), self.rw.reward(s, a, s2, info), \
-            self.te.is_terminal(s2, info)
+        return (
+            s2,
+            self.ob.sample(s2, a, rand),
+            self.rw.reward(s, a, s2, info),
+            self.te.is_terminal(s2, info),
+        )
 
 
 @pytest.fixture(scope="module")
@@ -64,8 +68,8 @@ def test_map(p: Parts) -> None:
 
 
 def test_shortest_paths_are_manhattan_on_this_map() -> None:
-    for a, (ca, ra) in enumerate(G.cells[:G.n_free]):
-        for b, (cb, rb) in enumerate(G.cells[:G.n_free]):
+    for a, (ca, ra) in enumerate(G.cells[: G.n_free]):
+        for b, (cb, rb) in enumerate(G.cells[: G.n_free]):
             assert G.distance[a][b] == abs(ca - cb) + abs(ra - rb)
 
 
@@ -83,18 +87,21 @@ def _assert_dist(freqs: dict, expected: dict, n=20000) -> None:
         assert abs(freqs[c] - prob) < 4 * math.sqrt(prob * (1 - prob) / n) + 1e-9, (c, freqs)
 
 
-@pytest.mark.parametrize("robot, opponent, action, expected", [
-    # Opponent north-east of the robot: north twice, east twice.
-    ((2, 4), (5, 3), WEST, {(5, 3): 0.2, (5, 2): 0.4, (6, 3): 0.4}),
-    # Same row, robot to the east: north and south once, west twice; north is a wall and west
-    # is off the map, so both leave the opponent in place.
-    ((3, 3), (0, 3), SOUTH, {(0, 3): 0.8, (0, 4): 0.2}),
-    # Same cell: all four directions once each.
-    ((6, 1), (6, 1), NORTH, {(6, 1): 0.2, (6, 0): 0.2, (6, 2): 0.2, (7, 1): 0.2, (5, 1): 0.2}),
-    # The opponent reacts to the robot's position before the move (same row, robot west), not
-    # after it (same cell): east twice.
-    ((4, 3), (5, 3), EAST, {(5, 3): 0.2, (5, 2): 0.2, (5, 4): 0.2, (6, 3): 0.4}),
-])
+@pytest.mark.parametrize(
+    "robot, opponent, action, expected",
+    [
+        # Opponent north-east of the robot: north twice, east twice.
+        ((2, 4), (5, 3), WEST, {(5, 3): 0.2, (5, 2): 0.4, (6, 3): 0.4}),
+        # Same row, robot to the east: north and south once, west twice; north is a wall and west
+        # is off the map, so both leave the opponent in place.
+        ((3, 3), (0, 3), SOUTH, {(0, 3): 0.8, (0, 4): 0.2}),
+        # Same cell: all four directions once each.
+        ((6, 1), (6, 1), NORTH, {(6, 1): 0.2, (6, 0): 0.2, (6, 2): 0.2, (7, 1): 0.2, (5, 1): 0.2}),
+        # The opponent reacts to the robot's position before the move (same row, robot west), not
+        # after it (same cell): east twice.
+        ((4, 3), (5, 3), EAST, {(5, 3): 0.2, (5, 2): 0.2, (5, 4): 0.2, (6, 3): 0.4}),
+    ],
+)
 def test_opponent_runs_away(p: Parts, robot, opponent, action, expected) -> None:
     s = (cell(*robot), cell(*opponent), 0)
     expect = {cell(*c): q for c, q in expected.items()}
@@ -116,11 +123,13 @@ def test_tag_on_the_opponent_ends_the_episode(p: Parts) -> None:
     for _ in range(50):  # the opponent never gets away: the tag happens in s
         assert p.step((c, c, 0), TAG, rand) == ((c, c, 1), (c, 1), 10.0, True)
     assert p.te.is_success((c, c, 1), None)
-    nxt, info = p.tr.step_batch(np.array([[c, c, 0]] * 100), np.full(100, TAG),
-                               np.random.default_rng(0))
+    nxt, info = p.tr.step_batch(
+        np.array([[c, c, 0]] * 100), np.full(100, TAG), np.random.default_rng(0)
+    )
     assert (nxt == [c, c, 1]).all()
-    assert (p.rw.reward_batch(np.array([[c, c, 0]] * 100), np.full(100, TAG), nxt, info)
-            == 10.0).all()
+    assert (
+        p.rw.reward_batch(np.array([[c, c, 0]] * 100), np.full(100, TAG), nxt, info) == 10.0
+    ).all()
     assert p.te.is_terminal_batch(nxt, info).all()
 
 
@@ -133,13 +142,16 @@ def test_tag_elsewhere_is_penalised(p: Parts) -> None:
         assert not p.te.is_success(s2, None)
 
 
-@pytest.mark.parametrize("robot, action", [
-    ((5, 0), NORTH),  # off the map
-    ((4, 3), NORTH),  # into a wall
-    ((0, 3), WEST),
-    ((9, 4), SOUTH),
-    ((7, 1), EAST),  # wall beside the corridor
-])
+@pytest.mark.parametrize(
+    "robot, action",
+    [
+        ((5, 0), NORTH),  # off the map
+        ((4, 3), NORTH),  # into a wall
+        ((0, 3), WEST),
+        ((9, 4), SOUTH),
+        ((7, 1), EAST),  # wall beside the corridor
+    ],
+)
 def test_robot_bumping_into_a_wall_stays(p: Parts, robot, action) -> None:
     s = (cell(*robot), cell(0, 4) if robot != (0, 4) else cell(9, 4), 0)
     rand = random.Random(3)
@@ -191,9 +203,15 @@ def test_single_and_batch_agree_on_deterministic_parts(p: Parts) -> None:
     values = p.h.value_batch(states)
     obs = p.ob.sample_batch(nxt, actions, rng)
     rand = random.Random(0)
-    for s, a, s2, r, d, v, o in zip(map(tuple, states.tolist()), actions.tolist(),
-                                    map(tuple, nxt.tolist()), rewards.tolist(), done.tolist(),
-                                    values.tolist(), map(tuple, obs.tolist())):
+    for s, a, s2, r, d, v, o in zip(
+        map(tuple, states.tolist()),
+        actions.tolist(),
+        map(tuple, nxt.tolist()),
+        rewards.tolist(),
+        done.tolist(),
+        values.tolist(),
+        map(tuple, obs.tolist()),
+    ):
         assert p.rw.reward(s, a, s2, None) == r
         assert p.te.is_terminal(s2, None) == d
         assert p.h.value(s) == v
@@ -203,8 +221,12 @@ def test_single_and_batch_agree_on_deterministic_parts(p: Parts) -> None:
 def test_single_and_batch_transitions_agree(p: Parts) -> None:
     n = 5000
     rng = np.random.default_rng(9)
-    for s, a in [((cell(6, 3), cell(6, 1), 0), WEST), ((cell(0, 4), cell(9, 3), 0), TAG),
-                 ((cell(7, 0), cell(5, 2), 0), SOUTH), ((cell(2, 3), cell(2, 3), 0), EAST)]:
+    for s, a in [
+        ((cell(6, 3), cell(6, 1), 0), WEST),
+        ((cell(0, 4), cell(9, 3), 0), TAG),
+        ((cell(7, 0), cell(5, 2), 0), SOUTH),
+        ((cell(2, 3), cell(2, 3), 0), EAST),
+    ]:
         rand = random.Random(a)
         single = Counter(p.tr.step(s, a, rand)[0] for _ in range(n))
         nxt, _ = p.tr.step_batch(np.array([s] * n), np.full(n, a), rng)
@@ -216,12 +238,13 @@ def test_single_and_batch_transitions_agree(p: Parts) -> None:
 def test_heuristic_formula(p: Parts) -> None:
     r, o = cell(0, 4), cell(7, 0)  # 7 columns + 4 rows apart
     steps = 11 / 0.2
-    expect = -(1 - GAMMA ** steps) / (1 - GAMMA) + GAMMA ** steps * 10
+    expect = -(1 - GAMMA**steps) / (1 - GAMMA) + GAMMA**steps * 10
     assert p.h.value((r, o, 0)) == pytest.approx(expect, rel=1e-12)
     assert p.h.value((r, r, 0)) == 10.0
     assert p.h.value((r, o, 1)) == 0.0
     assert p.h.value_batch(np.array([[r, o, 0], [r, r, 0], [r, o, 1]])) == pytest.approx(
-        [expect, 10.0, 0.0])
+        [expect, 10.0, 0.0]
+    )
     # The heuristic follows the model's own stay probability.
     q = Parts(stay_probability=0.5)
     assert q.h.value((r, o, 0)) == pytest.approx(tg.tapir_value(11, GAMMA, 0.5))
@@ -260,8 +283,7 @@ def test_a_new_wall_blocks_and_a_removed_one_opens_tapirs_way() -> None:
     for c in (tr, h):
         c.apply_change(add)
     assert tr.step((east_of, 0, 0), 2, random.Random(0))[0][0] == east_of  # blocked
-    flags = tr.change_flags(add, np.array([(wall, 0, 0), (0, wall, 0), (east_of, 0, 0),
-                                           (0, 1, 0)]))
+    flags = tr.change_flags(add, np.array([(wall, 0, 0), (0, wall, 0), (east_of, 0, 0), (0, 1, 0)]))
     deleted_and_moved = ChangeFlag.DELETED | ChangeFlag.TRANSITION
     assert flags.tolist() == [deleted_and_moved, deleted_and_moved, ChangeFlag.TRANSITION, 0]
     # a wall removed: (0, 0) becomes a cell one can reach from below, and the heuristic knows

@@ -17,7 +17,7 @@ from pathlib import Path
 
 def bayes(listens: int, accuracy: float = 0.85) -> float:
     """P(the side heard) after ``listens`` agreeing listens from the uniform prior."""
-    a, b = accuracy ** listens, (1 - accuracy) ** listens
+    a, b = accuracy**listens, (1 - accuracy) ** listens
     return a / (a + b)
 
 

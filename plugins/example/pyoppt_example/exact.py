@@ -12,9 +12,15 @@ from __future__ import annotations
 import math
 
 
-def optimal_value(steps: int = 30, discount: float = 0.95, accuracy: float = 0.85,
-                  listen: float = -1.0, treasure: float = 10.0, tiger: float = -100.0,
-                  repeating: bool = False) -> float:
+def optimal_value(
+    steps: int = 30,
+    discount: float = 0.95,
+    accuracy: float = 0.85,
+    listen: float = -1.0,
+    treasure: float = 10.0,
+    tiger: float = -100.0,
+    repeating: bool = False,
+) -> float:
     """The optimal expected discounted return from the uniform prior over ``steps`` steps."""
     log_odds = math.log(accuracy / (1.0 - accuracy))
 
@@ -30,8 +36,9 @@ def optimal_value(steps: int = 30, discount: float = 0.95, accuracy: float = 0.8
         for d in span:
             p = p_left(d)
             hear_left = p * accuracy + (1 - p) * (1 - accuracy)
-            listening = listen + discount * (hear_left * later[d + 1]
-                                             + (1 - hear_left) * later[d - 1])
+            listening = listen + discount * (
+                hear_left * later[d + 1] + (1 - hear_left) * later[d - 1]
+            )
             opening = max(p, 1 - p) * treasure + min(p, 1 - p) * tiger + after_open
             now[d] = max(listening, opening)
         later = {**later, **now}

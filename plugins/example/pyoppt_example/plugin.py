@@ -2,11 +2,23 @@
 
 from pyoppt import hookimpl
 
-from .tiger import (TigerBelief, TigerHeuristic, TigerObservation, TigerReward, TigerTerminal,
-                    TigerTransition)
+from .tiger import (
+    TigerBelief,
+    TigerHeuristic,
+    TigerObservation,
+    TigerReward,
+    TigerTerminal,
+    TigerTransition,
+)
 
 
 @hookimpl
 def pyoppt_register_components():
-    return [TigerTransition, TigerObservation, TigerReward, TigerTerminal, TigerBelief,
-            TigerHeuristic]
+    return [
+        TigerTransition,
+        TigerObservation,
+        TigerReward,
+        TigerTerminal,
+        TigerBelief,
+        TigerHeuristic,
+    ]

@@ -1,7 +1,8 @@
 """Tiger: state (tiger_side, opened), actions listen / open_left / open_right.
 
 ``tiger_side`` is 0 (left) or 1 (right); ``opened`` is 0 while both doors are shut, 1 once the
-safe door was opened and 2 once the tiger's was; either opening ends the episode. Each component offers the batched numpy methods and the fast single-state ones.
+safe door was opened and 2 once the tiger's was; either opening ends the episode. Each component
+offers the batched numpy methods and the fast single-state ones.
 """
 
 from __future__ import annotations
@@ -11,8 +12,15 @@ import random
 import numpy as np
 from pydantic import Field
 
-from pyoppt.contracts.components import (Heuristic, InitialBelief, Observation, Options, Reward, Terminal,
-                               Transition)
+from pyoppt.contracts.components import (
+    Heuristic,
+    InitialBelief,
+    Observation,
+    Options,
+    Reward,
+    Terminal,
+    Transition,
+)
 from pyoppt.contracts.spaces import ActionSpace, Dimension, Space
 
 LISTEN, OPEN_LEFT, OPEN_RIGHT = 0, 1, 2
@@ -25,8 +33,9 @@ class TigerTransition(Transition):
 
     def __init__(self, options, context):
         super().__init__(options, context)
-        self.state_space = Space.of(Dimension("tiger_side", 0, 1, discrete=True),
-                                    Dimension("opened", 0, 2, discrete=True))
+        self.state_space = Space.of(
+            Dimension("tiger_side", 0, 1, discrete=True), Dimension("opened", 0, 2, discrete=True)
+        )
         self.action_space = ActionSpace(("listen", "open_left", "open_right"))
 
     def step_batch(self, states, actions, rng):
@@ -43,8 +52,9 @@ class TigerTransition(Transition):
 
 
 class SensorOptions(Options):
-    accuracy: float = Field(0.85, ge=0.5, le=1.0,
-                            description="probability of hearing the tiger on its true side")
+    accuracy: float = Field(
+        0.85, ge=0.5, le=1.0, description="probability of hearing the tiger on its true side"
+    )
 
 
 class TigerObservation(Observation):
@@ -92,7 +102,9 @@ class TigerReward(Reward):
     def reward_batch(self, states, actions, next_states, info):
         o = self.options
         opened = next_states[:, 1]
-        return np.where(actions == LISTEN, o.listen_cost, np.where(opened == 1, o.treasure, o.tiger))
+        return np.where(
+            actions == LISTEN, o.listen_cost, np.where(opened == 1, o.treasure, o.tiger)
+        )
 
     def reward(self, state, action, next_state, info):
         o = self.options

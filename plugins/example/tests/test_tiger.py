@@ -20,10 +20,12 @@ from pyoppt_example.beliefs import bayes, heard_side_beliefs  # noqa: E402
 from pyoppt_example.exact import optimal_value  # noqa: E402
 
 
-def _brute_force(steps: int, discount: float = 0.95, accuracy: float = 0.85,
-                 repeating: bool = False) -> float:
+def _brute_force(
+    steps: int, discount: float = 0.95, accuracy: float = 0.85, repeating: bool = False
+) -> float:
     """The same optimum by expanding every observation sequence, with the belief carried as a
     probability (no use of the listen-count argument)."""
+
     def v(p: float, left: int) -> float:
         if left == 0:
             return 0.0
@@ -33,13 +35,15 @@ def _brute_force(steps: int, discount: float = 0.95, accuracy: float = 0.85,
         up = p * accuracy / h
         down = p * (1 - accuracy) / (1 - h)
         return max(opening, -1 + discount * (h * v(up, left - 1) + (1 - h) * v(down, left - 1)))
+
     return v(0.5, steps)
 
 
 @pytest.mark.parametrize("steps,repeating", itertools.product([1, 2, 5, 9], [False, True]))
 def test_exact_value_matches_brute_force(steps, repeating):
     assert optimal_value(steps, repeating=repeating) == pytest.approx(
-        _brute_force(steps, repeating=repeating), abs=1e-9)
+        _brute_force(steps, repeating=repeating), abs=1e-9
+    )
 
 
 def test_exact_values_of_the_two_tigers():
@@ -57,13 +61,40 @@ def test_abt_at_the_shipped_settings_is_bayes_and_near_the_optimum(tmp_path):
     # plugins/example/problems/tiger.toml, 100 episodes, through the command line and
     # the records it writes, with this package installed into a folder of its own.
     target = tmp_path / "site"
-    subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--target",
-                    str(target), str(PACKAGE)], check=True, capture_output=True)
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--no-deps",
+            "--target",
+            str(target),
+            str(PACKAGE),
+        ],
+        check=True,
+        capture_output=True,
+    )
     out = tmp_path / "tiger"
-    r = subprocess.run([sys.executable, "-m", "pyoppt.cli", "run",
-                        str(PACKAGE / "problems" / "tiger.toml"), "--runs", "100", "--out",
-                        str(out), "--quiet"], capture_output=True, text=True, cwd=tmp_path,
-                       env=dict(os.environ, PYTHONPATH=str(target)))
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pyoppt.cli",
+            "run",
+            str(PACKAGE / "problems" / "tiger.toml"),
+            "--runs",
+            "100",
+            "--out",
+            str(out),
+            "--quiet",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        env=dict(os.environ, PYTHONPATH=str(target)),
+    )
     assert r.returncode == 0, r.stderr
     steps = [json.loads(line) for line in (out / "steps.jsonl").read_text().splitlines()]
     summary = json.loads((out / "summary.json").read_text())

@@ -563,8 +563,9 @@ def capsule_vertical_cylinder_exact(p0, p1, r, cx, cy, z0, z1, rc, iters=60):
     dx, dy, dz = p1[0] - ax, p1[1] - ay, p1[2] - az
 
     def f(t):
-        return point_cylinder_signed_distance((ax + dx * t, ay + dy * t, az + dz * t),
-                                              cx, cy, z0, z1, rc)
+        return point_cylinder_signed_distance(
+            (ax + dx * t, ay + dy * t, az + dz * t), cx, cy, z0, z1, rc
+        )
 
     g = 0.6180339887498949
     lo, hi = 0.0, 1.0
@@ -614,8 +615,14 @@ def segment_aabb(p0, p1, r):
 
 def aabb_overlap(a, b):
     """True when two (minx, miny, minz, maxx, maxy, maxz) boxes overlap or touch."""
-    return (a[0] <= b[3] and b[0] <= a[3] and a[1] <= b[4] and b[1] <= a[4]
-            and a[2] <= b[5] and b[2] <= a[5])
+    return (
+        a[0] <= b[3]
+        and b[0] <= a[3]
+        and a[1] <= b[4]
+        and b[1] <= a[4]
+        and a[2] <= b[5]
+        and b[2] <= a[5]
+    )
 
 
 def box_aabb(box_min, box_max):
@@ -667,8 +674,12 @@ def segment_segment_distance_batch(p0, p1, q0, q1):
     # (Near-)parallel segments: the best of each end of one against the other, as _parallel.
     par = ~general & ~pa & ~pe
     if par.any():
-        cands = [(np.zeros_like(a), f / se), (np.ones_like(a), (b + f) / se),
-                 (-c / sa, np.zeros_like(a)), ((b - c) / sa, np.ones_like(a))]
+        cands = [
+            (np.zeros_like(a), f / se),
+            (np.ones_like(a), (b + f) / se),
+            (-c / sa, np.zeros_like(a)),
+            ((b - c) / sa, np.ones_like(a)),
+        ]
         best = np.full(len(a), np.inf)
         for cs, ct in cands:
             cs, ct = np.clip(cs, 0.0, 1.0), np.clip(ct, 0.0, 1.0)
@@ -728,7 +739,8 @@ def capsule_box_gap_batch(p0, p1, r, box_min, box_max):
     if inside.any():
         gap = np.array(gap, dtype=float)
         gap[inside] = _segment_box_depth_batch(p0[inside], p1[inside], lo, hi) - (
-            r if np.ndim(r) == 0 else np.asarray(r)[inside])
+            r if np.ndim(r) == 0 else np.asarray(r)[inside]
+        )
     return gap
 
 
@@ -783,10 +795,25 @@ def capsule_vertical_cylinder_batch(p0, p1, r, cx, cy, z0, z1, rc):
 
 
 __all__ = [
-    "TABLE_TOP", "TABLE_BOX_MIN", "TABLE_BOX_MAX", "OBJECT_RADIUS", "OBJECT_HEIGHT",
-    "segment_segment_distance", "capsule_capsule", "segment_box_distance", "capsule_box_gap",
-    "capsule_box_gap_golden", "capsule_vertical_cylinder", "capsule_vertical_cylinder_exact",
-    "point_cylinder_signed_distance", "segment_aabb", "aabb_overlap", "box_aabb",
-    "vertical_cylinder_aabb", "segment_segment_distance_batch", "capsule_capsule_batch",
-    "capsule_box_gap_batch", "capsule_vertical_cylinder_batch",
+    "TABLE_TOP",
+    "TABLE_BOX_MIN",
+    "TABLE_BOX_MAX",
+    "OBJECT_RADIUS",
+    "OBJECT_HEIGHT",
+    "segment_segment_distance",
+    "capsule_capsule",
+    "segment_box_distance",
+    "capsule_box_gap",
+    "capsule_box_gap_golden",
+    "capsule_vertical_cylinder",
+    "capsule_vertical_cylinder_exact",
+    "point_cylinder_signed_distance",
+    "segment_aabb",
+    "aabb_overlap",
+    "box_aabb",
+    "vertical_cylinder_aabb",
+    "segment_segment_distance_batch",
+    "capsule_capsule_batch",
+    "capsule_box_gap_batch",
+    "capsule_vertical_cylinder_batch",
 ]

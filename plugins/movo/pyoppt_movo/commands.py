@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import argparse
 import json
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 from pyoppt.contracts.hookspecs import hookimpl
 
@@ -27,7 +28,8 @@ WHAT: dict[str, tuple[str, str]] = {
 
 
 def _interval(name: str, lo: float, hi: float, lo_open: bool) -> Callable[[str], float]:
-    """An argparse ``type`` accepting a float in ``(lo, hi]`` or ``[lo, hi]``, with a clear error."""
+    """An argparse ``type`` accepting a float in ``(lo, hi]`` or ``[lo, hi]``, with a clear
+    error."""
     shown = f"{'(' if lo_open else '['}{lo:g}, {hi:g}]"
 
     def parse(text: str) -> float:
@@ -46,9 +48,15 @@ def _interval(name: str, lo: float, hi: float, lo_open: bool) -> Callable[[str],
 def _table(args: argparse.Namespace):
     wall = args.wall == "down"
     if args.what == "value":
-        return mc.value_table(args.p, wall, gamma=args.gamma, r_success=args.r_success,
-                              r_fail=args.r_fail, step_cost=args.step_cost,
-                              p_support=args.p_support)
+        return mc.value_table(
+            args.p,
+            wall,
+            gamma=args.gamma,
+            r_success=args.r_success,
+            r_fail=args.r_fail,
+            step_cost=args.step_cost,
+            p_support=args.p_support,
+        )
     res = mc.chain(args.p, wall, args.p_support)
     return {"success": res.p_success, "fail": res.p_fail, "steps": res.t}[args.what]
 
@@ -59,11 +67,17 @@ def format_text(table: Any, args: argparse.Namespace) -> str:
     x0, x1, y0, y1 = mc.AREA
     n = len(table)
     dx, dy = (x1 - x0) / n, (y1 - y0) / n
-    lines = [f"MOVO Markov-chain heuristic: {title}",
-             f"p = {args.p:g}, wall {args.wall}, p_support = {args.p_support:g}"
-             + (f", gamma = {args.gamma:g}, R_S = {args.r_success:g}, R_F = {args.r_fail:g}, "
-                f"c = {args.step_cost:g}" if args.what == "value" else ""),
-             f"layout: {mc.LAYOUT}"]
+    lines = [
+        f"MOVO Markov-chain heuristic: {title}",
+        f"p = {args.p:g}, wall {args.wall}, p_support = {args.p_support:g}"
+        + (
+            f", gamma = {args.gamma:g}, R_S = {args.r_success:g}, R_F = {args.r_fail:g}, "
+            f"c = {args.step_cost:g}"
+            if args.what == "value"
+            else ""
+        ),
+        f"layout: {mc.LAYOUT}",
+    ]
     row_labels = [f"row {r}  x {x0 + r * dx:.2f}..{x0 + (r + 1) * dx:.2f}" for r in range(n)]
     col_names = [f"col {c}" for c in range(n)]
     col_names[-1] += " (edge)"
@@ -91,30 +105,66 @@ def cmd_heuristic_table(args: argparse.Namespace) -> int:
 @hookimpl
 def pyoppt_register_commands(subparsers: Any) -> None:
     """Add ``pyoppt movo`` and its ``heuristic-table`` subcommand."""
-    movo = subparsers.add_parser("movo", help="tools of the MOVO two-arm wall-grasping problem",
-                                 description="Tools of the MOVO two-arm wall-grasping problem.")
+    movo = subparsers.add_parser(
+        "movo",
+        help="tools of the MOVO two-arm wall-grasping problem",
+        description="Tools of the MOVO two-arm wall-grasping problem.",
+    )
     sub = movo.add_subparsers(dest="movo_command", required=True, metavar="COMMAND")
     p = sub.add_parser(
-        "heuristic-table", help="print the 5 x 5 Markov-chain heuristic table for one p and wall",
+        "heuristic-table",
+        help="print the 5 x 5 Markov-chain heuristic table for one p and wall",
         description="Print the 5 x 5 table gamma^t (P_S R_S - P_F R_F) - t c of the Markov-chain "
-                    "heuristic (or P_S, P_F, t with --what), laid out with rows across the "
-                    "table and the last column at the edge.")
-    p.add_argument("--p", type=_interval("p", 0.0, 1.0, lo_open=True), required=True,
-                   help="grasp-success probability of the object, in (0, 1] (0.8 tube, 0.5 ball)")
+        "heuristic (or P_S, P_F, t with --what), laid out with rows across the "
+        "table and the last column at the edge.",
+    )
+    p.add_argument(
+        "--p",
+        type=_interval("p", 0.0, 1.0, lo_open=True),
+        required=True,
+        help="grasp-success probability of the object, in (0, 1] (0.8 tube, 0.5 ball)",
+    )
     p.add_argument("--wall", choices=("up", "down"), required=True, help="left-arm wall state")
-    p.add_argument("--format", choices=("text", "json"), default="text",
-                   help="text: an aligned table with a header; json: only a list of 5 rows")
-    p.add_argument("--what", choices=tuple(WHAT), default="value",
-                   help="value (default), success (P_S), fail (P_F) or steps (t)")
-    p.add_argument("--gamma", type=_interval("gamma", 0.0, 1.0, lo_open=True),
-                   default=mc.GAMMA, help=f"discount factor (default {mc.GAMMA})")
-    p.add_argument("--p-support", type=_interval("p-support", 0.0, 1.0, lo_open=False),
-                   default=mc.P_SUPPORT,
-                   help=f"grasp-success probability against the wall (default {mc.P_SUPPORT})")
-    p.add_argument("--r-success", type=float, default=mc.R_SUCCESS,
-                   help=f"reward of a successful grasp R_S (default {mc.R_SUCCESS:g})")
-    p.add_argument("--r-fail", type=float, default=mc.R_FAIL,
-                   help=f"penalty of losing the object R_F (default {mc.R_FAIL:g})")
-    p.add_argument("--step-cost", type=float, default=mc.STEP_COST,
-                   help=f"cost of one step c (default {mc.STEP_COST:g})")
+    p.add_argument(
+        "--format",
+        choices=("text", "json"),
+        default="text",
+        help="text: an aligned table with a header; json: only a list of 5 rows",
+    )
+    p.add_argument(
+        "--what",
+        choices=tuple(WHAT),
+        default="value",
+        help="value (default), success (P_S), fail (P_F) or steps (t)",
+    )
+    p.add_argument(
+        "--gamma",
+        type=_interval("gamma", 0.0, 1.0, lo_open=True),
+        default=mc.GAMMA,
+        help=f"discount factor (default {mc.GAMMA})",
+    )
+    p.add_argument(
+        "--p-support",
+        type=_interval("p-support", 0.0, 1.0, lo_open=False),
+        default=mc.P_SUPPORT,
+        help=f"grasp-success probability against the wall (default {mc.P_SUPPORT})",
+    )
+    p.add_argument(
+        "--r-success",
+        type=float,
+        default=mc.R_SUCCESS,
+        help=f"reward of a successful grasp R_S (default {mc.R_SUCCESS:g})",
+    )
+    p.add_argument(
+        "--r-fail",
+        type=float,
+        default=mc.R_FAIL,
+        help=f"penalty of losing the object R_F (default {mc.R_FAIL:g})",
+    )
+    p.add_argument(
+        "--step-cost",
+        type=float,
+        default=mc.STEP_COST,
+        help=f"cost of one step c (default {mc.STEP_COST:g})",
+    )
     p.set_defaults(func=cmd_heuristic_table)

@@ -11,13 +11,36 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import Field
 
-from pyoppt.contracts.components import Heuristic, InitialBelief, Observation, Options, Reward, Terminal
+from pyoppt.contracts.components import (
+    Heuristic,
+    InitialBelief,
+    Observation,
+    Options,
+    Reward,
+    Terminal,
+)
 from pyoppt.contracts.spaces import Dimension, Space
 
 from . import markov_chain
 from .robot.kinematics import EE, arm
-from .scene import (CLOSE, GRASP, GRIPPER, HOME, OPEN, OX, OY, OZ, RIGHT_START, STATE_SIZE,
-                    WALL, WALL_CONFIG, WALL_DOWN, WALL_UP, SceneOptions, WindowOptions)
+from .scene import (
+    CLOSE,
+    GRASP,
+    GRIPPER,
+    HOME,
+    OPEN,
+    OX,
+    OY,
+    OZ,
+    RIGHT_START,
+    STATE_SIZE,
+    WALL,
+    WALL_CONFIG,
+    WALL_DOWN,
+    WALL_UP,
+    SceneOptions,
+    WindowOptions,
+)
 from .transition import StepInfo, single_info
 
 
@@ -35,14 +58,25 @@ class SensorOptions(SceneOptions):
     # in 240 of 240 with a spread 1.4 times the exact posterior's (0.5 mm: 3.1 times); for the
     # six joints 0.2 mrad keeps it inside in 238 of 240, 1.4 times (0.5 mrad: 239, 2.1 times;
     # none: 135).
-    object_margin: float = Field(0.0001, ge=0, description="consistent states: how far beyond "
-                                 "the particles' own extent a redrawn object may lie (m)")
-    joint_margin: float = Field(0.0002, ge=0, description="consistent states: the same for "
-                                "redrawn joints (rad)")
+    object_margin: float = Field(
+        0.0001,
+        ge=0,
+        description="consistent states: how far beyond "
+        "the particles' own extent a redrawn object may lie (m)",
+    )
+    joint_margin: float = Field(
+        0.0002, ge=0, description="consistent states: the same for redrawn joints (rad)"
+    )
 
 
-def _draw_in_box(centre: np.ndarray, half: float, values: np.ndarray, margin: float, n: int,
-                 rng: np.random.Generator) -> np.ndarray:
+def _draw_in_box(
+    centre: np.ndarray,
+    half: float,
+    values: np.ndarray,
+    margin: float,
+    n: int,
+    rng: np.random.Generator,
+) -> np.ndarray:
     """``n`` points uniform in the box centre +- half, cut per axis to the extent of ``values``
     widened by ``margin``; axes where the two do not overlap use the whole box."""
     lo, hi = centre - half, centre + half
@@ -72,9 +106,11 @@ class MovoSensors(Observation):
         a, e = self.options.object_noise, self.options.encoder_noise
         r = rand.random
         s = next_state
-        return ((s[OX] + (2 * r() - 1) * a, s[OY] + (2 * r() - 1) * a)
-                + tuple(s[6 + j] + (2 * r() - 1) * e for j in range(6))
-                + (s[WALL], s[GRIPPER], s[GRASP]))
+        return (
+            (s[OX] + (2 * r() - 1) * a, s[OY] + (2 * r() - 1) * a)
+            + tuple(s[6 + j] + (2 * r() - 1) * e for j in range(6))
+            + (s[WALL], s[GRIPPER], s[GRASP])
+        )
 
     def sample_batch(self, next_states, actions, rng):
         s = np.asarray(next_states, float)
@@ -94,13 +130,13 @@ class MovoSensors(Observation):
         s = np.array(states, float)
         opt = self.options
         n = len(s)
-        s[:, [OX, OY]] = _draw_in_box(o[:2], opt.object_noise, s[:, [OX, OY]], opt.object_margin,
-                                      n, rng)
+        s[:, [OX, OY]] = _draw_in_box(
+            o[:2], opt.object_noise, s[:, [OX, OY]], opt.object_margin, n, rng
+        )
         # All joints, not just those the encoders rule out: a waiting arm has no control noise,
         # so keeping the agreeing joints let resampling copy them down to one value in about
         # 13 waits, a belief sure of a hand pose that the encoders had not pinned down.
-        s[:, 6:12] = _draw_in_box(o[2:8], opt.encoder_noise, s[:, 6:12], opt.joint_margin, n,
-                                  rng)
+        s[:, 6:12] = _draw_in_box(o[2:8], opt.encoder_noise, s[:, 6:12], opt.joint_margin, n, rng)
         s[:, [WALL, GRIPPER, GRASP]] = o[8:11]
         s[:, 12:18] = WALL_CONFIG if o[8] else HOME
         if o[8]:  # nothing lies beyond a lowered wall
@@ -124,22 +160,31 @@ class MovoSensors(Observation):
 class RewardOptions(Options):
     step: float = Field(-50.0, description="every step")
     grasp: float = Field(2000.0, description="successful grasp")
-    collision: float = Field(-250.0, description="each collision of the right arm: table, left "
-                                                 "arm, object outside the fingers")
-    closed_empty: float = Field(-700.0, description="gripper closed without a grasp, action not "
-                                                    "OPEN")
+    collision: float = Field(
+        -250.0,
+        description="each collision of the right arm: table, left arm, object outside the fingers",
+    )
+    closed_empty: float = Field(
+        -700.0, description="gripper closed without a grasp, action not OPEN"
+    )
     open_grasped: float = Field(-250.0, description="OPEN while an object is grasped")
-    behind: float = Field(-200.0, description="object behind the grasp point along the "
-                                              "approach axis")
+    behind: float = Field(
+        -200.0, description="object behind the grasp point along the approach axis"
+    )
     edge: float = Field(-200.0, description="object in the edge region")
     edge_y: float = Field(0.02, description="the edge region starts here (the last grid column)")
-    not_level: float = Field(-100.0, description="end effector off level by more than "
-                                                 "level_tolerance")
+    not_level: float = Field(
+        -100.0, description="end effector off level by more than level_tolerance"
+    )
     level_tolerance: float = Field(0.2, ge=0, description="radians")
     out_of_bounds: float = Field(-250.0, description="object out of the working area")
-    wall_move: float = Field(0.0, le=0, description="WALL-DOWN or WALL-UP, on top of the step; "
-                             "not in the spec's table, where moving the left arm costs a step "
-                             "like any action and so ties with waiting (docs/movo.md, 'Waiting')")
+    wall_move: float = Field(
+        0.0,
+        le=0,
+        description="WALL-DOWN or WALL-UP, on top of the step; "
+        "not in the spec's table, where moving the left arm costs a step "
+        "like any action and so ties with waiting (docs/movo.md, 'Waiting')",
+    )
 
 
 class MovoReward(Reward):
@@ -172,10 +217,18 @@ class MovoReward(Reward):
         return r
 
     def reward_batch(self, states, actions, next_states, info):
-        return np.array([self.reward(tuple(s), int(a), tuple(n), single_info(info, i))
-                         for i, (s, a, n) in enumerate(zip(np.asarray(states, float).tolist(),
-                                                           np.asarray(actions).tolist(),
-                                                           np.asarray(next_states, float).tolist()))])
+        return np.array(
+            [
+                self.reward(tuple(s), int(a), tuple(n), single_info(info, i))
+                for i, (s, a, n) in enumerate(
+                    zip(
+                        np.asarray(states, float).tolist(),
+                        np.asarray(actions).tolist(),
+                        np.asarray(next_states, float).tolist(),
+                    )
+                )
+            ]
+        )
 
 
 # Terminal -------------------------------------------------------------------------------------
@@ -206,15 +259,21 @@ class MovoTerminal(Terminal):
             "first_close_step": first_close,
             # the wall as it was when the hand first closed (None: never closed); unlike
             # wall_down_step, not fooled by WALL-DOWN/WALL-UP pairs used to wait and look
-            "wall_at_first_close": None if first_close is None
+            "wall_at_first_close": None
+            if first_close is None
             else bool(trajectory[first_close]["state"][WALL]),
             "wall_actions": sum(t["action"] in (WALL_DOWN, WALL_UP) for t in trajectory),
             "grasped": bool(last and last["next_state"][GRASP]),
             "out_of_bounds": bool(last and last["info"].out_of_bounds),
-            "collisions": int(sum(t["info"].table_hit + t["info"].left_arm_hit + t["info"].pushed
-                                  for t in trajectory)),
+            "collisions": int(
+                sum(
+                    t["info"].table_hit + t["info"].left_arm_hit + t["info"].pushed
+                    for t in trajectory
+                )
+            ),
             "object_start_xy": [trajectory[0]["state"][OX], trajectory[0]["state"][OY]]
-            if trajectory else None,
+            if trajectory
+            else None,
         }
 
 
@@ -224,7 +283,8 @@ class BeliefOptions(SceneOptions):
     object_error: float = Field(0.03, ge=0, description="uniform error on the object, +-")
     joint_error: float = Field(0.05, ge=0, description="uniform error on the right-arm joints")
     right_start: tuple[float, float, float, float, float, float] = Field(
-        RIGHT_START, description="nominal right-arm configuration")
+        RIGHT_START, description="nominal right-arm configuration"
+    )
 
 
 class MovoInitialBelief(InitialBelief):
@@ -251,23 +311,39 @@ class ChainOptions(WindowOptions):
     success_reward: float = Field(2000.0, description="R_S")
     failure_penalty: float = Field(250.0, description="R_F")
     step_cost: float = Field(50.0, description="c")
-    step_length: float = Field(0.037, gt=0, description="median grasp-point travel of one arm "
-                                                        "action: turns distance into steps")
+    step_length: float = Field(
+        0.037,
+        gt=0,
+        description="median grasp-point travel of one arm action: turns distance into steps",
+    )
     failed_attempt_cost: float = Field(
-        0.0, ge=0, description="k: also charge each failed attempt of the chain, "
+        0.0,
+        ge=0,
+        description="k: also charge each failed attempt of the chain, "
         "- k (t - P_S); 0 is the spec's chain, 750 what the reward charges (empty closed gripper "
-        "700 plus the step to reopen)")
+        "700 plus the step to reopen)",
+    )
     distance: Literal["window", "grasp_point"] = Field(
-        "grasp_point", description="d of the approach term: 'grasp_point' is the spec's object-"
+        "grasp_point",
+        description="d of the approach term: 'grasp_point' is the spec's object-"
         "grasp point distance in the table plane; 'window' measures to the grasp window's centre "
         "in the gripper frame and adds how far the hand is outside the window's height band and "
-        "tilt limit (see docs/movo.md, 'The heuristic's distance')")
-    tilt_length: float = Field(0.3, ge=0, description="with distance = 'window': metres of "
-                               "approach that one unit of excess tilt (sine) counts as")
-    cone: float = Field(0.0, ge=0, description="with distance = 'window': the object must be at "
-                        "least cone x its sideways offset ahead of the window before the hand "
-                        "closes in; a hand short of that counts the way back and forth again "
-                        "(0: off; see docs/movo.md, 'The heuristic's distance')")
+        "tilt limit (see docs/movo.md, 'The heuristic's distance')",
+    )
+    tilt_length: float = Field(
+        0.3,
+        ge=0,
+        description="with distance = 'window': metres of "
+        "approach that one unit of excess tilt (sine) counts as",
+    )
+    cone: float = Field(
+        0.0,
+        ge=0,
+        description="with distance = 'window': the object must be at "
+        "least cone x its sideways offset ahead of the window before the hand "
+        "closes in; a hand short of that counts the way back and forth again "
+        "(0: off; see docs/movo.md, 'The heuristic's distance')",
+    )
 
 
 class MovoMarkovChain(Heuristic):
@@ -283,9 +359,15 @@ class MovoMarkovChain(Heuristic):
         o = options
         area = (o.area_x[0], o.area_x[1], o.area_y[0], o.area_y[1])
         self._look = markov_chain.value_lookup(
-            o.grasp_probability, gamma=context.discount, r_success=o.success_reward,
-            r_fail=o.failure_penalty, step_cost=o.step_cost, p_support=o.support_probability,
-            area=area, failed_attempt_cost=o.failed_attempt_cost)
+            o.grasp_probability,
+            gamma=context.discount,
+            r_success=o.success_reward,
+            r_fail=o.failure_penalty,
+            step_cost=o.step_cost,
+            p_support=o.support_probability,
+            area=area,
+            failed_attempt_cost=o.failed_attempt_cost,
+        )
         self._fk = arm("right").fk6
         self._per_m = o.step_cost / o.step_length
         self._window = o.distance == "window"
@@ -307,8 +389,13 @@ class MovoMarkovChain(Heuristic):
         ax, cl = (rot[0][0], rot[1][0], rot[2][0]), (rot[0][1], rot[1][1], rot[2][1])
         na = math.hypot(ax[0], ax[1]) or 1.0
         nc = math.hypot(cl[0], cl[1]) or 1.0
-        return ((dx * ax[0] + dy * ax[1]) / na - self._centre, (dx * cl[0] + dy * cl[1]) / nc,
-                ee, ax, cl)
+        return (
+            (dx * ax[0] + dy * ax[1]) / na - self._centre,
+            (dx * cl[0] + dy * cl[1]) / nc,
+            ee,
+            ax,
+            cl,
+        )
 
     def approach_distance(self, state: tuple) -> float:
         """d of the approach term, in metres (``distance`` option)."""
@@ -335,8 +422,9 @@ class MovoMarkovChain(Heuristic):
     def value(self, state: tuple) -> float:
         if state[GRASP]:
             return 0.0
-        return (self._look(state[OX], state[OY], state[WALL])
-                - self._per_m * self.approach_distance(state))
+        return self._look(state[OX], state[OY], state[WALL]) - self._per_m * self.approach_distance(
+            state
+        )
 
     def value_batch(self, states) -> np.ndarray:
         return np.array([self.value(tuple(s)) for s in np.asarray(states, float).tolist()])
@@ -367,4 +455,3 @@ class MovoDistance(Heuristic):
 
     def value_batch(self, states) -> np.ndarray:
         return np.array([self.value(tuple(s)) for s in np.asarray(states, float).tolist()])
-

@@ -1,4 +1,5 @@
-"""The absorbing Markov chain behind the MOVO heuristic (spec: "Heuristic: the Markov-chain rollout").
+"""The absorbing Markov chain behind the MOVO heuristic (spec: "Heuristic: the Markov-chain
+rollout").
 
 The heuristic values a leaf state by assuming the robot keeps trying to grasp until the object
 is grasped (SUCCESS) or leaves the working area (FAIL). Each step of the chain is one grasp
@@ -107,9 +108,9 @@ def chain(p: float, wall: bool, p_support: float = P_SUPPORT, n: int = N) -> Cha
         for c in range(n):
             i = r * n + c
             if wall and c == n - 1:
-                ps, dc = p_support, 0   # along the wall, or stay
+                ps, dc = p_support, 0  # along the wall, or stay
             else:
-                ps, dc = p, 1           # one column towards the edge
+                ps, dc = p, 1  # one column towards the edge
             R[i, 0] = ps
             q = (1.0 - ps) / 3.0
             for dr in (-1, 0, 1):
@@ -120,18 +121,30 @@ def chain(p: float, wall: bool, p_support: float = P_SUPPORT, n: int = N) -> Cha
                     R[i, 1] += q
     X = np.linalg.solve(np.eye(m) - Q, np.column_stack([R, np.ones(m)]))
     shape = (n, n)
-    return ChainResult(p=p, wall=wall, p_support=p_support,
-                       p_success=_frozen(X[:, 0].reshape(shape)),
-                       p_fail=_frozen(X[:, 1].reshape(shape)),
-                       t=_frozen(X[:, 2].reshape(shape)))
+    return ChainResult(
+        p=p,
+        wall=wall,
+        p_support=p_support,
+        p_success=_frozen(X[:, 0].reshape(shape)),
+        p_fail=_frozen(X[:, 1].reshape(shape)),
+        t=_frozen(X[:, 2].reshape(shape)),
+    )
 
 
 @lru_cache(maxsize=256)
-def value_table(p: float, wall: bool, gamma: float = GAMMA, r_success: float = R_SUCCESS,
-                r_fail: float = R_FAIL, step_cost: float = STEP_COST,
-                p_support: float = P_SUPPORT, n: int = N,
-                failed_attempt_cost: float = 0.0) -> np.ndarray:
-    """``gamma^t * (P_S * R_S - P_F * R_F) - t * c`` for each start cell, ``(n, n)`` by ``[row, col]``.
+def value_table(
+    p: float,
+    wall: bool,
+    gamma: float = GAMMA,
+    r_success: float = R_SUCCESS,
+    r_fail: float = R_FAIL,
+    step_cost: float = STEP_COST,
+    p_support: float = P_SUPPORT,
+    n: int = N,
+    failed_attempt_cost: float = 0.0,
+) -> np.ndarray:
+    """``gamma^t * (P_S * R_S - P_F * R_F) - t * c`` for each start cell, ``(n, n)`` by
+    ``[row, col]``.
 
     This is the first part of the spec's heuristic (without the approach-distance term), the
     table the project must print for comparison with the published ones. Read-only (cached).
@@ -141,14 +154,15 @@ def value_table(p: float, wall: bool, gamma: float = GAMMA, r_success: float = R
     where the model charges the empty closed gripper and a step to reopen it.
     """
     res = chain(p, wall, p_support, n)
-    v = gamma ** res.t * (res.p_success * r_success - res.p_fail * r_fail) - res.t * step_cost
+    v = gamma**res.t * (res.p_success * r_success - res.p_fail * r_fail) - res.t * step_cost
     if failed_attempt_cost:
         v = v - failed_attempt_cost * (res.t - res.p_success)
     return _frozen(v)
 
 
-def cell_of(x: float, y: float, area: tuple[float, float, float, float] = AREA,
-            n: int = N) -> tuple[int, int]:
+def cell_of(
+    x: float, y: float, area: tuple[float, float, float, float] = AREA, n: int = N
+) -> tuple[int, int]:
     """The ``(row, col)`` of an object centre, clamped to the nearest cell when off the grid.
 
     Clamping is what the spec asks for a position just outside the grid: an object pressed
@@ -159,8 +173,10 @@ def cell_of(x: float, y: float, area: tuple[float, float, float, float] = AREA,
     row = int((x - x0) * (n / (x1 - x0)))  # truncation is floor here: negatives clamp to 0
     col = int((y - y0) * (n / (y1 - y0)))
     last = n - 1
-    return (0 if row < 0 else last if row > last else row,
-            0 if col < 0 else last if col > last else col)
+    return (
+        0 if row < 0 else last if row > last else row,
+        0 if col < 0 else last if col > last else col,
+    )
 
 
 class ValueLookup:
@@ -174,15 +190,19 @@ class ValueLookup:
 
     __slots__ = ("values", "_x0", "_y0", "_kx", "_ky", "_last")
 
-    def __init__(self, up: np.ndarray, down: np.ndarray,
-                 area: tuple[float, float, float, float] = AREA) -> None:
+    def __init__(
+        self, up: np.ndarray, down: np.ndarray, area: tuple[float, float, float, float] = AREA
+    ) -> None:
         up, down = np.asarray(up, dtype=float), np.asarray(down, dtype=float)
         if up.shape != down.shape or up.ndim != 2 or up.shape[0] != up.shape[1]:
-            raise ValueError(f"need two square tables of one shape, got {up.shape} and {down.shape}")
+            raise ValueError(
+                f"need two square tables of one shape, got {up.shape} and {down.shape}"
+            )
         n = up.shape[0]
         self.values: tuple[tuple[tuple[float, ...], ...], ...] = (
             tuple(tuple(float(v) for v in row) for row in up),
-            tuple(tuple(float(v) for v in row) for row in down))
+            tuple(tuple(float(v) for v in row) for row in down),
+        )
         x0, x1, y0, y1 = area
         self._x0, self._y0 = float(x0), float(y0)
         self._kx, self._ky = n / (x1 - x0), n / (y1 - y0)
@@ -198,11 +218,17 @@ class ValueLookup:
 
 
 @lru_cache(maxsize=64)
-def value_lookup(p: float, gamma: float = GAMMA, r_success: float = R_SUCCESS,
-                 r_fail: float = R_FAIL, step_cost: float = STEP_COST,
-                 p_support: float = P_SUPPORT,
-                 area: tuple[float, float, float, float] = AREA, n: int = N,
-                 failed_attempt_cost: float = 0.0) -> ValueLookup:
+def value_lookup(
+    p: float,
+    gamma: float = GAMMA,
+    r_success: float = R_SUCCESS,
+    r_fail: float = R_FAIL,
+    step_cost: float = STEP_COST,
+    p_support: float = P_SUPPORT,
+    area: tuple[float, float, float, float] = AREA,
+    n: int = N,
+    failed_attempt_cost: float = 0.0,
+) -> ValueLookup:
     """The :class:`ValueLookup` of both wall states for one object, built once and cached."""
     args = (gamma, r_success, r_fail, step_cost, p_support, n, failed_attempt_cost)
     return ValueLookup(value_table(p, False, *args), value_table(p, True, *args), area)

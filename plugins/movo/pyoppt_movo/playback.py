@@ -12,14 +12,15 @@ left. The scene camera looks the same way, from above and behind the robot's tor
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
 from pyoppt.contracts.hookspecs import hookimpl
 
 from .robot.kinematics import ACTUATED_JOINT_NAMES, EE, approach, arm
-from .scene import GRASP, OX, OY, OZ, OROLL, QL, QR, WALL, SceneOptions
+from .scene import GRASP, OROLL, OX, OY, OZ, QL, QR, WALL, SceneOptions
 
 #: The lowered left arm (forearm, wrist and hand) lies along this y (spec "Frames and scene").
 WALL_Y = 0.18
@@ -44,8 +45,14 @@ class MovoView:
     #: that the table, both arms and the object are in view.
     camera = dict(target=(0.78, -0.15, 0.80), distance=1.75, yaw=-90.0, pitch=-58.0)
 
-    def __init__(self, options: SceneOptions | None = None, edge_y: float = 0.02,
-                 cell: float = 0.08, robot: str = "robot", obj: str = "object") -> None:
+    def __init__(
+        self,
+        options: SceneOptions | None = None,
+        edge_y: float = 0.02,
+        cell: float = 0.08,
+        robot: str = "robot",
+        obj: str = "object",
+    ) -> None:
         self.options = options if options is not None else SceneOptions()
         self.edge_y = edge_y
         self.cell = cell
@@ -58,7 +65,7 @@ class MovoView:
         world.set_joints(self.robot, RIGHT_JOINTS, s[QR])
         world.set_joints(self.robot, LEFT_JOINTS, s[QL])
         if self.obj in world.bodies:
-            world.set_pose(self.obj, s[OX:OZ + 1], s[OROLL:OROLL + 3])
+            world.set_pose(self.obj, s[OX : OZ + 1], s[OROLL : OROLL + 3])
 
     # The belief ---------------------------------------------------------------------------
     def grasp_point(self, state: Sequence[float]) -> tuple[tuple, tuple]:
@@ -66,54 +73,142 @@ class MovoView:
         frames, rot = self._fk(tuple(float(v) for v in state[QR]))
         return frames[EE], approach(rot)
 
-    def draw_belief(self, ax: Any, particles: np.ndarray, state: Sequence[float],
-                    record: dict) -> None:
+    def draw_belief(
+        self, ax: Any, particles: np.ndarray, state: Sequence[float], record: dict
+    ) -> None:
         from matplotlib.patches import Circle, Rectangle
 
         o = self.options
         s = [float(v) for v in state]
         # Plot coordinates are (y, x): horizontal y (inverted: +y to the left), vertical x.
         tx, ty = o.table_x, o.table_y
-        ax.add_patch(Rectangle((ty[0], tx[0]), ty[1] - ty[0], tx[1] - tx[0], facecolor="#efe4d6",
-                               edgecolor="#b59c7c", lw=0.8, zorder=0, label="table"))
+        ax.add_patch(
+            Rectangle(
+                (ty[0], tx[0]),
+                ty[1] - ty[0],
+                tx[1] - tx[0],
+                facecolor="#efe4d6",
+                edgecolor="#b59c7c",
+                lw=0.8,
+                zorder=0,
+                label="table",
+            )
+        )
         (ax0, ax1), (ay0, ay1) = o.area_x, o.area_y
         edge_lo = max(self.edge_y, ay0)
         if edge_lo < ay1:
-            ax.add_patch(Rectangle((edge_lo, ax0), ay1 - edge_lo, ax1 - ax0, facecolor="orange",
-                                   alpha=0.25, lw=0, zorder=1, gid="edge",
-                                   label=f"edge (y > {self.edge_y:g})"))
+            ax.add_patch(
+                Rectangle(
+                    (edge_lo, ax0),
+                    ay1 - edge_lo,
+                    ax1 - ax0,
+                    facecolor="orange",
+                    alpha=0.25,
+                    lw=0,
+                    zorder=1,
+                    gid="edge",
+                    label=f"edge (y > {self.edge_y:g})",
+                )
+            )
         for x in _grid(ax0, ax1, self.cell):
             ax.plot([ay0, ay1], [x, x], color="0.6", lw=0.5, zorder=1)
         for y in _grid(ay0, ay1, self.cell):
             ax.plot([y, y], [ax0, ax1], color="0.6", lw=0.5, zorder=1)
-        ax.add_patch(Rectangle((ay0, ax0), ay1 - ay0, ax1 - ax0, fill=False, edgecolor="0.3",
-                               lw=1.0, zorder=2, gid="working_area", label="working area"))
+        ax.add_patch(
+            Rectangle(
+                (ay0, ax0),
+                ay1 - ay0,
+                ax1 - ax0,
+                fill=False,
+                edgecolor="0.3",
+                lw=1.0,
+                zorder=2,
+                gid="working_area",
+                label="working area",
+            )
+        )
         down = bool(round(s[WALL]))
-        ax.plot([WALL_Y, WALL_Y], list(WALL_X), color="0.25" if down else "0.6",
-                ls="-" if down else "--", lw=3.0 if down else 1.2, alpha=1.0 if down else 0.7,
-                zorder=3, gid="wall", label="wall (down)" if down else "wall (up)")
+        ax.plot(
+            [WALL_Y, WALL_Y],
+            list(WALL_X),
+            color="0.25" if down else "0.6",
+            ls="-" if down else "--",
+            lw=3.0 if down else 1.2,
+            alpha=1.0 if down else 0.7,
+            zorder=3,
+            gid="wall",
+            label="wall (down)" if down else "wall (up)",
+        )
         p = np.asarray(particles, float).reshape(len(particles), -1)
         if len(p):
-            ax.scatter(p[:, OY], p[:, OX], s=9, color="tab:blue", alpha=0.45, lw=0, zorder=4,
-                       gid="particles", label="particles")
-        ax.add_patch(Circle((s[OY], s[OX]), o.object_radius, facecolor="none", edgecolor="red",
-                            lw=1.2, zorder=5, gid="object_radius"))
-        ax.scatter([s[OY]], [s[OX]], marker="+", s=50, color="red", zorder=6, gid="object",
-                   label="object" + (" (grasped)" if s[GRASP] else ""))
+            ax.scatter(
+                p[:, OY],
+                p[:, OX],
+                s=9,
+                color="tab:blue",
+                alpha=0.45,
+                lw=0,
+                zorder=4,
+                gid="particles",
+                label="particles",
+            )
+        ax.add_patch(
+            Circle(
+                (s[OY], s[OX]),
+                o.object_radius,
+                facecolor="none",
+                edgecolor="red",
+                lw=1.2,
+                zorder=5,
+                gid="object_radius",
+            )
+        )
+        ax.scatter(
+            [s[OY]],
+            [s[OX]],
+            marker="+",
+            s=50,
+            color="red",
+            zorder=6,
+            gid="object",
+            label="object" + (" (grasped)" if s[GRASP] else ""),
+        )
         ee, app = self.grasp_point(s)
-        ax.scatter([ee[1]], [ee[0]], marker="o", s=22, facecolor="black", edgecolor="white",
-                   zorder=7, gid="grasp_point", label="grasp point")
-        ax.annotate("", xy=(ee[1] + 0.06 * app[1], ee[0] + 0.06 * app[0]), xytext=(ee[1], ee[0]),
-                    arrowprops=dict(arrowstyle="->", color="black", lw=1.0), zorder=7)
+        ax.scatter(
+            [ee[1]],
+            [ee[0]],
+            marker="o",
+            s=22,
+            facecolor="black",
+            edgecolor="white",
+            zorder=7,
+            gid="grasp_point",
+            label="grasp point",
+        )
+        ax.annotate(
+            "",
+            xy=(ee[1] + 0.06 * app[1], ee[0] + 0.06 * app[0]),
+            xytext=(ee[1], ee[0]),
+            arrowprops=dict(arrowstyle="->", color="black", lw=1.0),
+            zorder=7,
+        )
         ax.set_xlim(ty[1] + 0.07, ty[0] + 0.05)  # +y on the left
         ax.set_ylim(tx[0] - 0.10, tx[1] - 0.13)
         ax.set_aspect("equal", adjustable="box")
         ax.set_xlabel("y (m), left")
         ax.set_ylabel("x (m), forward")
         fs = ax.xaxis.label.get_size()  # playback sizes the labels to the frame
-        ax.text(0.5, 0.015, "top view: x forward (up), y left (to the left)",
-                transform=ax.transAxes, ha="center", va="bottom", fontsize=0.8 * fs,
-                color="0.25", gid="caption")
+        ax.text(
+            0.5,
+            0.015,
+            "top view: x forward (up), y left (to the left)",
+            transform=ax.transAxes,
+            ha="center",
+            va="bottom",
+            fontsize=0.8 * fs,
+            color="0.25",
+            gid="caption",
+        )
         ax.legend(loc="upper right", fontsize=0.65 * fs, framealpha=0.8)
 
 

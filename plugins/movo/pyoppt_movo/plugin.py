@@ -10,9 +10,22 @@ from .playback import pyoppt_playback_view  # noqa: F401 - a hook implementation
 
 @hookimpl
 def pyoppt_register_components():
-    from .components import (MovoDistance, MovoInitialBelief, MovoMarkovChain, MovoReward,
-                             MovoSensors, MovoTerminal)
+    from .components import (
+        MovoDistance,
+        MovoInitialBelief,
+        MovoMarkovChain,
+        MovoReward,
+        MovoSensors,
+        MovoTerminal,
+    )
     from .transition import MovoWall
 
-    return [MovoWall, MovoSensors, MovoReward, MovoTerminal, MovoInitialBelief, MovoMarkovChain,
-            MovoDistance]
+    return [
+        MovoWall,
+        MovoSensors,
+        MovoReward,
+        MovoTerminal,
+        MovoInitialBelief,
+        MovoMarkovChain,
+        MovoDistance,
+    ]

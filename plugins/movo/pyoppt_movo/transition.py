@@ -25,10 +25,27 @@ from pyoppt.contracts.components import Transition
 
 from . import collision as col
 from .robot.kinematics import EE, arm
-from .scene import (CLOSE, GRASP, GRIPPER, HOME, N_ARM_ACTIONS, OPEN, OX, OY, WALL, WALL_CONFIG,
-                    WALL_DOWN, WALL_UP, WindowOptions, action_space, arm_capsules, arm_deltas,
-                    left_arm_capsules, state_space)
-from .scene import arm_capsules_batch
+from .scene import (
+    CLOSE,
+    GRASP,
+    GRIPPER,
+    HOME,
+    N_ARM_ACTIONS,
+    OPEN,
+    OX,
+    OY,
+    WALL,
+    WALL_CONFIG,
+    WALL_DOWN,
+    WALL_UP,
+    WindowOptions,
+    action_space,
+    arm_capsules,
+    arm_capsules_batch,
+    arm_deltas,
+    left_arm_capsules,
+    state_space,
+)
 
 
 class StepInfo(NamedTuple):
@@ -50,25 +67,44 @@ INFO_FIELDS = StepInfo._fields
 
 
 class WallOptions(WindowOptions):
-    grasp_probability: float = Field(0.8, ge=0, le=1, description="p: grasp success inside "
-                                     "the window (0.8 the tube, 0.5 a ball)")
-    support_probability: float = Field(0.95, ge=0, le=1, description="p_support: success with "
-                                       "the wall down and the object within one cell of it")
-    cell: float = Field(0.08, gt=0, description="grid cell size; a failed grasp pushes the "
-                                               "object this far, and 'next to the wall' is "
-                                               "within this distance of the wall limit")
+    grasp_probability: float = Field(
+        0.8, ge=0, le=1, description="p: grasp success inside the window (0.8 the tube, 0.5 a ball)"
+    )
+    support_probability: float = Field(
+        0.95,
+        ge=0,
+        le=1,
+        description="p_support: success with the wall down and the object within one cell of it",
+    )
+    cell: float = Field(
+        0.08,
+        gt=0,
+        description="grid cell size; a failed grasp pushes the "
+        "object this far, and 'next to the wall' is "
+        "within this distance of the wall limit",
+    )
     delta: float = Field(0.05, gt=0, description="joint increment of an arm action (rad)")
     control_noise: float = Field(0.01, ge=0, description="uniform control error per joint, +-")
-    substeps: int = Field(3, ge=3, description="intermediate configurations checked per move "
-                                               "(the spec asks for at least 3)")
+    substeps: int = Field(
+        3,
+        ge=3,
+        description="intermediate configurations checked per move (the spec asks for at least 3)",
+    )
     wall_actions: bool = Field(True, description="offer WALL-DOWN and WALL-UP")
-    wait: bool = Field(True, description="keep OPEN legal with the hand already open: the spec's "
-                       "action set, where it is the one action that spends a step without "
-                       "moving an arm; false leaves it out, and a wall toggle then stands in "
-                       "for waiting")
-    contact_tolerance: float = Field(0.001, ge=0, description="penetration below this is a "
-                                     "touch, not a collision (the palm face touches an object at "
-                                     "the window's rear limit)")
+    wait: bool = Field(
+        True,
+        description="keep OPEN legal with the hand already open: the spec's "
+        "action set, where it is the one action that spends a step without "
+        "moving an arm; false leaves it out, and a wall toggle then stands in "
+        "for waiting",
+    )
+    contact_tolerance: float = Field(
+        0.001,
+        ge=0,
+        description="penetration below this is a "
+        "touch, not a collision (the palm face touches an object at "
+        "the window's rear limit)",
+    )
 
 
 class MovoWall(Transition):
@@ -87,23 +123,37 @@ class MovoWall(Transition):
         self._lo, self._hi = self.right.lower6, self.right.upper6
         self._deltas = arm_deltas(o.delta)
         self._left = {0: left_arm_capsules(HOME), 1: left_arm_capsules(WALL_CONFIG)}
-        self._left_boxes = {k: [col.segment_aabb(p0, p1, r) for p0, p1, r in caps]
-                            for k, caps in self._left.items()}
-        self._left_whole = {k: tuple(f(b[i] for b in boxes) for f, i in
-                                     ((min, 0), (min, 1), (min, 2), (max, 3), (max, 4), (max, 5)))
-                            for k, boxes in self._left_boxes.items()}
-        self._left_arrays = {k: (np.array([c[0] for c in caps]), np.array([c[1] for c in caps]),
-                                 np.array([c[2] for c in caps])) for k, caps in self._left.items()}
+        self._left_boxes = {
+            k: [col.segment_aabb(p0, p1, r) for p0, p1, r in caps] for k, caps in self._left.items()
+        }
+        self._left_whole = {
+            k: tuple(
+                f(b[i] for b in boxes)
+                for f, i in ((min, 0), (min, 1), (min, 2), (max, 3), (max, 4), (max, 5))
+            )
+            for k, boxes in self._left_boxes.items()
+        }
+        self._left_arrays = {
+            k: (
+                np.array([c[0] for c in caps]),
+                np.array([c[1] for c in caps]),
+                np.array([c[2] for c in caps]),
+            )
+            for k, caps in self._left.items()
+        }
         self._table_min = (o.table_x[0], o.table_y[0], -1.0)
         self._table_max = (o.table_x[1], o.table_y[1], o.table_top)
         self._obj_z = (o.table_top, o.table_top + o.object_height)
         self._tilt = math.sin(math.radians(o.window_tilt_deg))
         arm_actions = tuple(range(N_ARM_ACTIONS))
         self._legal = {
-            (wall, grip): arm_actions + ((OPEN,) if grip or o.wait else ())
+            (wall, grip): arm_actions
+            + ((OPEN,) if grip or o.wait else ())
             + (() if grip else (CLOSE,))
             + (((WALL_UP,) if wall else (WALL_DOWN,)) if o.wall_actions else ())
-            for wall in (0, 1) for grip in (0, 1)}
+            for wall in (0, 1)
+            for grip in (0, 1)
+        }
 
     def legal_actions(self, state: tuple) -> tuple[int, ...]:
         """No actions that cannot change anything: CLOSE with the hand closed, WALL-DOWN with
@@ -121,15 +171,20 @@ class MovoWall(Transition):
         table = leftarm = False
         top = tmax[2]
         for p0, p1, r in caps:
-            if not table and (p0[2] < top + r or p1[2] < top + r) and \
-                    col.capsule_box_gap(p0, p1, r, tmin, tmax) < tol:
+            if (
+                not table
+                and (p0[2] < top + r or p1[2] < top + r)
+                and col.capsule_box_gap(p0, p1, r, tmin, tmax) < tol
+            ):
                 table = True
             if not leftarm:
                 box = col.segment_aabb(p0, p1, r)
                 if col.aabb_overlap(box, whole):
                     for (q0, q1, rq), qbox in zip(left, boxes):
-                        if col.aabb_overlap(box, qbox) and \
-                                col.capsule_capsule(p0, p1, r, q0, q1, rq) < tol:
+                        if (
+                            col.aabb_overlap(box, qbox)
+                            and col.capsule_capsule(p0, p1, r, q0, q1, rq) < tol
+                        ):
                             leftarm = True
                             break
             if table and leftarm:
@@ -147,9 +202,14 @@ class MovoWall(Transition):
         for i, (p0, p1, r) in enumerate(caps):
             reach = r + rad
             # broad phase in the table plane: the capsule's box around the object's axis
-            if (min(p0[0], p1[0]) - reach > ox or max(p0[0], p1[0]) + reach < ox or
-                    min(p0[1], p1[1]) - reach > oy or max(p0[1], p1[1]) + reach < oy or
-                    min(p0[2], p1[2]) - r > z1 or max(p0[2], p1[2]) + r < z0):
+            if (
+                min(p0[0], p1[0]) - reach > ox
+                or max(p0[0], p1[0]) + reach < ox
+                or min(p0[1], p1[1]) - reach > oy
+                or max(p0[1], p1[1]) + reach < oy
+                or min(p0[2], p1[2]) - r > z1
+                or max(p0[2], p1[2]) + r < z0
+            ):
                 continue
             gap, c = col.capsule_vertical_cylinder(p0, p1, r, ox, oy, z0, z1, rad)
             if gap < tol and (best is None or gap < best[0]):
@@ -164,9 +224,17 @@ class MovoWall(Transition):
         (p0, p1, _), (q0, q1, _) = caps[i], caps_prev[i]
         ux, uy, uz = p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]
         n2 = ux * ux + uy * uy + uz * uz
-        t = ((c[0] - p0[0]) * ux + (c[1] - p0[1]) * uy + (c[2] - p0[2]) * uz) / n2 if n2 > 0 else 0.0
-        return (ox + c[0] - (q0[0] + t * (q1[0] - q0[0])),
-                oy + c[1] - (q0[1] + t * (q1[1] - q0[1])), True, caps_prev)
+        t = (
+            ((c[0] - p0[0]) * ux + (c[1] - p0[1]) * uy + (c[2] - p0[2]) * uz) / n2
+            if n2 > 0
+            else 0.0
+        )
+        return (
+            ox + c[0] - (q0[0] + t * (q1[0] - q0[0])),
+            oy + c[1] - (q0[1] + t * (q1[1] - q0[1])),
+            True,
+            caps_prev,
+        )
 
     def in_window(self, ox: float, oy: float, ee, ax, cl) -> bool:
         o = self.options
@@ -200,8 +268,10 @@ class MovoWall(Transition):
             d = self._deltas[action]
             noise = o.control_noise
             lo, hi = self._lo, self._hi
-            target = [min(max(q[j] + d[j] + (2.0 * rand.random() - 1.0) * noise, lo[j]), hi[j])
-                      for j in range(6)]
+            target = [
+                min(max(q[j] + d[j] + (2.0 * rand.random() - 1.0) * noise, lo[j]), hi[j])
+                for j in range(6)
+            ]
             n = o.substeps
             # The start configuration's kinematics are needed only if the first substep pushes
             # or collides: computed then, not on every step.
@@ -263,20 +333,26 @@ class MovoWall(Transition):
         out = not self._inside(ox, oy, wall)
         ax = (rot[0][0], rot[1][0], rot[2][0])
         cl = (rot[0][1], rot[1][1], rot[2][1])
-        info = StepInfo(table_hit, left_hit, pushed, attempt, success, out, frames[EE], ax, cl,
-                        rot[2][2])
+        info = StepInfo(
+            table_hit, left_hit, pushed, attempt, success, out, frames[EE], ax, cl, rot[2][2]
+        )
         return tuple(s), info
 
-    def step_batch(self, states: np.ndarray, actions: np.ndarray, rng: np.random.Generator
-                  ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    def step_batch(
+        self, states: np.ndarray, actions: np.ndarray, rng: np.random.Generator
+    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """Batched: arm actions run vectorised over the particles (the belief update moves every
         particle with the same action); the other actions run the single-state step."""
         states = np.asarray(states, dtype=float)
         actions = np.asarray(actions)
         out = states.copy()
         info = {f: np.zeros(len(states), bool) for f in INFO_FIELDS[:6]}
-        info.update(ee=np.zeros((len(states), 3)), approach=np.zeros((len(states), 3)),
-                    closing=np.zeros((len(states), 3)), ee_down=np.zeros(len(states)))
+        info.update(
+            ee=np.zeros((len(states), 3)),
+            approach=np.zeros((len(states), 3)),
+            closing=np.zeros((len(states), 3)),
+            ee_down=np.zeros(len(states)),
+        )
         arm_rows = np.flatnonzero(actions < N_ARM_ACTIONS)
         if len(arm_rows):
             nxt, part = self._move_batch(states[arm_rows], actions[arm_rows], rng)
@@ -322,22 +398,31 @@ class MovoWall(Transition):
             for p0, p1, r in caps:
                 low = np.minimum(p0[:, 2], p1[:, 2]) - r < self._table_max[2]
                 if low.any():
-                    t_hit[low] |= col.capsule_box_gap_batch(
-                        p0[low], p1[low], r, self._table_min, self._table_max) < tol
+                    t_hit[low] |= (
+                        col.capsule_box_gap_batch(
+                            p0[low], p1[low], r, self._table_min, self._table_max
+                        )
+                        < tol
+                    )
                 for w in (0, 1):
                     # broad phase: the capsule's box against the whole left arm's box
                     wb = self._left_whole[w]
                     lo, hi = np.minimum(p0, p1) - r, np.maximum(p0, p1) + r
-                    rows = np.flatnonzero((wall == w) & np.all(lo <= wb[3:], axis=1)
-                                          & np.all(hi >= wb[:3], axis=1))
+                    rows = np.flatnonzero(
+                        (wall == w) & np.all(lo <= wb[3:], axis=1) & np.all(hi >= wb[:3], axis=1)
+                    )
                     if not len(rows):
                         continue
                     lq0, lq1, lr = self._left_arrays[w]
                     n_left = len(lr)
                     gap = col.capsule_capsule_batch(
-                        np.repeat(p0[rows], n_left, axis=0), np.repeat(p1[rows], n_left, axis=0),
-                        r, np.tile(lq0, (len(rows), 1)), np.tile(lq1, (len(rows), 1)),
-                        np.tile(lr, len(rows)))
+                        np.repeat(p0[rows], n_left, axis=0),
+                        np.repeat(p1[rows], n_left, axis=0),
+                        r,
+                        np.tile(lq0, (len(rows), 1)),
+                        np.tile(lq1, (len(rows), 1)),
+                        np.tile(lr, len(rows)),
+                    )
                     l_hit[rows] |= (gap.reshape(len(rows), n_left) < tol).any(axis=1)
             hit = moving & (t_hit | l_hit)
             table_hit |= hit & t_hit
@@ -348,22 +433,27 @@ class MovoWall(Transition):
             dx, dy = np.zeros(b), np.zeros(b)
             reach = o.object_radius
             for (p0, p1, r), (q0, q1, _) in zip(caps, prev_caps):
-                near = moving & (np.minimum(p0[:, 0], p1[:, 0]) - r - reach <= ox) & \
-                    (np.maximum(p0[:, 0], p1[:, 0]) + r + reach >= ox) & \
-                    (np.minimum(p0[:, 1], p1[:, 1]) - r - reach <= oy) & \
-                    (np.maximum(p0[:, 1], p1[:, 1]) + r + reach >= oy) & \
-                    (np.minimum(p0[:, 2], p1[:, 2]) - r <= z1)
+                near = (
+                    moving
+                    & (np.minimum(p0[:, 0], p1[:, 0]) - r - reach <= ox)
+                    & (np.maximum(p0[:, 0], p1[:, 0]) + r + reach >= ox)
+                    & (np.minimum(p0[:, 1], p1[:, 1]) - r - reach <= oy)
+                    & (np.maximum(p0[:, 1], p1[:, 1]) + r + reach >= oy)
+                    & (np.minimum(p0[:, 2], p1[:, 2]) - r <= z1)
+                )
                 if not near.any():
                     continue
                 gap = np.full(b, np.inf)
                 point = np.zeros((b, 3))
-                g, pt = col.capsule_vertical_cylinder_batch(p0[near], p1[near], r, ox[near],
-                                                            oy[near], z0, z1, o.object_radius)
+                g, pt = col.capsule_vertical_cylinder_batch(
+                    p0[near], p1[near], r, ox[near], oy[near], z0, z1, o.object_radius
+                )
                 gap[near], point[near] = g, pt
                 seg = p1 - p0
                 n2 = np.einsum("ij,ij->i", seg, seg)
-                s = np.where(n2 > 0, np.einsum("ij,ij->i", point - p0, seg) /
-                             np.where(n2 > 0, n2, 1.0), 0.0)
+                s = np.where(
+                    n2 > 0, np.einsum("ij,ij->i", point - p0, seg) / np.where(n2 > 0, n2, 1.0), 0.0
+                )
                 before = q0 + s[:, None] * (q1 - q0)
                 better = moving & (gap < tol) & (gap < best_gap)
                 best_gap = np.where(better, gap, best_gap)
@@ -376,22 +466,30 @@ class MovoWall(Transition):
             prev_q = np.where(keep, qk, prev_q)
             prev_frames = np.where(keep[:, :, None], fr, prev_frames)
             prev_rot = np.where(keep[:, :, None], ro, prev_rot)
-            prev_caps = [(np.where(keep, c[0], pc[0]), np.where(keep, c[1], pc[1]), c[2])
-                         for c, pc in zip(caps, prev_caps)]
+            prev_caps = [
+                (np.where(keep, c[0], pc[0]), np.where(keep, c[1], pc[1]), c[2])
+                for c, pc in zip(caps, prev_caps)
+            ]
         out = states.copy()
         out[:, 6:12] = prev_q
         down = wall == 1
         oy = np.where(down & (oy > o.wall_y_limit), o.wall_y_limit, oy)
         out[:, OX], out[:, OY] = ox, oy
         y_max = np.where(down, max(o.area_y[1], o.wall_y_limit), o.area_y[1]) + 1e-9
-        inside = ((ox >= o.area_x[0]) & (ox <= o.area_x[1]) & (oy >= o.area_y[0]) & (oy <= y_max))
-        return out, {"table_hit": table_hit, "left_arm_hit": left_hit, "pushed": pushed,
-                     "out_of_bounds": ~inside, "ee": prev_frames[:, EE],
-                     "approach": prev_rot[:, :, 0], "closing": prev_rot[:, :, 1],
-                     "ee_down": prev_rot[:, 2, 2]}
+        inside = (ox >= o.area_x[0]) & (ox <= o.area_x[1]) & (oy >= o.area_y[0]) & (oy <= y_max)
+        return out, {
+            "table_hit": table_hit,
+            "left_arm_hit": left_hit,
+            "pushed": pushed,
+            "out_of_bounds": ~inside,
+            "ee": prev_frames[:, EE],
+            "approach": prev_rot[:, :, 0],
+            "closing": prev_rot[:, :, 1],
+            "ee_down": prev_rot[:, 2, 2],
+        }
 
 
 def single_info(info: dict[str, np.ndarray], i: int) -> StepInfo:
-    return StepInfo(*(tuple(v[i]) if np.ndim(v[i]) else v[i].item() for v in
-                      (info[f] for f in INFO_FIELDS)))
-
+    return StepInfo(
+        *(tuple(v[i]) if np.ndim(v[i]) else v[i].item() for v in (info[f] for f in INFO_FIELDS))
+    )

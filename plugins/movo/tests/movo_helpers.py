@@ -7,8 +7,14 @@ import math
 import numpy as np
 
 from pyoppt.contracts.components import ModelContext
-from pyoppt_movo.components import (MovoDistance, MovoInitialBelief, MovoMarkovChain, MovoReward,
-                                    MovoSensors, MovoTerminal)
+from pyoppt_movo.components import (
+    MovoDistance,
+    MovoInitialBelief,
+    MovoMarkovChain,
+    MovoReward,
+    MovoSensors,
+    MovoTerminal,
+)
 from pyoppt_movo.robot.kinematics import EE, arm
 from pyoppt_movo.scene import HOME, RIGHT_START, STATE_SIZE, WALL_CONFIG
 from pyoppt_movo.transition import MovoWall
@@ -24,11 +30,16 @@ def components(**transition_options):
     ctx.state_space, ctx.action_space = tr.state_space, tr.action_space
     ob = MovoSensors(MovoSensors.Options(), ctx)
     ctx.observation_space = ob.observation_space
-    return dict(transition=tr, observation=ob, reward=MovoReward(MovoReward.Options(), ctx),
-                terminal=MovoTerminal(MovoTerminal.Options(), ctx),
-                initial_belief=MovoInitialBelief(MovoInitialBelief.Options(), ctx),
-                heuristic=MovoMarkovChain(MovoMarkovChain.Options(), ctx),
-                distance=MovoDistance(MovoDistance.Options(), ctx), context=ctx)
+    return dict(
+        transition=tr,
+        observation=ob,
+        reward=MovoReward(MovoReward.Options(), ctx),
+        terminal=MovoTerminal(MovoTerminal.Options(), ctx),
+        initial_belief=MovoInitialBelief(MovoInitialBelief.Options(), ctx),
+        heuristic=MovoMarkovChain(MovoMarkovChain.Options(), ctx),
+        distance=MovoDistance(MovoDistance.Options(), ctx),
+        context=ctx,
+    )
 
 
 def state(object_xy=(0.9, -0.1), q=RIGHT_START, wall=0, gripper=0, grasp=0) -> tuple:
@@ -56,8 +67,10 @@ def reach(target_xyz, q0=RIGHT_START, iters=200) -> tuple:
         e = np.array(frames[EE]) - target_xyz
         # level: ee z axis = -world z; and keep the elbow well above the table
         low = [max(0.0, 0.84 - frames[k][2]) for k in (3, 4)]
-        return np.concatenate([e, 0.3 * (np.array([rot[0][2], rot[1][2], rot[2][2]])
-                                         - [0, 0, -1]), low])
+        return np.concatenate(
+            [e, 0.3 * (np.array([rot[0][2], rot[1][2], rot[2][2]]) - [0, 0, -1]), low]
+        )
+
     for _ in range(iters):
         e = err(q)
         if np.linalg.norm(e) < 1e-6:
@@ -76,5 +89,7 @@ def in_front(q, along=0.01, side=0.0):
     """Object (x, y) ``along`` beyond the grasp point of ``q`` and ``side`` sideways."""
     ee, ax, cl = ee_pose(q)
     na, nc = math.hypot(ax[0], ax[1]), math.hypot(cl[0], cl[1])
-    return (ee[0] + along * ax[0] / na + side * cl[0] / nc,
-            ee[1] + along * ax[1] / na + side * cl[1] / nc)
+    return (
+        ee[0] + along * ax[0] / na + side * cl[0] / nc,
+        ee[1] + along * ax[1] / na + side * cl[1] / nc,
+    )

@@ -87,10 +87,12 @@ def test_segment_segment_matches_dense_sampling_and_is_symmetric():
 def test_capsule_capsule_touching_and_penetrating():
     # parallel capsules 0.08 apart with radii 0.04 + 0.04: touching
     assert col.capsule_capsule((0, 0, 0), (1, 0, 0), R, (0, 0.08, 0), (1, 0.08, 0), R) == approx(0)
-    assert col.capsule_capsule((0, 0, 0), (1, 0, 0), R, (0.5, 0.05, -1), (0.5, 0.05, 1), R) == \
-        approx(-0.03)
-    assert col.capsule_capsule((0, 0, 0), (0, 0, 0), 0.1, (0.3, 0, 0), (0.3, 0, 0), 0.1) == \
-        approx(0.1)  # two spheres
+    assert col.capsule_capsule(
+        (0, 0, 0), (1, 0, 0), R, (0.5, 0.05, -1), (0.5, 0.05, 1), R
+    ) == approx(-0.03)
+    assert col.capsule_capsule((0, 0, 0), (0, 0, 0), 0.1, (0.3, 0, 0), (0.3, 0, 0), 0.1) == approx(
+        0.1
+    )  # two spheres
 
 
 # --------------------------------------------------------------------------- capsule-box (table)
@@ -103,11 +105,13 @@ def test_capsule_resting_on_the_table_and_just_above():
     q0, q1 = tuple(np.add(p0, up)), tuple(np.add(p1, up))
     assert col.capsule_box_gap(q0, q1, R, TMIN, TMAX) == approx(0.01)
     # tilted: the lower end decides
-    assert col.capsule_box_gap((0.8, 0, TOP + 0.05), (0.8, -0.2, TOP + 0.3), R, TMIN, TMAX) == \
-        approx(0.01)
+    assert col.capsule_box_gap(
+        (0.8, 0, TOP + 0.05), (0.8, -0.2, TOP + 0.3), R, TMIN, TMAX
+    ) == approx(0.01)
     # shallow penetration of the round surface (axis still above the top): exact
-    assert col.capsule_box_gap((0.7, -0.3, TOP + 0.03), (1.0, -0.1, TOP + 0.03), R, TMIN, TMAX) \
-        == approx(-0.01)
+    assert col.capsule_box_gap(
+        (0.7, -0.3, TOP + 0.03), (1.0, -0.1, TOP + 0.03), R, TMIN, TMAX
+    ) == approx(-0.01)
 
 
 def test_capsule_beside_and_near_the_edge_of_the_table():
@@ -115,8 +119,9 @@ def test_capsule_beside_and_near_the_edge_of_the_table():
     x = 0.55 - R - 0.02
     assert col.capsule_box_gap((x, -0.2, 0.3), (x, -0.2, 0.6), R, TMIN, TMAX) == approx(0.02)
     # beside the -y side face
-    assert col.capsule_box_gap((0.8, -0.65, 0.5), (1.0, -0.65, 0.6), R, TMIN, TMAX) == \
-        approx(0.05 - R)
+    assert col.capsule_box_gap((0.8, -0.65, 0.5), (1.0, -0.65, 0.6), R, TMIN, TMAX) == approx(
+        0.05 - R
+    )
     # diagonal from the top front edge (x = 0.55, z = 0.74), segment along y
     d = 0.03
     p0 = (0.55 - d, -0.4, TOP + d)
@@ -126,8 +131,9 @@ def test_capsule_beside_and_near_the_edge_of_the_table():
     c = (1.35 + 0.1, 0.20 + 0.2, TOP + 0.2)
     assert col.capsule_box_gap(c, c, R, TMIN, TMAX) == approx(0.3 - R)
     # a 45-degree segment passing 1 cm over the top front edge, closest point over the edge
-    assert col.capsule_box_gap((0.4, -0.2, 0.60), (0.7, -0.2, 0.90), 0.0, TMIN, TMAX) == \
-        approx(0.01 * math.sqrt(0.5))
+    assert col.capsule_box_gap((0.4, -0.2, 0.60), (0.7, -0.2, 0.90), 0.0, TMIN, TMAX) == approx(
+        0.01 * math.sqrt(0.5)
+    )
 
 
 def test_capsule_axis_inside_the_table_gives_the_deepest_point():
@@ -177,29 +183,40 @@ def test_golden_variant_is_close_but_not_below_the_analytic_gap():
 def test_cylinder_side_contact_is_exact_and_returns_the_contact_point():
     # horizontal capsule along y, beside the object at mid height
     x = OX + ORAD + R + 0.01
-    gap, pt = col.capsule_vertical_cylinder((x, OY - 0.2, 0.85), (x, OY + 0.2, 0.85), R,
-                                            OX, OY, OZ0, OZ1, ORAD)
+    gap, pt = col.capsule_vertical_cylinder(
+        (x, OY - 0.2, 0.85), (x, OY + 0.2, 0.85), R, OX, OY, OZ0, OZ1, ORAD
+    )
     assert gap == approx(0.01)
     assert pt == (approx(x), approx(OY), approx(0.85))
     # touching and penetrating from the side (the hand pushing the object)
-    gap, pt = col.capsule_vertical_cylinder((OX - 0.3, OY, 0.80), (OX - ORAD - R, OY, 0.80), R,
-                                            OX, OY, OZ0, OZ1, ORAD)
+    gap, pt = col.capsule_vertical_cylinder(
+        (OX - 0.3, OY, 0.80), (OX - ORAD - R, OY, 0.80), R, OX, OY, OZ0, OZ1, ORAD
+    )
     assert gap == approx(0.0) and pt == (approx(OX - ORAD - R), approx(OY), approx(0.80))
-    gap, _ = col.capsule_vertical_cylinder((OX - 0.3, OY, 0.80), (OX - ORAD - 0.02, OY, 0.80), R,
-                                           OX, OY, OZ0, OZ1, ORAD)
+    gap, _ = col.capsule_vertical_cylinder(
+        (OX - 0.3, OY, 0.80), (OX - ORAD - 0.02, OY, 0.80), R, OX, OY, OZ0, OZ1, ORAD
+    )
     assert gap == approx(-0.02)
 
 
 def test_cylinder_flat_top_is_handled_by_the_slab_bound():
     # straight above the axis (a bounding capsule would bulge ORAD higher)
-    gap, pt = col.capsule_vertical_cylinder((OX, OY, OZ1 + R + 0.02), (OX, OY, OZ1 + 0.3), R,
-                                            OX, OY, OZ0, OZ1, ORAD)
+    gap, pt = col.capsule_vertical_cylinder(
+        (OX, OY, OZ1 + R + 0.02), (OX, OY, OZ1 + 0.3), R, OX, OY, OZ0, OZ1, ORAD
+    )
     assert gap == approx(0.02)
     assert pt == (approx(OX), approx(OY), approx(OZ1 + R + 0.02))
     # horizontal capsule over the top, within the rim
-    gap, _ = col.capsule_vertical_cylinder((OX - 0.2, OY + 0.02, OZ1 + R + 0.01),
-                                           (OX + 0.2, OY + 0.02, OZ1 + R + 0.01), R,
-                                           OX, OY, OZ0, OZ1, ORAD)
+    gap, _ = col.capsule_vertical_cylinder(
+        (OX - 0.2, OY + 0.02, OZ1 + R + 0.01),
+        (OX + 0.2, OY + 0.02, OZ1 + R + 0.01),
+        R,
+        OX,
+        OY,
+        OZ0,
+        OZ1,
+        ORAD,
+    )
     assert gap == approx(0.01)
 
 
@@ -227,7 +244,8 @@ def test_segment_aabb_and_overlap():
     table = col.box_aabb(TMIN, TMAX)
     assert table == (0.55, -0.60, 0.0, 1.35, 0.20, TOP)
     assert col.vertical_cylinder_aabb(OX, OY, OZ0, OZ1, ORAD) == approx(
-        (OX - ORAD, OY - ORAD, OZ0, OX + ORAD, OY + ORAD, OZ1))
+        (OX - ORAD, OY - ORAD, OZ0, OX + ORAD, OY + ORAD, OZ1)
+    )
 
 
 def test_broad_phase_never_rejects_a_contact():
@@ -266,23 +284,28 @@ def test_batches_match_the_scalar_functions():
     ref = np.array([col.segment_segment_distance(*map(tuple, v)) for v in zip(p0, p1, q0, q1)])
     np.testing.assert_allclose(d, ref[:, 0], atol=1e-12)
     np.testing.assert_allclose(
-        col.capsule_capsule_batch(p0, p1, R, q0, q1, 0.045), ref[:, 0] - R - 0.045, atol=1e-12)
+        col.capsule_capsule_batch(p0, p1, R, q0, q1, 0.045), ref[:, 0] - R - 0.045, atol=1e-12
+    )
     g = col.capsule_box_gap_batch(p0, p1, R, TMIN, TMAX)
     ref = [col.capsule_box_gap(tuple(a), tuple(b), R, TMIN, TMAX) for a, b in zip(p0, p1)]
     assert (np.asarray(ref) < 0).sum() > 20  # some penetrate the table
-    assert all(col.segment_box_distance(tuple(p0[i]), tuple(p1[i]), TMIN, TMAX)[0] == 0.0
-               for i in range(40, 50))
+    assert all(
+        col.segment_box_distance(tuple(p0[i]), tuple(p1[i]), TMIN, TMAX)[0] == 0.0
+        for i in range(40, 50)
+    )
     np.testing.assert_allclose(g, ref, atol=1e-12)
     g, pt = col.capsule_vertical_cylinder_batch(p0, p1, R, OX, OY, OZ0, OZ1, ORAD)
     for i in range(len(p0)):
-        rg, rp = col.capsule_vertical_cylinder(tuple(p0[i]), tuple(p1[i]), R, OX, OY, OZ0, OZ1,
-                                               ORAD)
+        rg, rp = col.capsule_vertical_cylinder(
+            tuple(p0[i]), tuple(p1[i]), R, OX, OY, OZ0, OZ1, ORAD
+        )
         assert g[i] == approx(rg) and tuple(pt[i]) == approx(rp)
     # one object position per row
     cx = rng.uniform(0.7, 1.1, 200)
     g, _ = col.capsule_vertical_cylinder_batch(p0, p1, R, cx, OY, OZ0, OZ1, ORAD)
-    assert g[7] == approx(col.capsule_vertical_cylinder(tuple(p0[7]), tuple(p1[7]), R, cx[7], OY,
-                                                        OZ0, OZ1, ORAD)[0])
+    assert g[7] == approx(
+        col.capsule_vertical_cylinder(tuple(p0[7]), tuple(p1[7]), R, cx[7], OY, OZ0, OZ1, ORAD)[0]
+    )
 
 
 # --------------------------------------------------------------------------- pybullet
@@ -340,8 +363,9 @@ def test_capsule_box_agrees_with_pybullet(bullet, which):
         lo, hi, span = TMIN, TMAX, ((0.35, -0.8, 0.55), (0.8, 0.4, 1.0))
     half = [(h - l) / 2 for l, h in zip(lo, hi)]
     shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=cid)
-    box = p.createMultiBody(0, shape, basePosition=[(h + l) / 2 for l, h in zip(lo, hi)],
-                            physicsClientId=cid)
+    box = p.createMultiBody(
+        0, shape, basePosition=[(h + l) / 2 for l, h in zip(lo, hi)], physicsClientId=cid
+    )
     p.changeDynamics(box, -1, collisionMargin=0.0, physicsClientId=cid)
     rng = random.Random(7)
     counts = {"separated": 0, "shallow": 0, "deep": 0}
@@ -382,8 +406,9 @@ def test_capsule_cylinder_against_fcl_documents_the_approximation():
     most ~2 cm (mean ~3 mm), at the rim of the top face.
     """
     fcl = pytest.importorskip("fcl")
-    cyl = fcl.CollisionObject(fcl.Cylinder(ORAD, OZ1 - OZ0),
-                              fcl.Transform(np.eye(3), [OX, OY, 0.5 * (OZ0 + OZ1)]))
+    cyl = fcl.CollisionObject(
+        fcl.Cylinder(ORAD, OZ1 - OZ0), fcl.Transform(np.eye(3), [OX, OY, 0.5 * (OZ0 + OZ1)])
+    )
     request = fcl.DistanceRequest(enable_signed_distance=True)
     rng = np.random.default_rng(8)
     rows = []
@@ -408,6 +433,8 @@ def test_capsule_cylinder_against_fcl_documents_the_approximation():
     err = exact - gap
     assert np.mean(err < 1e-9) > 0.3  # exact on side contacts
     assert err.max() < 0.03 and err.mean() < 0.005
-    print(f"cylinder bound: exact in {np.mean(err < 1e-9):.0%}, error max {err.max():.4f} m, "
-          f"mean {err.mean():.4f} m; fcl vs exact max {np.abs(exact[sep] - ref[sep]).max():.1e} m; "
-          f"false contacts {np.sum((gap < 0) & (exact > 0))} of {np.sum(gap < 0)}")
+    print(
+        f"cylinder bound: exact in {np.mean(err < 1e-9):.0%}, error max {err.max():.4f} m, "
+        f"mean {err.mean():.4f} m; fcl vs exact max {np.abs(exact[sep] - ref[sep]).max():.1e} m; "
+        f"false contacts {np.sum((gap < 0) & (exact > 0))} of {np.sum(gap < 0)}"
+    )

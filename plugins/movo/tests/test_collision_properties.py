@@ -53,8 +53,9 @@ def test_capsule_box_gap_sign_matches_sampled_points(p0, p1, r):
     pts = a + t * (b - a)
     outside = np.maximum(np.maximum(np.asarray(box_lo) - pts, pts - np.asarray(box_hi)), 0.0)
     d = np.linalg.norm(outside, axis=1).min()
-    inside = np.all((pts > np.asarray(box_lo) + 1e-6) & (pts < np.asarray(box_hi) - 1e-6),
-                    axis=1).any()
+    inside = np.all(
+        (pts > np.asarray(box_lo) + 1e-6) & (pts < np.asarray(box_hi) - 1e-6), axis=1
+    ).any()
     if inside:
         assert gap < 0
     else:

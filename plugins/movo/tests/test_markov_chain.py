@@ -49,8 +49,8 @@ def test_wall_up_one_column_in(p):
 def test_wall_up_two_columns_in_middle_and_corner(p):
     res = mc.chain(p, False)
     q = (1 - p) / 3
-    s3_mid, t3_mid = p + (1 - p) * p, 2 - p            # col 3, rows 1..3 (above)
-    s3_cor, t3_cor = p + 2 * q * p, 1 + 2 * q          # col 3, rows 0 and 4
+    s3_mid, t3_mid = p + (1 - p) * p, 2 - p  # col 3, rows 1..3 (above)
+    s3_cor, t3_cor = p + 2 * q * p, 1 + 2 * q  # col 3, rows 0 and 4
     # (2, 2): pushes to (1, 3), (2, 3), (3, 3), all middle rows of col 3:
     #   P_S = p + (1-p)(p + (1-p)p) = 1 - (1-p)^3,  t = 1 + (1-p)(2-p).
     assert res.p_success[2, 2] == pytest.approx(1 - (1 - p) ** 3)
@@ -86,7 +86,7 @@ def _wall_column(ps):
     Every visit ends in SUCCESS w.p. ps, so P_S = ps * t cell by cell.
     """
     qs = (1 - ps) / 3
-    b = (1 + qs) / ((1 - qs) ** 2 - 3 * qs ** 2)
+    b = (1 + qs) / ((1 - qs) ** 2 - 3 * qs**2)
     a = (1 + qs * b) / (1 - qs)
     c = (1 + 2 * qs * b) / (1 - qs)
     t = np.array([a, b, c, b, a])
@@ -101,15 +101,25 @@ def test_wall_down_edge_column(p):
     # P_S(0,4) = 201723/205202 ~ 0.983: the corner loses mass, as one of its three moves along the
     # wall leaves the grid.
     res = mc.chain(p, True)
-    np.testing.assert_allclose(res.p_success[:, 4],
-                               [201723 / 205202, 3477 / 3478, 102600 / 102601, 3477 / 3478,
-                                201723 / 205202], rtol=1e-12)
+    np.testing.assert_allclose(
+        res.p_success[:, 4],
+        [201723 / 205202, 3477 / 3478, 102600 / 102601, 3477 / 3478, 201723 / 205202],
+        rtol=1e-12,
+    )
     s, t = _wall_column(0.95)
     np.testing.assert_allclose(res.p_success[:, 4], s, rtol=1e-12)
     np.testing.assert_allclose(res.t[:, 4], t, rtol=1e-12)
-    np.testing.assert_allclose(res.t[:, 4], [(60 + 1830 / 1739) / 59, 1830 / 1739,
-                                             (60 + 2 * 1830 / 1739) / 59, 1830 / 1739,
-                                             (60 + 1830 / 1739) / 59], rtol=1e-12)
+    np.testing.assert_allclose(
+        res.t[:, 4],
+        [
+            (60 + 1830 / 1739) / 59,
+            1830 / 1739,
+            (60 + 2 * 1830 / 1739) / 59,
+            1830 / 1739,
+            (60 + 1830 / 1739) / 59,
+        ],
+        rtol=1e-12,
+    )
 
 
 @pytest.mark.parametrize("ps", [0.0, 0.3, 0.7, 1.0])
@@ -163,14 +173,13 @@ def test_wall_down_beats_wall_up_near_the_edge(p):
 def test_value_table_formula(p, wall):
     res = mc.chain(p, wall)
     v = mc.value_table(p, wall)
-    expect = 0.95 ** res.t * (2000 * res.p_success - 250 * res.p_fail) - 50 * res.t
+    expect = 0.95**res.t * (2000 * res.p_success - 250 * res.p_fail) - 50 * res.t
     np.testing.assert_allclose(v, expect)
     # Hand value at the edge, wall up: t = 1, so 0.95 (2000 p - 250 (1 - p)) - 50.
     if not wall:
         np.testing.assert_allclose(v[:, 4], 0.95 * (2000 * p - 250 * (1 - p)) - 50)
     other = mc.value_table(p, wall, gamma=0.9, r_success=100, r_fail=10, step_cost=1)
-    np.testing.assert_allclose(other, 0.9 ** res.t * (100 * res.p_success - 10 * res.p_fail)
-                               - res.t)
+    np.testing.assert_allclose(other, 0.9**res.t * (100 * res.p_success - 10 * res.p_fail) - res.t)
 
 
 def test_edge_wall_up_p08_value():
@@ -199,12 +208,12 @@ def test_bad_probability_is_rejected(bad):
 def test_cell_of():
     assert mc.cell_of(0.70, -0.30) == (0, 0)
     assert mc.cell_of(0.75, -0.25) == (0, 0)
-    assert mc.cell_of(0.90, -0.10) == (2, 2)       # the centre of the area
+    assert mc.cell_of(0.90, -0.10) == (2, 2)  # the centre of the area
     assert mc.cell_of(1.09, 0.09) == (4, 4)
-    assert mc.cell_of(0.90, 0.05) == (2, 4)        # the edge column is y 0.02..0.10
+    assert mc.cell_of(0.90, 0.05) == (2, 4)  # the edge column is y 0.02..0.10
     assert mc.cell_of(0.90, 0.01) == (2, 3)
-    assert mc.cell_of(0.90, 0.1025) == (2, 4)      # against the lowered wall: edge column
-    assert mc.cell_of(0.60, 0.30) == (0, 4)        # clamped on both axes
+    assert mc.cell_of(0.90, 0.1025) == (2, 4)  # against the lowered wall: edge column
+    assert mc.cell_of(0.60, 0.30) == (0, 4)  # clamped on both axes
     assert mc.cell_of(1.50, -0.90) == (4, 0)
     assert mc.cell_of(0.75, 0.0, area=(0.70, 0.80, -0.10, 0.10), n=2) == (1, 1)
 
@@ -230,8 +239,10 @@ def movo_commands():
     from pyoppt.contracts.registry import default_manager
 
     pm = default_manager().pm
-    have = any(impl.function is commands.pyoppt_register_commands
-               for impl in pm.hook.pyoppt_register_commands.get_hookimpls())
+    have = any(
+        impl.function is commands.pyoppt_register_commands
+        for impl in pm.hook.pyoppt_register_commands.get_hookimpls()
+    )
     if not have:
         pm.register(commands)
     yield
@@ -243,8 +254,7 @@ def movo_commands():
 def test_cli_json_is_the_value_table(movo_commands, capsys, p, wall):
     from pyoppt.cli import main
 
-    assert main(["movo", "heuristic-table", "--p", str(p), "--wall", wall,
-                 "--format", "json"]) == 0
+    assert main(["movo", "heuristic-table", "--p", str(p), "--wall", wall, "--format", "json"]) == 0
     rows = json.loads(capsys.readouterr().out)
     assert isinstance(rows, list) and len(rows) == 5
     assert all(isinstance(r, list) and len(r) == 5 for r in rows)
@@ -255,8 +265,23 @@ def test_cli_json_is_the_value_table(movo_commands, capsys, p, wall):
 def test_cli_what_and_text(movo_commands, capsys):
     from pyoppt.cli import main
 
-    assert main(["movo", "heuristic-table", "--p", "0.8", "--wall", "down", "--what", "steps",
-                 "--format", "json"]) == 0
+    assert (
+        main(
+            [
+                "movo",
+                "heuristic-table",
+                "--p",
+                "0.8",
+                "--wall",
+                "down",
+                "--what",
+                "steps",
+                "--format",
+                "json",
+            ]
+        )
+        == 0
+    )
     np.testing.assert_allclose(json.loads(capsys.readouterr().out), mc.chain(0.8, True).t)
     assert main(["movo", "heuristic-table", "--p", "0.8", "--wall", "up"]) == 0
     out = capsys.readouterr().out

@@ -8,10 +8,21 @@ from collections import Counter
 
 import numpy as np
 import pytest
-
 from movo_helpers import components, ee_pose, in_front, reach, state
-from pyoppt_movo.scene import (CLOSE, GRASP, GRIPPER, OPEN, OX, OY, RIGHT_START, WALL,
-                               WALL_CONFIG, WALL_DOWN, WALL_UP)
+
+from pyoppt_movo.scene import (
+    CLOSE,
+    GRASP,
+    GRIPPER,
+    OPEN,
+    OX,
+    OY,
+    RIGHT_START,
+    WALL,
+    WALL_CONFIG,
+    WALL_DOWN,
+    WALL_UP,
+)
 from pyoppt_movo.transition import StepInfo
 
 LIMIT = 0.1025
@@ -34,8 +45,8 @@ def test_grasp_window_accepts_and_rejects_the_right_poses(c):
     ok = lambda xy: tr.in_window(xy[0], xy[1], ee, ax, cl)  # noqa: E731
     assert ok(in_front(RIGHT_START, 0.0)) and ok(in_front(RIGHT_START, 0.029))
     assert ok(in_front(RIGHT_START, -0.007)) and ok(in_front(RIGHT_START, 0.01, 0.014))
-    assert not ok(in_front(RIGHT_START, 0.031))    # too far beyond the grasp point
-    assert not ok(in_front(RIGHT_START, -0.008))   # too far short of it
+    assert not ok(in_front(RIGHT_START, 0.031))  # too far beyond the grasp point
+    assert not ok(in_front(RIGHT_START, -0.008))  # too far short of it
     assert not ok(in_front(RIGHT_START, 0.01, 0.016))  # too far sideways
     xy = in_front(RIGHT_START, 0.01)
     low = (ee[0], ee[1], 0.74 + 0.049)
@@ -144,10 +155,25 @@ def test_the_wall_clamps_the_belief_particles():
     from pyoppt.solvers.abt import ABT
 
     parts = components()
-    model = Model(parts["context"], parts["transition"], parts["observation"], parts["reward"],
-                  parts["terminal"], parts["initial_belief"], parts["heuristic"])
-    solver = ABT(ABT.Options(episodes=50, min_particles=500, ucb_c=500.0,
-                             max_observation_distance=0.03, replenish_target=0.2), model)
+    model = Model(
+        parts["context"],
+        parts["transition"],
+        parts["observation"],
+        parts["reward"],
+        parts["terminal"],
+        parts["initial_belief"],
+        parts["heuristic"],
+    )
+    solver = ABT(
+        ABT.Options(
+            episodes=50,
+            min_particles=500,
+            ucb_c=500.0,
+            max_observation_distance=0.03,
+            replenish_target=0.2,
+        ),
+        model,
+    )
     solver.reset(np.random.default_rng(0))
     # A belief spread across the edge: half the particles beyond the wall line.
     b = solver.belief()
@@ -259,19 +285,40 @@ def test_the_object_leaving_the_working_area_ends_the_episode():
 
 def blank_info(**kw) -> StepInfo:
     ee, ax, cl = ee_pose(RIGHT_START)
-    base = dict(table_hit=False, left_arm_hit=False, pushed=False, grasp_attempt=False,
-                grasp_success=False, out_of_bounds=False, ee=ee, approach=ax, closing=cl,
-                ee_down=-1.0)
+    base = dict(
+        table_hit=False,
+        left_arm_hit=False,
+        pushed=False,
+        grasp_attempt=False,
+        grasp_success=False,
+        out_of_bounds=False,
+        ee=ee,
+        approach=ax,
+        closing=cl,
+        ee_down=-1.0,
+    )
     base.update(kw)
     return StepInfo(**base)
 
 
-@pytest.mark.parametrize("case,expected", [
-    ("plain", -50), ("grasp", -50 + 2000), ("table", -50 - 250), ("left", -50 - 250),
-    ("push", -50 - 250), ("two_collisions", -50 - 500), ("closed_empty", -50 - 700),
-    ("closed_then_open", -50), ("open_grasped", -50 - 250), ("behind", -50 - 200),
-    ("edge", -50 - 200), ("not_level", -50 - 100), ("out", -50 - 250),
-])
+@pytest.mark.parametrize(
+    "case,expected",
+    [
+        ("plain", -50),
+        ("grasp", -50 + 2000),
+        ("table", -50 - 250),
+        ("left", -50 - 250),
+        ("push", -50 - 250),
+        ("two_collisions", -50 - 500),
+        ("closed_empty", -50 - 700),
+        ("closed_then_open", -50),
+        ("open_grasped", -50 - 250),
+        ("behind", -50 - 200),
+        ("edge", -50 - 200),
+        ("not_level", -50 - 100),
+        ("out", -50 - 250),
+    ],
+)
 def test_every_reward_line_fires_in_its_case_and_only_then(c, case, expected):
     rw = c["reward"]
     front = in_front(RIGHT_START, 0.05)
@@ -359,11 +406,14 @@ def test_failed_attempt_cost_charges_every_failed_attempt_of_the_chain():
         for wall in (False, True):
             res = chain(p, wall)
             base = value_table(p, wall)
-            assert np.allclose(value_table(p, wall, failed_attempt_cost=750.0),
-                               base - 750.0 * (res.t - res.p_success))
+            assert np.allclose(
+                value_table(p, wall, failed_attempt_cost=750.0),
+                base - 750.0 * (res.t - res.p_success),
+            )
     # failures cost more where they are likely: the wall gains most for a slippery object
-    gain = (value_table(0.5, True, failed_attempt_cost=750.0)
-            - value_table(0.5, False, failed_attempt_cost=750.0))
+    gain = value_table(0.5, True, failed_attempt_cost=750.0) - value_table(
+        0.5, False, failed_attempt_cost=750.0
+    )
     assert np.all(gain > value_table(0.5, True) - value_table(0.5, False) - 1e-9)
 
 
@@ -372,8 +422,15 @@ def test_rejuvenation_keeps_a_resting_objects_belief_spread():
     from pyoppt.solvers.abt.belief_update import particle_filter
 
     parts = components()
-    model = Model(parts["context"], parts["transition"], parts["observation"], parts["reward"],
-                  parts["terminal"], parts["initial_belief"], parts["heuristic"])
+    model = Model(
+        parts["context"],
+        parts["transition"],
+        parts["observation"],
+        parts["reward"],
+        parts["terminal"],
+        parts["initial_belief"],
+        parts["heuristic"],
+    )
     truth = state(object_xy=(0.9, -0.1))
     # a collapsed belief: every particle holds the true object position, 1 mm from nothing else
     prev = [truth] * 200
@@ -381,8 +438,9 @@ def test_rejuvenation_keeps_a_resting_objects_belief_spread():
     nxt, _ = parts["transition"].step(truth, 0, rand)
     obs = parts["observation"].sample(nxt, 0, random.Random(1))
     for rejuvenation, expect_spread in ((0.0, False), (0.3, True)):
-        out = particle_filter(model, prev, 0, obs, [], 200, 2, np.random.default_rng(0),
-                              rejuvenation=rejuvenation)
+        out = particle_filter(
+            model, prev, 0, obs, [], 200, 2, np.random.default_rng(0), rejuvenation=rejuvenation
+        )
         b = np.array(out.particles)
         xy = np.unique(b[:, :2], axis=0)
         assert (len(xy) > 40) == expect_spread
@@ -397,14 +455,17 @@ def test_rejuvenation_keeps_a_resting_objects_belief_spread():
 def test_the_cone_charges_a_hand_alongside_the_object_the_way_round(c):
     from pyoppt_movo.components import MovoMarkovChain
 
-    plain, cone = (MovoMarkovChain(MovoMarkovChain.Options(distance="window", cone=k),
-                                   c["context"]) for k in (0.0, 1.0))
+    plain, cone = (
+        MovoMarkovChain(MovoMarkovChain.Options(distance="window", cone=k), c["context"])
+        for k in (0.0, 1.0)
+    )
     # 1 cm ahead of the window centre, 10 cm sideways: 0.1 - 0.015 - (0.01 + 0.01875) short of
     # the cone, counted twice
     beside = state(object_xy=in_front(RIGHT_START, along=0.01125 + 0.01, side=0.10))
     short = 0.10 - 0.015 - (0.01 + 0.01875)
-    assert cone.approach_distance(beside) - plain.approach_distance(beside) == \
-        pytest.approx(2 * short, abs=1e-6)
+    assert cone.approach_distance(beside) - plain.approach_distance(beside) == pytest.approx(
+        2 * short, abs=1e-6
+    )
     # inside the cone, and inside the window itself, nothing changes
     for along, side in ((0.20, 0.05), (0.01125, 0.014), (0.0, 0.0)):
         s = state(object_xy=in_front(RIGHT_START, along=along, side=side))
@@ -413,8 +474,7 @@ def test_the_cone_charges_a_hand_alongside_the_object_the_way_round(c):
 
 # A hand the planner parked alongside the tube in the wall study (far key cell, seed 1, step 20):
 # every arm action that does not push the tube leaves the window distance a local minimum.
-PARKED = dict(object_xy=(0.9158, -0.2670),
-              q=(-0.1785, -1.3263, -1.2715, 0.1685, 1.2444, -1.4234))
+PARKED = dict(object_xy=(0.9158, -0.2670), q=(-0.1785, -1.3263, -1.2715, 0.1685, 1.2444, -1.4234))
 
 
 def test_with_the_cone_a_greedy_descent_leaves_the_parking_place_for_the_window(c):
@@ -458,10 +518,26 @@ def test_a_sparse_posterior_is_topped_up_from_the_observation():
     from pyoppt.solvers.abt import ABT
 
     parts = components()
-    model = Model(parts["context"], parts["transition"], parts["observation"], parts["reward"],
-                  parts["terminal"], parts["initial_belief"], parts["heuristic"])
-    solver = ABT(ABT.Options(episodes=30, min_particles=300, ucb_c=50.0, replenish_rounds=1,
-                             max_observation_distance=0.03, replenish_target=0.5), model)
+    model = Model(
+        parts["context"],
+        parts["transition"],
+        parts["observation"],
+        parts["reward"],
+        parts["terminal"],
+        parts["initial_belief"],
+        parts["heuristic"],
+    )
+    solver = ABT(
+        ABT.Options(
+            episodes=30,
+            min_particles=300,
+            ucb_c=50.0,
+            replenish_rounds=1,
+            max_observation_distance=0.03,
+            replenish_target=0.5,
+        ),
+        model,
+    )
     solver.reset(np.random.default_rng(0))
     truth = state(object_xy=(0.92, -0.08))  # 2 cm off the prior's centre
     nxt, _ = parts["transition"].step(truth, 0, random.Random(0))
@@ -482,10 +558,13 @@ def test_batched_transition_matches_the_single_state_step():
     ee, _, _ = ee_pose(RIGHT_START)
     q_table = reach(np.array([0.85, -0.3, 0.74 + 0.065]))
     q_wall = reach(np.array([0.95, 0.095, 0.80]))
-    cases = [state(), state(object_xy=in_front(RIGHT_START, 0.0, 0.08)),
-             state(object_xy=in_front(RIGHT_START, 0.0, -0.08)),
-             state(object_xy=(1.05, -0.28), q=q_table), state(object_xy=(0.75, -0.25), q=q_wall,
-                                                               wall=1)]
+    cases = [
+        state(),
+        state(object_xy=in_front(RIGHT_START, 0.0, 0.08)),
+        state(object_xy=in_front(RIGHT_START, 0.0, -0.08)),
+        state(object_xy=(1.05, -0.28), q=q_table),
+        state(object_xy=(0.75, -0.25), q=q_wall, wall=1),
+    ]
     states = np.array([c for c in cases for _ in range(64)])
     actions = np.tile(np.arange(64), len(cases))
     out, info = tr.step_batch(states, actions, np.random.default_rng(0))
@@ -545,21 +624,29 @@ def test_open_with_the_hand_open_only_spends_a_step(c):
 
 def test_wall_moves_cost_the_wall_move_option_and_nothing_else_does():
     from movo_helpers import context
+
     from pyoppt_movo.components import MovoReward
 
     tr = components()["transition"]
     plain, costly = (MovoReward(MovoReward.Options(wall_move=v), context()) for v in (0.0, -10.0))
-    for s, a in ((state(), WALL_DOWN), (state(wall=1), WALL_UP), (state(), 0), (state(), OPEN),
-                 (state(), CLOSE)):
+    for s, a in (
+        (state(), WALL_DOWN),
+        (state(wall=1), WALL_UP),
+        (state(), 0),
+        (state(), OPEN),
+        (state(), CLOSE),
+    ):
         nxt, info = tr.step(s, a, random.Random(0))
         extra = costly.reward(s, a, nxt, info) - plain.reward(s, a, nxt, info)
         assert extra == (-10.0 if a in (WALL_DOWN, WALL_UP) else 0.0)
 
 
-@pytest.mark.parametrize("object_margin, joint_margin, sharp", [(0.0001, 0.0002, True),
-                                                                (0.005, 0.02, False)])
+@pytest.mark.parametrize(
+    "object_margin, joint_margin, sharp", [(0.0001, 0.0002, True), (0.005, 0.02, False)]
+)
 def test_waiting_sharpens_the_object_belief_unless_the_margins_put_a_floor_under_it(
-        object_margin, joint_margin, sharp):
+    object_margin, joint_margin, sharp
+):
     """Fifteen OPEN waits with the tube at rest. Under uniform noise the posterior is the
     intersection of the boxes seen, well inside +-1 cm by then; each redraw's margin widens the
     belief again, and the wide margins of before held it near +-2.4 cm (2 sqrt(a m))."""
@@ -568,17 +655,27 @@ def test_waiting_sharpens_the_object_belief_unless_the_margins_put_a_floor_under
     from pyoppt_movo.components import MovoSensors
 
     parts = components()
-    sensors = MovoSensors(MovoSensors.Options(object_margin=object_margin,
-                                              joint_margin=joint_margin), parts["context"])
-    model = Model(parts["context"], parts["transition"], sensors, parts["reward"],
-                  parts["terminal"], parts["initial_belief"], parts["heuristic"])
+    sensors = MovoSensors(
+        MovoSensors.Options(object_margin=object_margin, joint_margin=joint_margin),
+        parts["context"],
+    )
+    model = Model(
+        parts["context"],
+        parts["transition"],
+        sensors,
+        parts["reward"],
+        parts["terminal"],
+        parts["initial_belief"],
+        parts["heuristic"],
+    )
     rng, rand = np.random.default_rng(0), random.Random(0)
     belief = [tuple(s) for s in parts["initial_belief"].draw_batch(500, rng)]
     truth = belief[0]
     for _ in range(15):
         obs = sensors.sample(truth, OPEN, rand)
-        belief = particle_filter(model, belief, OPEN, obs, [], 500, 10, rng, target=0.2,
-                                 rejuvenation=0.2).particles
+        belief = particle_filter(
+            model, belief, OPEN, obs, [], 500, 10, rng, target=0.2, rejuvenation=0.2
+        ).particles
     xy = np.array(belief)[:, :2]
     assert np.all((xy.min(0) <= truth[:2]) & (truth[:2] <= xy.max(0)))  # the truth stays in
     width = np.ptp(xy, axis=0).max()
@@ -594,8 +691,15 @@ def _wait_and_filter(sensors, n_waits: int, seed: int):
     from pyoppt.solvers.abt.belief_update import particle_filter
 
     parts = components()
-    model = Model(parts["context"], parts["transition"], sensors, parts["reward"],
-                  parts["terminal"], parts["initial_belief"], parts["heuristic"])
+    model = Model(
+        parts["context"],
+        parts["transition"],
+        sensors,
+        parts["reward"],
+        parts["terminal"],
+        parts["initial_belief"],
+        parts["heuristic"],
+    )
     rng, rand = np.random.default_rng(seed), random.Random(seed)
     truth = tuple(parts["initial_belief"].draw_batch(1, np.random.default_rng(1000 + seed))[0])
     belief = [tuple(s) for s in parts["initial_belief"].draw_batch(1000, rng)]
@@ -604,8 +708,9 @@ def _wait_and_filter(sensors, n_waits: int, seed: int):
     for _ in range(n_waits):
         obs = sensors.sample(truth, OPEN, rand)
         lo, hi = np.maximum(lo, np.array(obs[2:8]) - e), np.minimum(hi, np.array(obs[2:8]) + e)
-        belief = particle_filter(model, belief, OPEN, obs, [], 1000, 10, rng, target=0.2,
-                                 rejuvenation=0.2).particles  # as movo_2arm.toml sets ABT
+        belief = particle_filter(
+            model, belief, OPEN, obs, [], 1000, 10, rng, target=0.2, rejuvenation=0.2
+        ).particles  # as movo_2arm.toml sets ABT
         yield np.array(belief), np.array(truth), (lo, hi)
 
 

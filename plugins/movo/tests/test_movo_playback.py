@@ -10,8 +10,8 @@ import pytest
 from PIL import Image
 
 from pyoppt.cli import main
-from pyoppt.problem.config import load_problem
 from pyoppt.lab.playback import PlaybackView, open_playback
+from pyoppt.problem.config import load_problem
 from pyoppt.running.recording import read_jsonl
 from pyoppt_movo.playback import WALL_Y, MovoView, pyoppt_playback_view
 from pyoppt_movo.robot.kinematics import EE, arm
@@ -25,8 +25,24 @@ W, H = 240, 180
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("movo_playback") / "run"
-    assert main(["run", str(MOVO), "--out", str(out), "--quiet", "--set", "problem.steps=3",
-                 "--set", "solver.options.episodes=30", "--set", "problem.runs=1"]) == 0
+    assert (
+        main(
+            [
+                "run",
+                str(MOVO),
+                "--out",
+                str(out),
+                "--quiet",
+                "--set",
+                "problem.steps=3",
+                "--set",
+                "solver.options.episodes=30",
+                "--set",
+                "problem.runs=1",
+            ]
+        )
+        == 0
+    )
     return out
 
 
@@ -47,11 +63,39 @@ def axes(fig, gid: str):
 def test_png_dir_and_gif_hold_one_frame_per_step(run_dir, tmp_path):
     n = len(steps(run_dir))
     assert n >= 1
-    assert main(["playback", str(run_dir), "--episode", "0", "--png-dir", str(tmp_path / "png"),
-                 "--size", f"{W}x{H}", "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "playback",
+                str(run_dir),
+                "--episode",
+                "0",
+                "--png-dir",
+                str(tmp_path / "png"),
+                "--size",
+                f"{W}x{H}",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     assert len(list((tmp_path / "png").glob("step_*.png"))) == n
-    assert main(["playback", str(run_dir), "--episode", "0", "--gif", str(tmp_path / "e.gif"),
-                 "--size", f"{W}x{H}", "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "playback",
+                str(run_dir),
+                "--episode",
+                "0",
+                "--gif",
+                str(tmp_path / "e.gif"),
+                "--size",
+                f"{W}x{H}",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     with Image.open(tmp_path / "e.gif") as im:
         assert im.n_frames == n
 
@@ -107,8 +151,11 @@ def test_wall_line_is_solid_when_down_and_dashed_when_up(playback, run_dir):
 
 def project(points, camera: dict) -> np.ndarray:
     """Pixel (column, row) of world points in a World.render picture of W x H."""
-    view = np.array(pb.computeViewMatrixFromYawPitchRoll(
-        list(camera["target"]), camera["distance"], camera["yaw"], camera["pitch"], 0, 2))
+    view = np.array(
+        pb.computeViewMatrixFromYawPitchRoll(
+            list(camera["target"]), camera["distance"], camera["yaw"], camera["pitch"], 0, 2
+        )
+    )
     proj = np.array(pb.computeProjectionMatrixFOV(50, W / H, 0.05, 10.0))
     m = proj.reshape(4, 4).T @ view.reshape(4, 4).T
     out = []
@@ -133,7 +180,7 @@ def test_scene_shows_the_wall_down_or_up(playback, run_dir):
     (c0, r0), (c1, r1) = px.min(0) - 4, px.max(0) + 4
     assert 0 <= c0 < c1 <= W and 0 <= r0 < r1 <= H
     diff = np.abs(img_up - img_down).sum(-1)
-    region = diff[int(r0):int(r1), int(c0):int(c1)]
+    region = diff[int(r0) : int(r1), int(c0) : int(c1)]
     assert (region > 60).mean() > 0.3
     outside = (diff.sum() - region.sum()) / (diff.size - region.size)
     assert region.mean() > 5 * max(1.0, outside)
@@ -143,10 +190,16 @@ def test_rendering_leaves_the_shared_world_as_it_was(playback, run_dir):
     world = playback.world
 
     def pose():
-        base = world.pb.getBasePositionAndOrientation(world.body("object"),
-                                                      physicsClientId=world.client)
-        return np.concatenate([world.link_pose("robot", "left_ee_link")[0],
-                               world.link_pose("robot", "right_ee_link")[0], base[0]])
+        base = world.pb.getBasePositionAndOrientation(
+            world.body("object"), physicsClientId=world.client
+        )
+        return np.concatenate(
+            [
+                world.link_pose("robot", "left_ee_link")[0],
+                world.link_pose("robot", "right_ee_link")[0],
+                base[0],
+            ]
+        )
 
     before = pose()
     s = list(steps(run_dir)[0]["state"])

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from movo_helpers import components, state
+
 from pyoppt.cli import main
 from pyoppt.problem.config import load_problem
 from pyoppt.running.recording import read_jsonl
@@ -31,8 +31,16 @@ def test_episode_metrics_number_steps_from_zero():
         info = info._replace(table_hit=False, left_arm_hit=False, pushed=(a == 5))
         if a == 3:
             info = info._replace(table_hit=True, left_arm_hit=True)
-        trajectory.append({"state": s, "action": a, "next_state": n, "observation": None,
-                           "reward": 0.0, "info": info})
+        trajectory.append(
+            {
+                "state": s,
+                "action": a,
+                "next_state": n,
+                "observation": None,
+                "reward": 0.0,
+                "info": info,
+            }
+        )
         s = n
     m = te.episode_metrics(trajectory)
     assert m["wall_down_step"] == 2 and m["first_close_step"] == 4
@@ -40,12 +48,28 @@ def test_episode_metrics_number_steps_from_zero():
     assert m["object_start_xy"] == [0.9, -0.1] and m["collisions"] == 3
     # what any MOVO user reads of an episode; the wall study adds its own fields with its
     # package (studies/wall_behaviour)
-    assert set(m) == {"wall_down_step", "first_close_step", "wall_at_first_close",
-                      "wall_actions", "grasped", "out_of_bounds", "collisions",
-                      "object_start_xy"}
-    empty = te.episode_metrics([{"state": state(), "action": 0, "next_state": state(),
-                                 "observation": None, "reward": 0.0,
-                                 "info": tr.step(state(), 0, rand)[1]}])
+    assert set(m) == {
+        "wall_down_step",
+        "first_close_step",
+        "wall_at_first_close",
+        "wall_actions",
+        "grasped",
+        "out_of_bounds",
+        "collisions",
+        "object_start_xy",
+    }
+    empty = te.episode_metrics(
+        [
+            {
+                "state": state(),
+                "action": 0,
+                "next_state": state(),
+                "observation": None,
+                "reward": 0.0,
+                "info": tr.step(state(), 0, rand)[1],
+            }
+        ]
+    )
     assert empty["wall_down_step"] is None and empty["first_close_step"] is None
 
 
@@ -66,10 +90,28 @@ def test_variants_hold_only_what_they_change():
 
 def test_object_xy_moves_the_prior_and_the_true_start(tmp_path):
     out = tmp_path / "edge"
-    assert main(["run", str(MOVO), "--runs", "1", "--out", str(out), "--quiet",
-                 "--set", "problem.steps=2", "--set", "solver.options.episodes=20",
-                 "--set", "solver.options.min_particles=100",
-                 "--set", "planning.initial_belief.options.object_xy=[0.9,0.06]"]) == 0
+    assert (
+        main(
+            [
+                "run",
+                str(MOVO),
+                "--runs",
+                "1",
+                "--out",
+                str(out),
+                "--quiet",
+                "--set",
+                "problem.steps=2",
+                "--set",
+                "solver.options.episodes=20",
+                "--set",
+                "solver.options.min_particles=100",
+                "--set",
+                "planning.initial_belief.options.object_xy=[0.9,0.06]",
+            ]
+        )
+        == 0
+    )
     (ep,) = read_jsonl(out / "episodes.jsonl")
     x, y = ep["object_start_xy"]
     assert abs(x - 0.9) <= 0.03 and abs(y - 0.06) <= 0.03
@@ -103,7 +145,8 @@ def test_the_world_holds_robot_table_and_object():
 def test_heuristic_table_command_prints_the_chain(capsys):
     from pyoppt_movo.markov_chain import value_table
 
-    assert main(["movo", "heuristic-table", "--p", "0.5", "--wall", "down", "--format",
-                 "json"]) == 0
+    assert (
+        main(["movo", "heuristic-table", "--p", "0.5", "--wall", "down", "--format", "json"]) == 0
+    )
     rows = json.loads(capsys.readouterr().out)
     assert np.allclose(rows, value_table(0.5, True)) and len(rows) == 5

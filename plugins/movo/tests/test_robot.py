@@ -92,7 +92,10 @@ def test_xacro_expression_subset():
     assert make_urdf.eval_expr("2*(1+0.5)**2", scope) == 4.5
     assert make_urdf.substitute("-${M_PI/2} 0 ${-2.78}", scope, {}) == "-1.570796325 0 -2.78"
     assert make_urdf.substitute("${prefix}ee_link", scope, {}) == "right_ee_link"
-    assert make_urdf.substitute("$(optenv A false) $(optenv B x y)", scope, {"A": "true"}) == "true x y"
+    assert (
+        make_urdf.substitute("$(optenv A false) $(optenv B x y)", scope, {"A": "true"})
+        == "true x y"
+    )
     for bad in ("__import__('os')", "M_PI.real", "[1]", "NOPE"):
         with pytest.raises(make_urdf.XacroError):
             make_urdf.eval_expr(bad, scope)
@@ -202,11 +205,16 @@ def test_python_fk_matches_pybullet(right, left):
             for arm, q in ((right, qs[b]), (left, qs[-1 - b])):
                 frames, rot = arm.fk(q)
                 for name, p in zip(arm.frame_names, frames):
-                    state = pybullet.getLinkState(body, link_index[name], computeForwardKinematics=1,
-                                                  physicsClientId=cid)
+                    state = pybullet.getLinkState(
+                        body, link_index[name], computeForwardKinematics=1, physicsClientId=cid
+                    )
                     assert np.abs(np.array(state[4]) - p).max() < 1e-6, name
-                state = pybullet.getLinkState(body, link_index[arm.frame_names[-1]],
-                                              computeForwardKinematics=1, physicsClientId=cid)
+                state = pybullet.getLinkState(
+                    body,
+                    link_index[arm.frame_names[-1]],
+                    computeForwardKinematics=1,
+                    physicsClientId=cid,
+                )
                 r_pb = np.array(pybullet.getMatrixFromQuaternion(state[5])).reshape(3, 3)
                 assert np.abs(r_pb - np.array(rot)).max() < 1e-6
     finally:

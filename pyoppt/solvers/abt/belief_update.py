@@ -19,14 +19,14 @@ The two estimates are normalised separately and mixed in proportion to their eff
 sizes (Kish's), which keeps the mixture independent of the scale a plugin gives its likelihood.
 
 Depletion. Uniform or exact sensors give zero weight to most candidates, and sometimes to all.
-While fewer than ``replenish_target * min_particles`` candidates have weight, more batches are propagated from the
-previous belief ("replenishing"), at most ``replenish_rounds`` batches in all, so the update
-always ends. If still too few agree, the observation plugin may construct consistent states
-from the propagated ones (``Observation.consistent_states_batch``), which join the candidates so that
-the belief is not a few particles copied many times. If nothing at all agrees and the plugin
-offers no construction, the fallback keeps the propagated particles unweighted: the belief then
-ignores this one observation rather than collapsing. Each event is reported in the step
-statistics (``belief_event``) and logged.
+While fewer than ``replenish_target * min_particles`` candidates have weight, more batches are
+propagated from the previous belief ("replenishing"), at most ``replenish_rounds`` batches in
+all, so the update always ends. If still too few agree, the observation plugin may construct
+consistent states from the propagated ones (``Observation.consistent_states_batch``), which join
+the candidates so that the belief is not a few particles copied many times. If nothing at all
+agrees and the plugin offers no construction, the fallback keeps the propagated particles
+unweighted: the belief then ignores this one observation rather than collapsing. Each event is
+reported in the step statistics (``belief_event``) and logged.
 
 Rejuvenation. Resampling only ever copies particles, so a part of the state that no transition
 noise moves (an object at rest) loses its spread step by step until one value is left, which
@@ -56,8 +56,13 @@ class BeliefUpdate:
     stats: dict = field(default_factory=dict)
 
 
-def _weights(model: Model, observation: tuple, next_states: np.ndarray, actions: np.ndarray,
-             rng: np.random.Generator) -> np.ndarray:
+def _weights(
+    model: Model,
+    observation: tuple,
+    next_states: np.ndarray,
+    actions: np.ndarray,
+    rng: np.random.Generator,
+) -> np.ndarray:
     obs = np.asarray(observation, dtype=float)
     w = model.likelihood_batch(obs, next_states, actions)
     if w is None:
@@ -81,10 +86,18 @@ def _ess(w: np.ndarray) -> float:
     return total * total / float(np.dot(w, w)) if total > 0 else 0.0
 
 
-def particle_filter(model: Model, previous: list[tuple], action: int, observation: tuple,
-                    posterior_samples: list[tuple], n: int, max_rounds: int,
-                    rng: np.random.Generator, target: float = 1.0,
-                    rejuvenation: float = 0.0) -> BeliefUpdate:
+def particle_filter(
+    model: Model,
+    previous: list[tuple],
+    action: int,
+    observation: tuple,
+    posterior_samples: list[tuple],
+    n: int,
+    max_rounds: int,
+    rng: np.random.Generator,
+    target: float = 1.0,
+    rejuvenation: float = 0.0,
+) -> BeliefUpdate:
     """Resample ``n`` particles of the posterior after ``action`` and ``observation``.
 
     ``posterior_samples`` are states already distributed as the posterior (the search's states
@@ -125,8 +138,11 @@ def particle_filter(model: Model, previous: list[tuple], action: int, observatio
         w = _weights(model, observation, nxt, acts, rng)
         pool.append(nxt)
         weights.append(w)
-        consistent = (count(tree + pool, tree_w + weights) if distinct
-                      else consistent + int(np.count_nonzero(w)))
+        consistent = (
+            count(tree + pool, tree_w + weights)
+            if distinct
+            else consistent + int(np.count_nonzero(w))
+        )
         rounds += 1
     # Each estimate normalised, then mixed by effective sample size.
     w_prop = np.concatenate(weights)
@@ -137,18 +153,22 @@ def particle_filter(model: Model, previous: list[tuple], action: int, observatio
         parts_s.append(tree[0])
         parts_w.append(np.full(n_tree, 1.0 / (n_tree + ess)))
     parts_s.append(np.concatenate(pool))
-    parts_w.append(w_prop * (ess / (n_tree + ess) / w_prop.sum()) if ess > 0
-                   else np.zeros(len(w_prop)))
+    parts_w.append(
+        w_prop * (ess / (n_tree + ess) / w_prop.sum()) if ess > 0 else np.zeros(len(w_prop))
+    )
     states = np.concatenate(parts_s)
     w = np.concatenate(parts_w)
-    stats: dict[str, int | str] = {"belief_rounds": rounds, "belief_consistent": consistent,
-                                   "belief_search_states": n_tree}
+    stats: dict[str, int | str] = {
+        "belief_rounds": rounds,
+        "belief_consistent": consistent,
+        "belief_search_states": n_tree,
+    }
     if consistent < enough:
         # Too few candidates agree (bounded sensor noise): let the observation plugin build
         # consistent states, so the new belief is not a few particles copied many times.
-        made = model.observation.consistent_states_batch(np.asarray(observation, float),
-                                                   states[rng.integers(len(states), size=n)],
-                                                   rng)
+        made = model.observation.consistent_states_batch(
+            np.asarray(observation, float), states[rng.integers(len(states), size=n)], rng
+        )
         if made is not None and len(made):
             made = np.asarray(made, dtype=states.dtype)
             wm = _weights(model, observation, made, np.full(len(made), action), rng)
@@ -158,13 +178,24 @@ def particle_filter(model: Model, previous: list[tuple], action: int, observatio
                 wm = wm * ((1.0 - share) / wm.sum())
                 w = w * share
                 states, w = np.concatenate([states, made]), np.concatenate([w, wm])
-                stats["belief_event"] = ("rebuilt_from_observation" if consistent == 0
-                                         else "replenished_from_observation")
-                log.info("belief update: %d of %d particles agree; %d built from the "
-                         "observation", consistent, n, int(np.count_nonzero(wm)))
+                stats["belief_event"] = (
+                    "rebuilt_from_observation"
+                    if consistent == 0
+                    else "replenished_from_observation"
+                )
+                log.info(
+                    "belief update: %d of %d particles agree; %d built from the observation",
+                    consistent,
+                    n,
+                    int(np.count_nonzero(wm)),
+                )
     if consistent == 0 and "belief_event" not in stats:
-        log.warning("particle depletion: no particle agrees with observation %s after %d "
-                    "rounds; keeping the propagated particles unweighted", observation, rounds)
+        log.warning(
+            "particle depletion: no particle agrees with observation %s after %d "
+            "rounds; keeping the propagated particles unweighted",
+            observation,
+            rounds,
+        )
         stats["belief_event"] = "depleted_fallback"
         w = np.ones(len(states))
     elif rounds > 1 and "belief_event" not in stats:
@@ -172,14 +203,21 @@ def particle_filter(model: Model, previous: list[tuple], action: int, observatio
     chosen = states[_systematic(w, n, rng)]
     k = int(round(rejuvenation * n))
     if k and stats.get("belief_event") != "depleted_fallback":
-        chosen, stats["belief_rejuvenated"] = _rejuvenate(model, observation, action, chosen, k,
-                                                          rng)
+        chosen, stats["belief_rejuvenated"] = _rejuvenate(
+            model, observation, action, chosen, k, rng
+        )
     stats["belief_unique"] = int(len(np.unique(chosen, axis=0)))
     return BeliefUpdate([space.to_single(s) for s in chosen], stats)
 
 
-def _rejuvenate(model: Model, observation: tuple, action: int, chosen: np.ndarray, k: int,
-                rng: np.random.Generator) -> tuple[np.ndarray, int]:
+def _rejuvenate(
+    model: Model,
+    observation: tuple,
+    action: int,
+    chosen: np.ndarray,
+    k: int,
+    rng: np.random.Generator,
+) -> tuple[np.ndarray, int]:
     """Replace ``k`` random particles of ``chosen`` by the observation plugin's consistent
     states built from the whole resampled belief; returns the belief and how many were
     replaced."""
@@ -193,6 +231,7 @@ def _rejuvenate(model: Model, observation: tuple, action: int, chosen: np.ndarra
     if not k:
         return chosen, 0
     out = chosen.copy()
-    out[rng.choice(len(out), size=k, replace=False)] = ok[rng.choice(len(ok), size=k,
-                                                                     replace=False)]
+    out[rng.choice(len(out), size=k, replace=False)] = ok[
+        rng.choice(len(ok), size=k, replace=False)
+    ]
     return out, k

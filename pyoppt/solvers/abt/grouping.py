@@ -8,9 +8,10 @@ split the tree.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from operator import itemgetter
-from typing import Any, Callable
+from typing import Any
 
 from pyoppt.contracts.spaces import Space
 
@@ -43,9 +44,13 @@ def make_grouping(space: Space, threshold: float) -> Grouping:
             key = lambda o: o  # noqa: E731 - the observation is its own key: no work per step
         else:
             key = _tuple_getter(exact)
-        return Grouping(False, key, lambda c, o: c.get(key(o)),
-                        lambda c, o, n: c.__setitem__(key(o), n),
-                        posterior_samples=exact == tuple(range(space.size)))
+        return Grouping(
+            False,
+            key,
+            lambda c, o: c.get(key(o)),
+            lambda c, o, n: c.__setitem__(key(o), n),
+            posterior_samples=exact == tuple(range(space.size)),
+        )
 
     flags_of = _tuple_getter(exact)
     vec_of = _tuple_getter(dist)

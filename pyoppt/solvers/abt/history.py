@@ -55,8 +55,9 @@ def node_value(node: Node) -> float:
     return best
 
 
-def backup(steps: list[Step], value: float, discount: float, max_backup: bool,
-           sign: int = 1) -> None:
+def backup(
+    steps: list[Step], value: float, discount: float, max_backup: bool, sign: int = 1
+) -> None:
     """Add the history ``(steps, value)`` to the statistics it passes through, or take it out
     (``sign = -1``), bottom up."""
     if max_backup:
@@ -159,13 +160,15 @@ def statistics(root: Node) -> dict[int, Any]:
         for e in node.entries:
             out[id(e)] = (e[2], e[N], round(e[Q], 9), round(e[REWARD], 9), round(e[SUM], 9))
             for value in e[CHILDREN].values():
-                stack.extend(n for _rep, n in value) if isinstance(value, list) \
-                    else stack.append(value)
+                stack.extend(n for _rep, n in value) if isinstance(value, list) else stack.append(
+                    value
+                )
     return out
 
 
-def values_from_histories(root: Node, histories: list[History], discount: float,
-                          max_backup: bool) -> dict[int, float]:
+def values_from_histories(
+    root: Node, histories: list[History], discount: float, max_backup: bool
+) -> dict[int, float]:
     """Every action entry's value below ``root`` computed afresh from ``histories`` alone, by
     the definitions above rather than by the incremental backups: the reference the tests hold
     the tree to after searches and revisions. Keyed by ``id(entry)``."""
@@ -193,8 +196,10 @@ def values_from_histories(root: Node, histories: list[History], discount: float,
         for e in node.entries:
             kids = {id(c): c for _k, c in child_nodes(e)}
             n = len(rewards[id(e)])
-            q = (sum(rewards[id(e)]) + discount * sum(
-                k * value_of(kids[c]) for c, k in to_child[id(e)].items())) / n
+            q = (
+                sum(rewards[id(e)])
+                + discount * sum(k * value_of(kids[c]) for c, k in to_child[id(e)].items())
+            ) / n
             out[id(e)] = q
             best = max(best, q)
         return best

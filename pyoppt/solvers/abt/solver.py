@@ -31,60 +31,96 @@ from pyoppt.contracts.model import Model
 from pyoppt.solvers.abt.belief_update import BeliefUpdate, particle_filter
 from pyoppt.solvers.abt.grouping import make_grouping
 from pyoppt.solvers.abt.history import History, backup, prune, refresh_values, reroot
-from pyoppt.solvers.abt.tree import (ACTION, CHILDREN, N, Node, Q, TreeView, child_nodes,
-                                     count_nodes)
+from pyoppt.solvers.abt.tree import ACTION, CHILDREN, N, Node, Q, TreeView, child_nodes, count_nodes
 
 
 class ABTOptions(Options):
     planning_time: float = Field(
-        1.0, gt=0, description="CPU seconds of search per step (process time); "
-                               "ignored when `episodes` is set")
+        1.0,
+        gt=0,
+        description="CPU seconds of search per step (process time); ignored when `episodes` is set",
+    )
     episodes: int | None = Field(
-        None, ge=1, description="a fixed number of search episodes per step, for reproducible "
-                                "runs; overrides planning_time")
-    ucb_c: float = Field(2.0, ge=0, description="UCB exploration constant c in Q + c sqrt(ln N / n)")
-    max_depth: int = Field(90, ge=1, description="deepest an episode goes below the root; also "
-                                                 "capped by the steps left in the episode")
+        None,
+        ge=1,
+        description="a fixed number of search episodes per step, for reproducible "
+        "runs; overrides planning_time",
+    )
+    ucb_c: float = Field(
+        2.0, ge=0, description="UCB exploration constant c in Q + c sqrt(ln N / n)"
+    )
+    max_depth: int = Field(
+        90,
+        ge=1,
+        description="deepest an episode goes below the root; also "
+        "capped by the steps left in the episode",
+    )
     min_particles: int = Field(1000, ge=1, description="particles in each new root belief")
     max_observation_distance: float = Field(
-        0.0, ge=0, description="continuous observations closer than this (Euclidean, over the "
-                               "grouped dimensions) share a belief node")
+        0.0,
+        ge=0,
+        description="continuous observations closer than this (Euclidean, over the "
+        "grouped dimensions) share a belief node",
+    )
     leaf_estimate: Literal["heuristic", "zero", "rollout"] = Field(
-        "heuristic", description="value of a new leaf: the heuristic component, 0, or a "
-                                 "uniformly random rollout")
-    rollout_depth: int = Field(20, ge=1, description="steps of a random rollout (leaf_estimate = "
-                                                     "'rollout')")
+        "heuristic",
+        description="value of a new leaf: the heuristic component, 0, or a "
+        "uniformly random rollout",
+    )
+    rollout_depth: int = Field(
+        20, ge=1, description="steps of a random rollout (leaf_estimate = 'rollout')"
+    )
     replenish_rounds: int = Field(
-        10, ge=1, description="most batches of min_particles propagated from the previous belief "
-                              "while too few particles agree with the observation")
+        10,
+        ge=1,
+        description="most batches of min_particles propagated from the previous belief "
+        "while too few particles agree with the observation",
+    )
     legal_actions: bool = Field(
-        True, description="offer a belief node only the transition's legal actions for the "
-                          "state that created it, when the transition defines them")
+        True,
+        description="offer a belief node only the transition's legal actions for the "
+        "state that created it, when the transition defines them",
+    )
     replenish_target: float = Field(
-        1.0, gt=0, le=1, description="replenishing stops once this fraction of min_particles "
-                                     "candidates agree with the observation")
+        1.0,
+        gt=0,
+        le=1,
+        description="replenishing stops once this fraction of min_particles "
+        "candidates agree with the observation",
+    )
     backup: Literal["mean", "max"] = Field(
-        "mean", description="mean: an action's value is the mean of the sampled discounted "
-                            "returns through it; max: the mean of r + gamma V(b'), V(b') = the "
-                            "best action value of the next belief (ABT's V(b) = max_a Q(b, a)), "
-                            "with its leaf estimate standing in for actions not yet tried, so "
-                            "that untried-first exploration of wide action sets does not drag "
-                            "an action's value towards that of random continuations")
+        "mean",
+        description="mean: an action's value is the mean of the sampled discounted "
+        "returns through it; max: the mean of r + gamma V(b'), V(b') = the "
+        "best action value of the next belief (ABT's V(b) = max_a Q(b, a)), "
+        "with its leaf estimate standing in for actions not yet tried, so "
+        "that untried-first exploration of wide action sets does not drag "
+        "an action's value towards that of random continuations",
+    )
     rejuvenation: float = Field(
-        0.0, ge=0, le=1, description="fraction of each new belief redrawn by the observation "
-                                     "plugin's consistent_states (resample-move), so that state "
-                                     "parts no transition noise moves keep their spread")
+        0.0,
+        ge=0,
+        le=1,
+        description="fraction of each new belief redrawn by the observation "
+        "plugin's consistent_states (resample-move), so that state "
+        "parts no transition noise moves keep their spread",
+    )
     reuse_tree: bool = Field(
-        True, description="keep the executed branch's subtree as the next step's root (ABT); "
-                          "off: every step searches from a fresh root, so no action's value "
-                          "carries over from an earlier step's search")
+        True,
+        description="keep the executed branch's subtree as the next step's root (ABT); "
+        "off: every step searches from a fresh root, so no action's value "
+        "carries over from an earlier step's search",
+    )
     on_change: Literal["adapt", "rebuild", "ignore"] = Field(
-        "adapt", description="when the model changes during an episode: adapt revises the "
-                             "histories the change affects and keeps the rest of the tree; "
-                             "rebuild keeps the belief's still possible particles and grows a "
-                             "new tree; ignore plans on with the old model (a baseline)")
-    action_values_reported: int = Field(10, ge=1, description="root actions listed in the step "
-                                                              "statistics")
+        "adapt",
+        description="when the model changes during an episode: adapt revises the "
+        "histories the change affects and keeps the rest of the tree; "
+        "rebuild keeps the belief's still possible particles and grows a "
+        "new tree; ignore plans on with the old model (a baseline)",
+    )
+    action_values_reported: int = Field(
+        10, ge=1, description="root actions listed in the step statistics"
+    )
 
 
 class ABT(Solver[ABTOptions]):
@@ -129,13 +165,13 @@ class ABT(Solver[ABTOptions]):
         """``new_node(state)``: a belief node whose untried actions suit ``state``."""
         all_actions = list(range(self.n_actions))
         legal = self.model.transition.legal_actions
-        if not self.options.legal_actions or not overrides(self.model.transition,
-                                                          "legal_actions"):
+        if not self.options.legal_actions or not overrides(self.model.transition, "legal_actions"):
             return lambda state: Node(all_actions[:])
 
         def new_node(state):
             acts = legal(state)
             return Node(list(acts) if acts is not None else all_actions[:])
+
         return new_node
 
     def warnings(self) -> list[str]:
@@ -147,12 +183,14 @@ class ABT(Solver[ABTOptions]):
                 "max_observation_distance = 0: no two observations share a belief node, so "
                 "below the root every node holds one state and the search is little more than "
                 "one step deep; set solver.options.max_observation_distance to about the "
-                "observation noise (docs/problem_files.md, 'Continuous observations')")
+                "observation noise (docs/problem_files.md, 'Continuous observations')"
+            )
         if dist and not overrides(self.model.observation, "likelihood_batch"):
             out.append(
                 f"observation plugin {self.model.observation.name!r} has no likelihood_batch: "
                 "the belief update keeps only particles whose simulated observation equals the "
-                f"real one, which continuous dimensions ({', '.join(dist)}) almost never do")
+                f"real one, which continuous dimensions ({', '.join(dist)}) almost never do"
+            )
         return out
 
     def belief(self) -> np.ndarray:
@@ -271,14 +309,17 @@ class ABT(Solver[ABTOptions]):
                 path.append((node, entry, r, child, s2))
                 if fresh:  # a new leaf: the episode ends on its estimate
                     child.v = child.h = (
-                        0.0 if horizon_cut and depth >= depth_limit else leaf(s2, depth))
+                        0.0 if horizon_cut and depth >= depth_limit else leaf(s2, depth)
+                    )
                     return child.h, depth
                 node = child
                 s = s2
+
         return descend
 
-    def _search(self, n_episodes: int | None, depth_limit: int, horizon_cut: bool,
-                deadline: float | None) -> int:
+    def _search(
+        self, n_episodes: int | None, depth_limit: int, horizon_cut: bool, deadline: float | None
+    ) -> int:
         """Run episodes from the root, each kept as a history; returns how many ran.
 
         The descent is :meth:`_descender`'s, inlined: a call per episode costs 5 % of the
@@ -362,7 +403,8 @@ class ABT(Solver[ABTOptions]):
                         path.append((node, entry, r, child, s2))
                         created += 1
                         value = child.v = child.h = (
-                            0.0 if horizon_cut and depth >= depth_limit else leaf(s2, depth))
+                            0.0 if horizon_cut and depth >= depth_limit else leaf(s2, depth)
+                        )
                         break
                 else:
                     child = find(children, o)
@@ -373,7 +415,8 @@ class ABT(Solver[ABTOptions]):
                         path.append((node, entry, r, child, s2))
                         created += 1
                         value = child.v = child.h = (
-                            0.0 if horizon_cut and depth >= depth_limit else leaf(s2, depth))
+                            0.0 if horizon_cut and depth >= depth_limit else leaf(s2, depth)
+                        )
                         break
                 child.particles.append(s2)
                 path.append((node, entry, r, child, s2))
@@ -410,6 +453,7 @@ class ABT(Solver[ABTOptions]):
                 if v != v:
                     raise PluginError("heuristic", name, "returned NaN")
                 return v
+
             return heuristic
         step, rand, n_actions = self.model.simulate, self.rand, self.n_actions
         discount, depth_max = self.model.discount, self.options.rollout_depth
@@ -423,17 +467,23 @@ class ABT(Solver[ABTOptions]):
                 if term:
                     break
             return g
+
         return rollout
 
     # Model changes -------------------------------------------------------------------------
-    def model_changes(self, changes: list[tuple[Component, BaseModel]],
-                      steps_left: int) -> dict[str, Any]:
+    def model_changes(
+        self, changes: list[tuple[Component, BaseModel]], steps_left: int
+    ) -> dict[str, Any]:
         """The planning model changes: apply each change to its component, then revise the
         tree as ``on_change`` says (:mod:`.history` for what a history is)."""
         cpu0 = time.process_time()
         mode = self.options.on_change
-        stats: dict[str, Any] = {"on_change": mode, "histories_revised": 0,
-                                 "histories_deleted": 0, "particles_deleted": 0}
+        stats: dict[str, Any] = {
+            "on_change": mode,
+            "histories_revised": 0,
+            "histories_deleted": 0,
+            "particles_deleted": 0,
+        }
         if mode == "ignore":
             stats["change_cpu_s"] = round(time.process_time() - cpu0, 6)
             return stats
@@ -486,8 +536,11 @@ class ABT(Solver[ABTOptions]):
         obstacle): each node's untried actions become the legal ones of its state not tried
         yet, as TAPIR updates its legal-action pools; tried actions keep their histories. The
         leaf estimate of a node whose state's heuristic value changed is taken anew."""
-        legal = (self.model.transition.legal_actions if self.options.legal_actions
-                 and overrides(self.model.transition, "legal_actions") else None)
+        legal = (
+            self.model.transition.legal_actions
+            if self.options.legal_actions and overrides(self.model.transition, "legal_actions")
+            else None
+        )
         depth_limit = min(self.options.max_depth, steps_left)
         leaf = self._leaf_estimator()
         stack: list[tuple[Node, int]] = [(self.root, 0)] if self.root is not None else []
@@ -527,7 +580,8 @@ class ABT(Solver[ABTOptions]):
             state = start
             for k, (_node, _entry, _r, _child, s2) in enumerate(steps):
                 if flags.get(state, 0) & moved_from or (
-                        s2 is not None and flags.get(s2, 0) & moved_into):
+                    s2 is not None and flags.get(s2, 0) & moved_into
+                ):
                     first = k
                     break
                 state = s2
@@ -560,10 +614,17 @@ class ABT(Solver[ABTOptions]):
         if entry is not None:
             child = self.grouping.find_child(entry[CHILDREN], observation)
         result: BeliefUpdate = particle_filter(
-            self.model, root.particles, action, observation,
+            self.model,
+            root.particles,
+            action,
+            observation,
             child.particles if child is not None and self.grouping.posterior_samples else [],
-            self.options.min_particles, self.options.replenish_rounds, self.rng,
-            self.options.replenish_target, self.options.rejuvenation)
+            self.options.min_particles,
+            self.options.replenish_rounds,
+            self.rng,
+            self.options.replenish_target,
+            self.options.rejuvenation,
+        )
         reused = child is not None and self.options.reuse_tree
         new_root = child if reused else self._new_node(result.particles[0])
         new_root.particles = result.particles

@@ -11,8 +11,8 @@ belief node. The last two fields serve the max backup (:mod:`.history`).
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import Iterator
 
 Q, N, ACTION, CHILDREN, REWARD, SUM = 0, 1, 2, 3, 4, 5
 
@@ -73,7 +73,7 @@ class ActionView:
     name: str
     value: float
     visits: int
-    children: tuple[tuple[object, "NodeView"], ...]
+    children: tuple[tuple[object, NodeView], ...]
 
 
 class NodeView:

@@ -31,9 +31,10 @@ from __future__ import annotations
 
 import csv
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from pyoppt.lab.plots import SweepResults, mean_summary, rate_summary
 from pyoppt_movo import markov_chain as mc
@@ -139,8 +140,11 @@ def problem_facts(problem: dict | None) -> tuple[float, Variant] | None:
     solver = problem.get("solver") if isinstance(problem.get("solver"), dict) else {}
     solver_opts = solver.get("options") if isinstance(solver.get("options"), dict) else {}
     leaf = solver_opts.get("leaf_estimate", "heuristic")
-    heuristic = (_plugin(problem, "planning", "heuristic") or "no heuristic"
-                 if leaf == "heuristic" else f"{leaf} leaf estimate")
+    heuristic = (
+        _plugin(problem, "planning", "heuristic") or "no heuristic"
+        if leaf == "heuristic"
+        else f"{leaf} leaf estimate"
+    )
     budget = solver_opts.get("planning_time")
     planning_time = float(budget) if isinstance(budget, (int, float)) else None
     return p, Variant(str(heuristic), wall, wall_move, planning_time)
@@ -159,26 +163,39 @@ def movo_episodes(results: SweepResults) -> tuple[list[Episode], int]:
         if facts is None:
             continue
         xy = row.get("object_start_xy")
-        if not (isinstance(xy, list) and len(xy) >= 2
-                and all(isinstance(v, (int, float)) for v in xy[:2])):
+        if not (
+            isinstance(xy, list)
+            and len(xy) >= 2
+            and all(isinstance(v, (int, float)) for v in xy[:2])
+        ):
             skipped += 1
             continue
         ret = row.get("discounted_return")
-        out.append(Episode(
-            p=facts[0], variant=facts[1], cell=mc.cell_of(float(xy[0]), float(xy[1])),
-            wall_down_step=_int(row.get("wall_down_step")),
-            first_close_step=_int(row.get("first_close_step")),
-            steps=_int(row.get("steps")), success=row.get("success") is True,
-            discounted_return=float(ret) if isinstance(ret, (int, float))
-            and not isinstance(ret, bool) else None,
-            wall_at_first_close=row.get("wall_at_first_close")
-            if isinstance(row.get("wall_at_first_close"), bool) else None,
-            wall_actions=_int(row.get("wall_actions")),
-            object_column_at_wall=_int(row.get("object_column_at_wall")),
-            belief_column_at_wall=_int(row.get("belief_column_at_wall")),
-            push_column=_int(row.get("push_column")),
-            wall_after_push=row.get("wall_after_push")
-            if isinstance(row.get("wall_after_push"), bool) else None))
+        out.append(
+            Episode(
+                p=facts[0],
+                variant=facts[1],
+                cell=mc.cell_of(float(xy[0]), float(xy[1])),
+                wall_down_step=_int(row.get("wall_down_step")),
+                first_close_step=_int(row.get("first_close_step")),
+                steps=_int(row.get("steps")),
+                success=row.get("success") is True,
+                discounted_return=float(ret)
+                if isinstance(ret, (int, float)) and not isinstance(ret, bool)
+                else None,
+                wall_at_first_close=row.get("wall_at_first_close")
+                if isinstance(row.get("wall_at_first_close"), bool)
+                else None,
+                wall_actions=_int(row.get("wall_actions")),
+                object_column_at_wall=_int(row.get("object_column_at_wall")),
+                belief_column_at_wall=_int(row.get("belief_column_at_wall")),
+                push_column=_int(row.get("push_column")),
+                wall_after_push=row.get("wall_after_push")
+                if isinstance(row.get("wall_after_push"), bool)
+                else None,
+            )
+        )
+
     # The main (wall-move cost, planning time): the pair most default-heuristic episodes with
     # wall actions used; ties go to the smaller cost and the shorter search.
     def ablatable(e: Episode) -> bool:
@@ -189,9 +206,11 @@ def movo_episodes(results: SweepResults) -> tuple[list[Episode], int]:
         wm, pt = max(configs, key=lambda c: (configs[c], -abs(c[0]), -(c[1] or 0.0)))
 
         def marked(v: Variant) -> Variant:
-            differs = (f", wall_move {v.wall_move:g}" if v.wall_move != wm else "") + \
-                (f", {v.planning_time:g} s per step" if v.planning_time != pt else "")
+            differs = (f", wall_move {v.wall_move:g}" if v.wall_move != wm else "") + (
+                f", {v.planning_time:g} s per step" if v.planning_time != pt else ""
+            )
             return replace(v, main=not differs, differs=differs)
+
         out = [replace(e, variant=marked(e.variant)) if ablatable(e) else e for e in out]
     return out, skipped
 
@@ -210,8 +229,9 @@ NEAR_EDGE_COLUMNS = (EDGE_COLUMN - 1, EDGE_COLUMN)
 def wall_before_grasp(e: Episode) -> bool:
     """Lowered the wall before the first grasp attempt: a WALL-DOWN was executed, and either no
     CLOSE was, or the first WALL-DOWN came at an earlier step than the first CLOSE."""
-    return e.wall_down_step is not None and (e.first_close_step is None
-                                             or e.wall_down_step < e.first_close_step)
+    return e.wall_down_step is not None and (
+        e.first_close_step is None or e.wall_down_step < e.first_close_step
+    )
 
 
 def direct_grasp(e: Episode) -> bool:
@@ -236,8 +256,11 @@ def late_wall(e: Episode) -> bool:
 def wall_after_grasp_attempt(e: Episode) -> bool:
     """Lowered the wall after a grasp attempt: the first CLOSE came before the first WALL-DOWN
     (a failed CLOSE pushes the object a cell towards the edge)."""
-    return (e.wall_down_step is not None and e.first_close_step is not None
-            and e.first_close_step < e.wall_down_step)
+    return (
+        e.wall_down_step is not None
+        and e.first_close_step is not None
+        and e.first_close_step < e.wall_down_step
+    )
 
 
 def late_wall_nearer_edge(e: Episode) -> bool | None:
@@ -251,7 +274,8 @@ def late_wall_nearer_edge(e: Episode) -> bool | None:
     if e.object_column_at_wall is None:
         return None
     return e.object_column_at_wall > e.cell[1] or (
-        e.belief_column_at_wall is not None and e.belief_column_at_wall > e.cell[1])
+        e.belief_column_at_wall is not None and e.belief_column_at_wall > e.cell[1]
+    )
 
 
 def wall_after_push_near_edge(e: Episode) -> bool | None:
@@ -294,10 +318,14 @@ def succeeded(e: Episode) -> bool:
 
 #: Every measure: name -> function of an episode (its docstring is the definition).
 MEASURES: dict[str, Callable[[Episode], bool | None]] = {
-    "wall_before_grasp": wall_before_grasp, "direct_grasp": direct_grasp,
-    "early_wall": early_wall, "late_wall": late_wall,
-    "wall_after_grasp_attempt": wall_after_grasp_attempt, "any_wall": any_wall,
-    "closed_wall_down": closed_wall_down, "closed_wall_up": closed_wall_up,
+    "wall_before_grasp": wall_before_grasp,
+    "direct_grasp": direct_grasp,
+    "early_wall": early_wall,
+    "late_wall": late_wall,
+    "wall_after_grasp_attempt": wall_after_grasp_attempt,
+    "any_wall": any_wall,
+    "closed_wall_down": closed_wall_down,
+    "closed_wall_up": closed_wall_up,
     "wall_toggled": wall_toggled,
     "late_wall_nearer_edge": late_wall_nearer_edge,
     "wall_after_push_near_edge": wall_after_push_near_edge,
@@ -320,22 +348,53 @@ class Claim:
 
 
 CLAIMS: tuple[Claim, ...] = (
-    Claim(1, "direct_grasp", "started in the two columns farthest from the edge, the robot goes "
-          "for the grasp without lowering the wall in most episodes", FAR_COLUMNS,
-          ("direct_grasp", "closed_wall_up", "wall_toggled")),
-    Claim(2, "early_wall", "started in the edge column, the robot lowers the wall within its "
-          "first few steps in most episodes", (EDGE_COLUMN,), ("early_wall",)),
-    Claim(3, "late_wall", "started in the centre column, the robot sometimes approaches first "
-          "and lowers the wall after the object has been pushed, or is believed to be, near the "
-          "edge", MIDDLE_COLUMNS, ("late_wall", "wall_after_grasp_attempt",
-                                   "late_wall_nearer_edge", "wall_after_push_near_edge")),
-    Claim(4, "slippery_object", "with p = 0.5 the wall is used from columns farther from the "
-          "edge than with p = 0.8", tuple(range(N)),
-          ("wall_before_grasp", "any_wall", "closed_wall_down"),
-          by="column"),
-    Claim(5, "ablations", "without the wall actions, or with the distance heuristic, success "
-          "near the edge (the two edge columns) drops", NEAR_EDGE_COLUMNS, ("success",),
-          by="variant"),
+    Claim(
+        1,
+        "direct_grasp",
+        "started in the two columns farthest from the edge, the robot goes "
+        "for the grasp without lowering the wall in most episodes",
+        FAR_COLUMNS,
+        ("direct_grasp", "closed_wall_up", "wall_toggled"),
+    ),
+    Claim(
+        2,
+        "early_wall",
+        "started in the edge column, the robot lowers the wall within its "
+        "first few steps in most episodes",
+        (EDGE_COLUMN,),
+        ("early_wall",),
+    ),
+    Claim(
+        3,
+        "late_wall",
+        "started in the centre column, the robot sometimes approaches first "
+        "and lowers the wall after the object has been pushed, or is believed to be, near the "
+        "edge",
+        MIDDLE_COLUMNS,
+        (
+            "late_wall",
+            "wall_after_grasp_attempt",
+            "late_wall_nearer_edge",
+            "wall_after_push_near_edge",
+        ),
+    ),
+    Claim(
+        4,
+        "slippery_object",
+        "with p = 0.5 the wall is used from columns farther from the edge than with p = 0.8",
+        tuple(range(N)),
+        ("wall_before_grasp", "any_wall", "closed_wall_down"),
+        by="column",
+    ),
+    Claim(
+        5,
+        "ablations",
+        "without the wall actions, or with the distance heuristic, success "
+        "near the edge (the two edge columns) drops",
+        NEAR_EDGE_COLUMNS,
+        ("success",),
+        by="variant",
+    ),
 )
 
 
@@ -352,35 +411,58 @@ def claim_numbers(episodes: list[Episode]) -> dict:
     Wilson 95% ``ci_low``/``ci_high``) per object, and per column or variant."""
     out = []
     for c in CLAIMS:
-        pool = [e for e in episodes if e.cell[1] in c.columns
-                and (c.by == "variant" or e.variant.is_default)]
+        pool = [
+            e
+            for e in episodes
+            if e.cell[1] in c.columns and (c.by == "variant" or e.variant.is_default)
+        ]
         rows = []
         for p in _objects(episodes):
             mine = [e for e in pool if e.p == p]
             splits: list[tuple[dict, list[Episode]]]
             if c.by == "column":
-                splits = [({"column": col}, [e for e in mine if e.cell[1] == col])
-                          for col in c.columns]
+                splits = [
+                    ({"column": col}, [e for e in mine if e.cell[1] == col]) for col in c.columns
+                ]
             elif c.by == "variant":
-                splits = [({"variant": v.label, "default": v.is_default},
-                           [e for e in mine if e.variant == v]) for v in _variants(mine)]
+                splits = [
+                    (
+                        {"variant": v.label, "default": v.is_default},
+                        [e for e in mine if e.variant == v],
+                    )
+                    for v in _variants(mine)
+                ]
             else:
                 splits = [({}, mine)]
             for extra, eps in splits:
                 for m in c.measures:
-                    rows.append({"object_p": p, **extra, "measure": m,
-                                 **rate_summary(MEASURES[m](e) for e in eps)})
-        out.append({"claim": c.number, "name": c.name, "statement": c.statement,
-                    "columns": list(c.columns),
-                    "variants": "all" if c.by == "variant" else "default",
-                    "measures": {m: " ".join(MEASURES[m].__doc__.split()) for m in c.measures},
-                    "results": rows})
-    return {"grid": {"area": list(AREA), "cells": N, "layout": mc.LAYOUT,
-                     "edge_column": EDGE_COLUMN},
-            "default_variant": Variant(DEFAULT_HEURISTIC, True).label,
-            "interval": "Wilson score, 95%", "claims": out,
-            "pushes": push_numbers(episodes),
-            "pushes_definition": " ".join(push_numbers.__doc__.split())}
+                    rows.append(
+                        {
+                            "object_p": p,
+                            **extra,
+                            "measure": m,
+                            **rate_summary(MEASURES[m](e) for e in eps),
+                        }
+                    )
+        out.append(
+            {
+                "claim": c.number,
+                "name": c.name,
+                "statement": c.statement,
+                "columns": list(c.columns),
+                "variants": "all" if c.by == "variant" else "default",
+                "measures": {m: " ".join(MEASURES[m].__doc__.split()) for m in c.measures},
+                "results": rows,
+            }
+        )
+    return {
+        "grid": {"area": list(AREA), "cells": N, "layout": mc.LAYOUT, "edge_column": EDGE_COLUMN},
+        "default_variant": Variant(DEFAULT_HEURISTIC, True).label,
+        "interval": "Wilson score, 95%",
+        "claims": out,
+        "pushes": push_numbers(episodes),
+        "pushes_definition": " ".join(push_numbers.__doc__.split()),
+    }
 
 
 def push_numbers(episodes: list[Episode]) -> list[dict]:
@@ -393,16 +475,20 @@ def push_numbers(episodes: list[Episode]) -> list[dict]:
     for e in episodes:
         if e.variant.is_default and e.push_column is not None and e.wall_after_push is not None:
             groups.setdefault((e.p, e.push_column), []).append(e.wall_after_push)
-    return [{"object_p": p, "push_column": col, **rate_summary(flags)}
-            for (p, col), flags in sorted(groups.items(), key=lambda kv: (-kv[0][0], kv[0][1]))]
+    return [
+        {"object_p": p, "push_column": col, **rate_summary(flags)}
+        for (p, col), flags in sorted(groups.items(), key=lambda kv: (-kv[0][0], kv[0][1]))
+    ]
 
 
 # Tables --------------------------------------------------------------------------------------
 def _cell_ranges(row: int, col: int) -> tuple[str, str]:
     x0, x1, y0, y1 = AREA
     dx, dy = (x1 - x0) / N, (y1 - y0) / N
-    return (f"{x0 + row * dx:.2f}..{x0 + (row + 1) * dx:.2f}",
-            f"{y0 + col * dy:+.2f}..{y0 + (col + 1) * dy:+.2f}")
+    return (
+        f"{x0 + row * dx:.2f}..{x0 + (row + 1) * dx:.2f}",
+        f"{y0 + col * dy:+.2f}..{y0 + (col + 1) * dy:+.2f}",
+    )
 
 
 def cell_numbers(episodes: list[Episode]) -> list[dict]:
@@ -414,29 +500,62 @@ def cell_numbers(episodes: list[Episode]) -> list[dict]:
         groups.setdefault((e.p, e.variant, e.cell), []).append(e)
     order = {v: i for i, v in enumerate(_variants(episodes))}
     out = []
-    for (p, v, (r, c)), eps in sorted(groups.items(),
-                                      key=lambda kv: (-kv[0][0], order[kv[0][1]], kv[0][2])):
+    for (p, v, (r, c)), eps in sorted(
+        groups.items(), key=lambda kv: (-kv[0][0], order[kv[0][1]], kv[0][2])
+    ):
         wall = rate_summary(wall_before_grasp(e) for e in eps)
         succ = rate_summary(e.success for e in eps)
         ret = mean_summary(e.discounted_return for e in eps)
         xr, yr = _cell_ranges(r, c)
-        out.append({
-            "object_p": p, "variant": v.label, "default": v.is_default, "row": r, "col": c,
-            "x_range": xr, "y_range": yr, "n": len(eps),
-            "wall_before_grasp": wall["count"], "wall_rate": wall["rate"],
-            "wall_ci_low": wall["ci_low"], "wall_ci_high": wall["ci_high"],
-            "any_wall": sum(any_wall(e) for e in eps),
-            "successes": succ["count"], "success_rate": succ["rate"],
-            "success_ci_low": succ["ci_low"], "success_ci_high": succ["ci_high"],
-            "mean_return": ret["mean"], "return_ci_low": ret["ci_low"],
-            "return_ci_high": ret["ci_high"]})
+        out.append(
+            {
+                "object_p": p,
+                "variant": v.label,
+                "default": v.is_default,
+                "row": r,
+                "col": c,
+                "x_range": xr,
+                "y_range": yr,
+                "n": len(eps),
+                "wall_before_grasp": wall["count"],
+                "wall_rate": wall["rate"],
+                "wall_ci_low": wall["ci_low"],
+                "wall_ci_high": wall["ci_high"],
+                "any_wall": sum(any_wall(e) for e in eps),
+                "successes": succ["count"],
+                "success_rate": succ["rate"],
+                "success_ci_low": succ["ci_low"],
+                "success_ci_high": succ["ci_high"],
+                "mean_return": ret["mean"],
+                "return_ci_low": ret["ci_low"],
+                "return_ci_high": ret["ci_high"],
+            }
+        )
     return out
 
 
-CELL_FIELDS = ("object_p", "variant", "default", "row", "col", "x_range", "y_range", "n",
-               "wall_before_grasp", "wall_rate", "wall_ci_low", "wall_ci_high", "any_wall",
-               "successes", "success_rate", "success_ci_low", "success_ci_high", "mean_return",
-               "return_ci_low", "return_ci_high")
+CELL_FIELDS = (
+    "object_p",
+    "variant",
+    "default",
+    "row",
+    "col",
+    "x_range",
+    "y_range",
+    "n",
+    "wall_before_grasp",
+    "wall_rate",
+    "wall_ci_low",
+    "wall_ci_high",
+    "any_wall",
+    "successes",
+    "success_rate",
+    "success_ci_low",
+    "success_ci_high",
+    "mean_return",
+    "return_ci_low",
+    "return_ci_high",
+)
 
 
 def ablation_keys(cells: list[dict]) -> list[tuple[float, int, int]]:
@@ -460,22 +579,34 @@ def write_tables(cells: list[dict], claims: dict, out_dir: Path, skipped: int) -
         w.writeheader()
         for c in cells:
             w.writerow({k: ("" if c[k] is None else c[k]) for k in CELL_FIELDS})
-    lines = ["# MOVO: wall behaviour", "",
-             f"Start cells: {mc.LAYOUT}; working area x {AREA[0]:.2f}..{AREA[1]:.2f}, "
-             f"y {AREA[2]:+.2f}..{AREA[3]:+.2f}, 8 cm cells. Rates with Wilson 95% intervals, "
-             f"mean discounted return with Student-t 95% intervals. Definitions: "
-             f"studies/wall_behaviour/README.md."]
+    lines = [
+        "# MOVO: wall behaviour",
+        "",
+        f"Start cells: {mc.LAYOUT}; working area x {AREA[0]:.2f}..{AREA[1]:.2f}, "
+        f"y {AREA[2]:+.2f}..{AREA[3]:+.2f}, 8 cm cells. Rates with Wilson 95% intervals, "
+        f"mean discounted return with Student-t 95% intervals. Definitions: "
+        f"studies/wall_behaviour/README.md.",
+    ]
     if skipped:
         lines.append(f"{skipped} episode(s) without object_start_xy are left out.")
     default = [c for c in cells if c["default"]]
     for p in sorted({c["object_p"] for c in default}, reverse=True):
-        for title, key in (("lowered the wall before the first grasp attempt", "wall"),
-                           ("success", "success")):
-            lines += ["", f"## p = {p:g}, default variant: {title} (rate [95% CI], count/n)", "",
-                      "| x \\ y | " + " | ".join(_cell_ranges(0, col)[1]
-                                                + (" (edge)" if col == EDGE_COLUMN else "")
-                                                for col in range(N)) + " |",
-                      "|---" * (N + 1) + "|"]
+        for title, key in (
+            ("lowered the wall before the first grasp attempt", "wall"),
+            ("success", "success"),
+        ):
+            lines += [
+                "",
+                f"## p = {p:g}, default variant: {title} (rate [95% CI], count/n)",
+                "",
+                "| x \\ y | "
+                + " | ".join(
+                    _cell_ranges(0, col)[1] + (" (edge)" if col == EDGE_COLUMN else "")
+                    for col in range(N)
+                )
+                + " |",
+                "|---" * (N + 1) + "|",
+            ]
             table = {(c["row"], c["col"]): c for c in default if c["object_p"] == p}
             for r in range(N):
                 row = []
@@ -492,37 +623,64 @@ def write_tables(cells: list[dict], claims: dict, out_dir: Path, skipped: int) -
                 lines.append(f"| {_cell_ranges(r, 0)[0]} | " + " | ".join(row) + " |")
     keys = ablation_keys(cells)
     if keys:
-        lines += ["", "## Variants at the cells more than one variant started from", "",
-                  "| p | cell (row, col) | variant | n | success rate [95% CI] | mean discounted "
-                  "return [95% CI] | wall before grasp |", "|---|---|---|---:|---:|---:|---:|"]
+        lines += [
+            "",
+            "## Variants at the cells more than one variant started from",
+            "",
+            "| p | cell (row, col) | variant | n | success rate [95% CI] | mean discounted "
+            "return [95% CI] | wall before grasp |",
+            "|---|---|---|---:|---:|---:|---:|",
+        ]
         for p, r, col in keys:
             for c in cells:
                 if (c["object_p"], c["row"], c["col"]) == (p, r, col):
-                    ret = "-" if c["mean_return"] is None else f"{c['mean_return']:.1f}" + (
-                        f" [{c['return_ci_low']:.1f}, {c['return_ci_high']:.1f}]"
-                        if c["return_ci_low"] is not None else "")
-                    lines.append(f"| {p:g} | ({r}, {col}) | {c['variant']} | {c['n']} | "
-                                 + _rate_text(c["success_rate"], c["success_ci_low"],
-                                              c["success_ci_high"])
-                                 + f" | {ret} | {c['wall_before_grasp']}/{c['n']} |")
+                    ret = (
+                        "-"
+                        if c["mean_return"] is None
+                        else f"{c['mean_return']:.1f}"
+                        + (
+                            f" [{c['return_ci_low']:.1f}, {c['return_ci_high']:.1f}]"
+                            if c["return_ci_low"] is not None
+                            else ""
+                        )
+                    )
+                    lines.append(
+                        f"| {p:g} | ({r}, {col}) | {c['variant']} | {c['n']} | "
+                        + _rate_text(c["success_rate"], c["success_ci_low"], c["success_ci_high"])
+                        + f" | {ret} | {c['wall_before_grasp']}/{c['n']} |"
+                    )
     if claims.get("pushes"):
-        lines += ["", "## After a push towards the edge with the wall up (default variant)", "",
-                  "The wall down at the next CLOSE, by the column the push reached (column "
-                  f"{EDGE_COLUMN} the edge); episodes whose push ended them are left out.", "",
-                  "| p | column reached | count/n | rate [95% CI] |", "|---|---:|---:|---:|"]
+        lines += [
+            "",
+            "## After a push towards the edge with the wall up (default variant)",
+            "",
+            "The wall down at the next CLOSE, by the column the push reached (column "
+            f"{EDGE_COLUMN} the edge); episodes whose push ended them are left out.",
+            "",
+            "| p | column reached | count/n | rate [95% CI] |",
+            "|---|---:|---:|---:|",
+        ]
         for r in claims["pushes"]:
-            lines.append(f"| {r['object_p']:g} | {r['push_column']} | {r['count']}/{r['n']} | "
-                         f"{_rate_text(r['rate'], r['ci_low'], r['ci_high'])} |")
-    lines += ["", "## The five claims", "",
-              "| claim | p | split | measure | count/n | rate [95% CI] |",
-              "|---|---|---|---|---:|---:|"]
+            lines.append(
+                f"| {r['object_p']:g} | {r['push_column']} | {r['count']}/{r['n']} | "
+                f"{_rate_text(r['rate'], r['ci_low'], r['ci_high'])} |"
+            )
+    lines += [
+        "",
+        "## The five claims",
+        "",
+        "| claim | p | split | measure | count/n | rate [95% CI] |",
+        "|---|---|---|---|---:|---:|",
+    ]
     for c in claims["claims"]:
         for r in c["results"]:
-            split = (f"column {r['column']}" if "column" in r else r.get("variant", "")
-                     ) or ("column " if len(c["columns"]) == 1 else "columns ") + ", ".join(
-                         map(str, c["columns"]))
-            lines.append(f"| {c['claim']} {c['name']} | {r['object_p']:g} | {split} | "
-                         f"{r['measure']} | {r['count']}/{r['n']} | "
-                         f"{_rate_text(r['rate'], r['ci_low'], r['ci_high'])} |")
+            split = (f"column {r['column']}" if "column" in r else r.get("variant", "")) or (
+                "column " if len(c["columns"]) == 1 else "columns "
+            ) + ", ".join(map(str, c["columns"]))
+            lines.append(
+                f"| {c['claim']} {c['name']} | {r['object_p']:g} | {split} | "
+                f"{r['measure']} | {r['count']}/{r['n']} | "
+                f"{_rate_text(r['rate'], r['ci_low'], r['ci_high'])} |"
+            )
     md_path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return [csv_path, md_path]

@@ -16,23 +16,32 @@ function.
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 from pyoppt_movo.markov_chain import cell_of
 from pyoppt_movo.scene import CLOSE, OX, OY, WALL, WALL_DOWN
 
 #: The fields :func:`wall_context` adds to an episode record.
-FIELDS = ("object_column_at_wall", "belief_column_at_wall", "push_step", "push_column",
-          "wall_after_push")
+FIELDS = (
+    "object_column_at_wall",
+    "belief_column_at_wall",
+    "push_step",
+    "push_column",
+    "wall_after_push",
+)
 
 
 def _column(x: float, y: float) -> int:
     return cell_of(x, y)[1]
 
 
-def wall_context(states: Sequence[Sequence[float]], actions: Sequence[int],
-                 next_states: Sequence[Sequence[float]],
-                 belief_means: Sequence[Sequence[float] | None]) -> dict[str, Any]:
+def wall_context(
+    states: Sequence[Sequence[float]],
+    actions: Sequence[int],
+    next_states: Sequence[Sequence[float]],
+    belief_means: Sequence[Sequence[float] | None],
+) -> dict[str, Any]:
     """The claim-3 fields of one episode, from its steps (numbered from 0):
 
     - ``object_column_at_wall``: the column the object was in when the first WALL-DOWN was

@@ -25,21 +25,45 @@ from pathlib import Path
 
 from pyoppt.lab.plots import SweepResults, cell_map, error_bars, new_figure
 
-from .claims import (EDGE_COLUMN, N, Episode, _cell_ranges, ablation_keys, any_wall,
-                     cell_numbers, claim_numbers, movo_episodes, write_tables)
+from .claims import (
+    EDGE_COLUMN,
+    Episode,
+    N,
+    _cell_ranges,
+    ablation_keys,
+    any_wall,
+    cell_numbers,
+    claim_numbers,
+    movo_episodes,
+    write_tables,
+)
 
 
 # Figures -------------------------------------------------------------------------------------
-def _cell_map(ax, values: list[list[float]], texts: list[list[str]], title: str,
-              vmin: float, vmax: float, cmap: str):
+def _cell_map(
+    ax,
+    values: list[list[float]],
+    texts: list[list[str]],
+    title: str,
+    vmin: float,
+    vmax: float,
+    cmap: str,
+):
     """One 5 x 5 map of the start cells (the lab's :func:`~pyoppt.lab.plots.cell_map`), laid
     out as ``pyoppt movo heuristic-table`` prints the grid."""
-    return cell_map(ax, values, texts, vmin=vmin, vmax=vmax, cmap=cmap,
-                    x_ticks=[_cell_ranges(0, c)[1] + ("\nedge" if c == EDGE_COLUMN else "")
-                             for c in range(N)],
-                    y_ticks=[_cell_ranges(r, 0)[0] for r in range(N)],
-                    x_label="object y (m), column; the edge is at the right",
-                    y_label="object x (m), row; the robot is at the top", title=title)
+    return cell_map(
+        ax,
+        values,
+        texts,
+        vmin=vmin,
+        vmax=vmax,
+        cmap=cmap,
+        x_ticks=[_cell_ranges(0, c)[1] + ("\nedge" if c == EDGE_COLUMN else "") for c in range(N)],
+        y_ticks=[_cell_ranges(r, 0)[0] for r in range(N)],
+        x_label="object y (m), column; the edge is at the right",
+        y_label="object x (m), row; the robot is at the top",
+        title=title,
+    )
 
 
 def _default_cells(cells: list[dict], p: float) -> dict:
@@ -56,12 +80,30 @@ def behaviour_map(cells: list[dict], path: Path) -> Path | None:
     img = None
     for ax, p in zip(axes, objects):
         table = _default_cells(cells, p)
-        vals = [[table[(r, c)]["wall_rate"] if (r, c) in table else math.nan for c in range(N)]
-                for r in range(N)]
-        texts = [[(f"{table[(r, c)]['wall_rate']:.2f}\nn={table[(r, c)]['n']}"
-                   if (r, c) in table else "n=0") for c in range(N)] for r in range(N)]
-        img = _cell_map(ax, vals, texts, f"p = {p:g}: wall lowered before the first grasp "
-                                         f"attempt", 0.0, 1.0, "viridis")
+        vals = [
+            [table[(r, c)]["wall_rate"] if (r, c) in table else math.nan for c in range(N)]
+            for r in range(N)
+        ]
+        texts = [
+            [
+                (
+                    f"{table[(r, c)]['wall_rate']:.2f}\nn={table[(r, c)]['n']}"
+                    if (r, c) in table
+                    else "n=0"
+                )
+                for c in range(N)
+            ]
+            for r in range(N)
+        ]
+        img = _cell_map(
+            ax,
+            vals,
+            texts,
+            f"p = {p:g}: wall lowered before the first grasp attempt",
+            0.0,
+            1.0,
+            "viridis",
+        )
     fig.colorbar(img, ax=list(axes), shrink=0.8, label="fraction of episodes")
     fig.suptitle("MOVO, default variant: where the robot lowers the wall first", fontsize=10)
     fig.savefig(path, dpi=110)
@@ -81,14 +123,34 @@ def success_map(cells: list[dict], path: Path) -> Path | None:
     axes = fig.subplots(2, len(objects), squeeze=False)
     for j, p in enumerate(objects):
         table = _default_cells(cells, p)
-        for i, (key, name, vmin, vmax, cmap, fmt) in enumerate((
+        for i, (key, name, vmin, vmax, cmap, fmt) in enumerate(
+            (
                 ("success_rate", "success rate", 0.0, 1.0, "viridis", "{:.2f}"),
-                ("mean_return", "mean discounted return", lo, hi, "cividis", "{:.0f}"))):
-            vals = [[(table[(r, c)][key] if (r, c) in table and table[(r, c)][key] is not None
-                      else math.nan) for c in range(N)] for r in range(N)]
-            texts = [[(fmt.format(table[(r, c)][key]) + f"\nn={table[(r, c)]['n']}"
-                       if (r, c) in table and table[(r, c)][key] is not None else "n=0")
-                      for c in range(N)] for r in range(N)]
+                ("mean_return", "mean discounted return", lo, hi, "cividis", "{:.0f}"),
+            )
+        ):
+            vals = [
+                [
+                    (
+                        table[(r, c)][key]
+                        if (r, c) in table and table[(r, c)][key] is not None
+                        else math.nan
+                    )
+                    for c in range(N)
+                ]
+                for r in range(N)
+            ]
+            texts = [
+                [
+                    (
+                        fmt.format(table[(r, c)][key]) + f"\nn={table[(r, c)]['n']}"
+                        if (r, c) in table and table[(r, c)][key] is not None
+                        else "n=0"
+                    )
+                    for c in range(N)
+                ]
+                for r in range(N)
+            ]
             img = _cell_map(axes[i][j], vals, texts, f"p = {p:g}: {name}", vmin, vmax, cmap)
             if j == len(objects) - 1:
                 fig.colorbar(img, ax=list(axes[i]), shrink=0.8, label=name)
@@ -113,8 +175,12 @@ def steps_figure(episodes: list[Episode], path: Path) -> Path | None:
             steps = sorted(e.steps for e in default if e.p == p and any_wall(e) == test)
             med = f", median {steps[len(steps) // 2]}" if steps else ""
             groups.append((steps, f"{name} (n={len(steps)}{med})"))
-        ax.hist([g[0] for g in groups], bins=bins, label=[g[1] for g in groups],
-                color=["#C44E52", "#4C72B0"])
+        ax.hist(
+            [g[0] for g in groups],
+            bins=bins,
+            label=[g[1] for g in groups],
+            color=["#C44E52", "#4C72B0"],
+        )
         ax.set_xlabel("steps of the episode (successful episodes)")
         ax.set_ylabel("episodes")
         ax.set_title(f"p = {p:g}: steps to grasp", fontsize=9)
@@ -139,25 +205,48 @@ def ablation_figure(cells: list[dict], path: Path) -> Path | None:
     colors = ["#4C72B0", "#C44E52", "#55A868", "#8172B2", "#CCB974", "#64B5CD"]
     fig = new_figure(min(40.0, max(8.0, 2.0 + 1.3 * len(keys))), 11.0)
     axes = fig.subplots(3, 1)
-    for ax, (est, lo, hi, name) in zip(axes, (
+    for ax, (est, lo, hi, name) in zip(
+        axes,
+        (
             ("success_rate", "success_ci_low", "success_ci_high", "success rate"),
             ("mean_return", "return_ci_low", "return_ci_high", "mean discounted return"),
             # what the ablations of the planner's wall cost and search change (claim 1)
-            ("wall_rate", "wall_ci_low", "wall_ci_high", "wall before the first CLOSE"))):
+            ("wall_rate", "wall_ci_low", "wall_ci_high", "wall before the first CLOSE"),
+        ),
+    ):
         for j, v in enumerate(variants):
             got = [by.get((p, r, col, v)) for p, r, col in keys]
-            h, yerr = error_bars([g[est] if g else None for g in got],
-                                 [g[lo] if g else None for g in got],
-                                 [g[hi] if g else None for g in got])
+            h, yerr = error_bars(
+                [g[est] if g else None for g in got],
+                [g[lo] if g else None for g in got],
+                [g[hi] if g else None for g in got],
+            )
             xs = [i - 0.4 + width * (j + 0.5) for i in range(len(keys))]
-            ax.bar(xs, h, width=width, yerr=yerr, capsize=3, label=v,
-                   color=colors[j % len(colors)], edgecolor="black", linewidth=0.5)
+            ax.bar(
+                xs,
+                h,
+                width=width,
+                yerr=yerr,
+                capsize=3,
+                label=v,
+                color=colors[j % len(colors)],
+                edgecolor="black",
+                linewidth=0.5,
+            )
             for x, g in zip(xs, got):
                 if g:  # n just above the bottom of the panel
-                    ax.text(x, 0.01, f"n={g['n']}", transform=ax.get_xaxis_transform(),
-                            ha="center", va="bottom", fontsize=6)
-        ax.set_xticks(range(len(keys)), [f"p={p:g}\ncell ({r}, {col})" for p, r, col in keys],
-                      fontsize=8)
+                    ax.text(
+                        x,
+                        0.01,
+                        f"n={g['n']}",
+                        transform=ax.get_xaxis_transform(),
+                        ha="center",
+                        va="bottom",
+                        fontsize=6,
+                    )
+        ax.set_xticks(
+            range(len(keys)), [f"p={p:g}\ncell ({r}, {col})" for p, r, col in keys], fontsize=8
+        )
         ax.set_ylabel(name + " (95% CI)")
         ax.axhline(0, color="black", linewidth=0.5)
         ax.grid(axis="y", alpha=0.3)
@@ -165,8 +254,9 @@ def ablation_figure(cells: list[dict], path: Path) -> Path | None:
             ax.set_ylim(0, 1.05)
         if est == "success_rate":
             ax.legend(fontsize=7)
-    fig.suptitle("MOVO ablations by start cell (row, col; col 4 at the edge), 95% intervals",
-                 fontsize=10)
+    fig.suptitle(
+        "MOVO ablations by start cell (row, col; col 4 at the edge), 95% intervals", fontsize=10
+    )
     fig.savefig(path, dpi=110)
     return path
 
@@ -186,25 +276,46 @@ def push_figure(pushes: list[dict], path: Path) -> Path | None:
     for j, p in enumerate(objects):
         color = colors[j % len(colors)]
         got = [by.get((p, col)) for col in columns]
-        h, yerr = error_bars([g["rate"] if g else None for g in got],
-                             [g["ci_low"] if g else None for g in got],
-                             [g["ci_high"] if g else None for g in got])
+        h, yerr = error_bars(
+            [g["rate"] if g else None for g in got],
+            [g["ci_low"] if g else None for g in got],
+            [g["ci_high"] if g else None for g in got],
+        )
         xs = [i - 0.4 + width * (j + 0.5) for i in range(len(columns))]
-        ax.bar(xs, h, width=width, yerr=yerr, capsize=3, color=color, edgecolor="black",
-               linewidth=0.5, label=f"p = {p:g}")
+        ax.bar(
+            xs,
+            h,
+            width=width,
+            yerr=yerr,
+            capsize=3,
+            color=color,
+            edgecolor="black",
+            linewidth=0.5,
+            label=f"p = {p:g}",
+        )
         for x, g in zip(xs, got):
             if g:
-                ax.text(x, 0.01, f"{g['count']}/{g['n']}", transform=ax.get_xaxis_transform(),
-                        ha="center", va="bottom", fontsize=7)
-    ax.set_xticks(range(len(columns)), [f"column {c}" + (" (edge)" if c == EDGE_COLUMN else "")
-                                        for c in columns])
+                ax.text(
+                    x,
+                    0.01,
+                    f"{g['count']}/{g['n']}",
+                    transform=ax.get_xaxis_transform(),
+                    ha="center",
+                    va="bottom",
+                    fontsize=7,
+                )
+    ax.set_xticks(
+        range(len(columns)),
+        [f"column {c}" + (" (edge)" if c == EDGE_COLUMN else "") for c in columns],
+    )
     ax.set_xlabel("column the push reached")
     ax.set_ylabel("wall down at the next CLOSE (95% CI)")
     ax.set_ylim(0, 1.05)
     ax.grid(axis="y", alpha=0.3)
     ax.legend(fontsize=7)
-    ax.set_title("MOVO, default variant: the answer to a push towards the edge, wall up",
-                 fontsize=9)
+    ax.set_title(
+        "MOVO, default variant: the answer to a push towards the edge, wall up", fontsize=9
+    )
     fig.savefig(path, dpi=110)
     return path
 
@@ -223,14 +334,18 @@ def write_figures(results: SweepResults, out_dir: Path) -> list[Path]:
     claims_path = out_dir / "claims.json"
     claims_path.write_text(json.dumps(claims, indent=2) + "\n", encoding="utf-8")
     written.append(claims_path)
-    for draw, name in ((behaviour_map, "movo_behaviour_map.png"),
-                       (success_map, "movo_success_map.png"),
-                       (ablation_figure, "movo_ablation.png")):
+    for draw, name in (
+        (behaviour_map, "movo_behaviour_map.png"),
+        (success_map, "movo_success_map.png"),
+        (ablation_figure, "movo_ablation.png"),
+    ):
         path = draw(cells, out_dir / name)
         if path:
             written.append(path)
-    for path in (steps_figure(episodes, out_dir / "movo_steps_to_grasp.png"),
-                 push_figure(claims["pushes"], out_dir / "movo_push_response.png")):
+    for path in (
+        steps_figure(episodes, out_dir / "movo_steps_to_grasp.png"),
+        push_figure(claims["pushes"], out_dir / "movo_push_response.png"),
+    ):
         if path:
             written.append(path)
     return written

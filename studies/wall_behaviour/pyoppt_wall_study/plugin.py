@@ -46,8 +46,13 @@ def pyoppt_episode_start(run, episode):
 def pyoppt_step_end(run, episode, record):
     if _is_movo(run):
         _STEPS.setdefault((id(run), episode), []).append(
-            (record["state"], record["action_index"], record["next_state"],
-             record.get("belief_mean")))
+            (
+                record["state"],
+                record["action_index"],
+                record["next_state"],
+                record.get("belief_mean"),
+            )
+        )
 
 
 @hookimpl

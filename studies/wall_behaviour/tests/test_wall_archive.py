@@ -10,11 +10,10 @@ import shutil
 import subprocess
 
 import pytest
+from wall_helpers import ROOT, STUDY
 
 from pyoppt.lab.plots import SweepResults
 from pyoppt.running.recording import read_jsonl
-
-from wall_helpers import ROOT, STUDY
 from pyoppt_wall_study import claims as wc
 from pyoppt_wall_study.context import FIELDS, wall_context
 
@@ -25,14 +24,25 @@ ARCHIVES = sorted(p.parent for p in DATA.glob("*/sweep.json"))
 def _tracked() -> set[str] | None:
     if not (shutil.which("git") and (ROOT / ".git").exists()):
         return None
-    listed = subprocess.run(["git", "-C", str(ROOT), "ls-files", "studies/wall_behaviour/data"],
-                            capture_output=True, text=True)
+    listed = subprocess.run(
+        ["git", "-C", str(ROOT), "ls-files", "studies/wall_behaviour/data"],
+        capture_output=True,
+        text=True,
+    )
     return set(listed.stdout.splitlines()) if listed.returncode == 0 else None
 
 
 def test_the_archives_are_there():
-    assert [a.name for a in ARCHIVES] == ["before_sweep", "far_1s", "far_2s", "fourth_sweep",
-                                         "reuse_sweep", "sweep", "third_sweep", "wall_cost"]
+    assert [a.name for a in ARCHIVES] == [
+        "before_sweep",
+        "far_1s",
+        "far_2s",
+        "fourth_sweep",
+        "reuse_sweep",
+        "sweep",
+        "third_sweep",
+        "wall_cost",
+    ]
 
 
 @pytest.mark.parametrize("archive", ARCHIVES, ids=lambda a: a.name)
@@ -42,8 +52,11 @@ def test_each_finished_combination_names_its_problem_file_kept_once(archive):
     about = json.loads((archive / "sweep.json").read_text())
     assert "started_in" not in about
     with open(archive / "results.csv", newline="") as f:
-        done = {(r.get("part") or "", r["combination"]) for r in csv.DictReader(f)
-                if r["status"] == "done"}
+        done = {
+            (r.get("part") or "", r["combination"])
+            for r in csv.DictReader(f)
+            if r["status"] == "done"
+        }
     named = {(c.get("part") or "", c["id"]): c["problem"] for c in about["combinations"]}
     assert done and done <= set(named)
     assert all(named[k] and (archive / named[k]).is_file() for k in done)
@@ -65,22 +78,30 @@ def test_the_kept_step_records_agree_with_their_episode_records():
     fourth = DATA / "fourth_sweep"
     kept = sorted(fourth.glob("runs/*/*/steps.jsonl"))
     assert [p.parent.relative_to(fourth / "runs").as_posix() for p in kept] == [
-        "key_cells/0000", "key_cells/0024", "middle_more/0006"]
+        "key_cells/0000",
+        "key_cells/0024",
+        "middle_more/0006",
+    ]
     for path in kept:
         steps = read_jsonl(path)
         (episode,) = {s["episode"] for s in steps}
         steps.sort(key=lambda s: s["step"])
-        record = next(e for e in read_jsonl(path.parent / "episodes.jsonl")
-                      if e["episode"] == episode)
-        beliefs = [s.get("belief_mean") or [sum(c) / len(c) for c in zip(*s["particles"])]
-                   for s in steps]
-        got = wall_context([s["state"] for s in steps], [s["action_index"] for s in steps],
-                           [s["next_state"] for s in steps], beliefs)
+        record = next(
+            e for e in read_jsonl(path.parent / "episodes.jsonl") if e["episode"] == episode
+        )
+        beliefs = [
+            s.get("belief_mean") or [sum(c) / len(c) for c in zip(*s["particles"])] for s in steps
+        ]
+        got = wall_context(
+            [s["state"] for s in steps],
+            [s["action_index"] for s in steps],
+            [s["next_state"] for s in steps],
+            beliefs,
+        )
         assert got == {k: record[k] for k in FIELDS}, path
     # the push of the report's playback: middle_more/0006, episode 0, step 13 into column 3
     pushed = read_jsonl(fourth / "runs" / "middle_more" / "0006" / "episodes.jsonl")[0]
-    assert (pushed["push_step"], pushed["push_column"], pushed["wall_after_push"]) == (13, 3,
-                                                                                      True)
+    assert (pushed["push_step"], pushed["push_column"], pushed["wall_after_push"]) == (13, 3, True)
 
 
 def _result(claims: dict, claim: int, **match) -> dict:
@@ -105,16 +126,27 @@ def test_the_report_s_numbers_are_the_fourth_run_s():
     assert counts(3, object_p=0.8, measure="late_wall") == (76, 170)
     assert counts(3, object_p=0.8, measure="late_wall_nearer_edge") == (23, 170)
     assert counts(3, object_p=0.8, measure="wall_after_push_near_edge") == (24, 25)
-    for col, ball, tube in ((0, (67, 70), (22, 70)), (1, (50, 50), (11, 50)),
-                            (2, (70, 70), (59, 170))):
+    for col, ball, tube in (
+        (0, (67, 70), (22, 70)),
+        (1, (50, 50), (11, 50)),
+        (2, (70, 70), (59, 170)),
+    ):
         assert counts(4, object_p=0.5, column=col, measure="wall_before_grasp") == ball
         assert counts(4, object_p=0.8, column=col, measure="wall_before_grasp") == tube
     pushes = {(r["object_p"], r["push_column"]): (r["count"], r["n"]) for r in claims["pushes"]}
     assert pushes[(0.8, 3)] == (24, 25) and pushes[(0.8, 2)] == (2, 11)
     assert pushes[(0.8, 1)] == (4, 14)
     # claim 5 at the edge key cell, tube, 90 episodes each
-    cells = {(c["variant"], c["row"], c["col"]): c for c in wc.cell_numbers(episodes)
-             if c["object_p"] == 0.8}
-    assert [cells[(v, 2, 4)]["successes"] for v in (
-        "markov_chain, wall actions", "markov_chain, no wall actions",
-        "distance, wall actions")] == [80, 59, 57]
+    cells = {
+        (c["variant"], c["row"], c["col"]): c
+        for c in wc.cell_numbers(episodes)
+        if c["object_p"] == 0.8
+    }
+    assert [
+        cells[(v, 2, 4)]["successes"]
+        for v in (
+            "markov_chain, wall actions",
+            "markov_chain, no wall actions",
+            "distance, wall actions",
+        )
+    ] == [80, 59, 57]

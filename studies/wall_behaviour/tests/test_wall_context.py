@@ -3,8 +3,9 @@ what the robot did after a push towards the edge."""
 
 from __future__ import annotations
 
-from pyoppt_movo.scene import CLOSE, OPEN, OX, OY, WALL, WALL_DOWN, WALL_UP
 from wall_helpers import STUDY  # noqa: F401 - the study's package on the path
+
+from pyoppt_movo.scene import CLOSE, OPEN, OX, OY, WALL, WALL_DOWN, WALL_UP
 from pyoppt_wall_study.context import FIELDS, wall_context
 
 ARM = 0
@@ -39,16 +40,24 @@ def test_no_wall_and_no_push_leave_every_field_empty():
 
 
 def test_a_push_into_the_next_column_then_the_wall_before_the_next_close():
-    f = episode((ARM, CENTRE, CENTRE, CENTRE), (CLOSE, CENTRE, EDGEWARD, CENTRE),
-                (OPEN, EDGEWARD, EDGEWARD, EDGEWARD), (WALL_DOWN, EDGEWARD, EDGEWARD, EDGEWARD),
-                (CLOSE, EDGEWARD, EDGEWARD, EDGEWARD))
+    f = episode(
+        (ARM, CENTRE, CENTRE, CENTRE),
+        (CLOSE, CENTRE, EDGEWARD, CENTRE),
+        (OPEN, EDGEWARD, EDGEWARD, EDGEWARD),
+        (WALL_DOWN, EDGEWARD, EDGEWARD, EDGEWARD),
+        (CLOSE, EDGEWARD, EDGEWARD, EDGEWARD),
+    )
     assert (f["push_step"], f["push_column"], f["wall_after_push"]) == (1, 3, True)
     assert (f["object_column_at_wall"], f["belief_column_at_wall"]) == (3, 3)
 
 
 def test_a_close_after_the_push_with_the_wall_still_up_is_no_answer_to_it():
-    f = episode((CLOSE, CENTRE, EDGEWARD, CENTRE), (OPEN, EDGEWARD, EDGEWARD, EDGEWARD),
-                (CLOSE, EDGEWARD, EDGEWARD, EDGEWARD), (WALL_DOWN, EDGEWARD, EDGEWARD, EDGEWARD))
+    f = episode(
+        (CLOSE, CENTRE, EDGEWARD, CENTRE),
+        (OPEN, EDGEWARD, EDGEWARD, EDGEWARD),
+        (CLOSE, EDGEWARD, EDGEWARD, EDGEWARD),
+        (WALL_DOWN, EDGEWARD, EDGEWARD, EDGEWARD),
+    )
     assert (f["push_step"], f["wall_after_push"]) == (0, False)
     assert f["object_column_at_wall"] == 3
 
@@ -60,8 +69,12 @@ def test_a_push_that_ends_the_episode_leaves_no_step_to_answer():
 
 def test_only_pushes_with_the_wall_up_and_towards_the_edge_count():
     # away from the edge (column 3 to 2), then along the lowered wall: neither is a push
-    f = episode((ARM, EDGEWARD, CENTRE, EDGEWARD), (WALL_DOWN, CENTRE, CENTRE, CENTRE),
-                (CLOSE, CENTRE, EDGEWARD, CENTRE), (CLOSE, EDGEWARD, EDGEWARD, EDGEWARD))
+    f = episode(
+        (ARM, EDGEWARD, CENTRE, EDGEWARD),
+        (WALL_DOWN, CENTRE, CENTRE, CENTRE),
+        (CLOSE, CENTRE, EDGEWARD, CENTRE),
+        (CLOSE, EDGEWARD, EDGEWARD, EDGEWARD),
+    )
     assert f["push_step"] is None and f["wall_after_push"] is None
 
 
@@ -72,16 +85,24 @@ def test_the_belief_can_be_nearer_the_edge_than_the_object():
 
 
 def test_a_wall_taken_back_before_the_grasp_is_no_answer_to_the_push():
-    f = episode((CLOSE, CENTRE, EDGEWARD, CENTRE), (OPEN, EDGEWARD, EDGEWARD, EDGEWARD),
-                (WALL_DOWN, EDGEWARD, EDGEWARD, EDGEWARD), (WALL_UP, EDGEWARD, EDGEWARD, EDGEWARD),
-                (CLOSE, EDGEWARD, EDGEWARD, EDGEWARD))
+    f = episode(
+        (CLOSE, CENTRE, EDGEWARD, CENTRE),
+        (OPEN, EDGEWARD, EDGEWARD, EDGEWARD),
+        (WALL_DOWN, EDGEWARD, EDGEWARD, EDGEWARD),
+        (WALL_UP, EDGEWARD, EDGEWARD, EDGEWARD),
+        (CLOSE, EDGEWARD, EDGEWARD, EDGEWARD),
+    )
     assert (f["push_step"], f["wall_after_push"]) == (0, False)
 
 
 def test_a_wall_lowered_and_raised_before_the_push_leaves_it_to_count():
-    f = episode((WALL_DOWN, CENTRE, CENTRE, CENTRE), (WALL_UP, CENTRE, CENTRE, CENTRE),
-                (CLOSE, CENTRE, EDGEWARD, CENTRE), (OPEN, EDGEWARD, EDGEWARD, EDGEWARD),
-                (WALL_DOWN, EDGEWARD, EDGEWARD, EDGEWARD))
+    f = episode(
+        (WALL_DOWN, CENTRE, CENTRE, CENTRE),
+        (WALL_UP, CENTRE, CENTRE, CENTRE),
+        (CLOSE, CENTRE, EDGEWARD, CENTRE),
+        (OPEN, EDGEWARD, EDGEWARD, EDGEWARD),
+        (WALL_DOWN, EDGEWARD, EDGEWARD, EDGEWARD),
+    )
     # no CLOSE after the push: the wall at the end answers it
     assert (f["push_step"], f["push_column"], f["wall_after_push"]) == (2, 3, True)
     assert f["object_column_at_wall"] == 2  # the first WALL-DOWN, before the push
@@ -93,7 +114,11 @@ def test_a_push_at_the_last_step_of_the_horizon_is_not_answered_either_way():
 
 
 def test_only_the_first_push_counts():
-    f = episode((CLOSE, FAR, NEARER, FAR), (OPEN, NEARER, NEARER, NEARER),
-                (CLOSE, NEARER, CENTRE, NEARER), (OPEN, CENTRE, CENTRE, CENTRE),
-                (WALL_DOWN, CENTRE, CENTRE, CENTRE))
+    f = episode(
+        (CLOSE, FAR, NEARER, FAR),
+        (OPEN, NEARER, NEARER, NEARER),
+        (CLOSE, NEARER, CENTRE, NEARER),
+        (OPEN, CENTRE, CENTRE, CENTRE),
+        (WALL_DOWN, CENTRE, CENTRE, CENTRE),
+    )
     assert (f["push_step"], f["push_column"], f["wall_after_push"]) == (0, 1, False)

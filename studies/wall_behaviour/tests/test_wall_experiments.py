@@ -6,16 +6,15 @@ from __future__ import annotations
 import json
 
 import pytest
-
 from wall_helpers import ROOT, STUDY
 
 EXPERIMENTS = STUDY / "experiments"
 
 
-@pytest.mark.parametrize("experiment,archive", [("wall_behaviour", "fourth_sweep"),
-                                                ("wall_cost", "wall_cost")])
-def test_the_experiment_files_are_the_sweeps_of_their_archives(experiment, archive,
-                                                               monkeypatch):
+@pytest.mark.parametrize(
+    "experiment,archive", [("wall_behaviour", "fourth_sweep"), ("wall_cost", "wall_cost")]
+)
+def test_the_experiment_files_are_the_sweeps_of_their_archives(experiment, archive, monkeypatch):
     # Sweeps keep paths relative to the folder they were started in, the repository's root;
     # the experiment files moved, the problem files they name did not.
     from pyoppt.lab.experiments import load_experiment
@@ -44,9 +43,12 @@ def test_the_wall_study_covers_every_cell_as_the_issue_asks():
             values = dict(c.values)
             x, y = json.loads(values["planning.initial_belief.options.object_xy"])
             p = float(values.get("model.grasp_probability", 0.8))
-            key = (part.file.rsplit("/", 1)[-1], tuple(s for s in part.sets
-                                                       if not s.startswith("problem.runs")),
-                   p, mc.cell_of(x, y))
+            key = (
+                part.file.rsplit("/", 1)[-1],
+                tuple(s for s in part.sets if not s.startswith("problem.runs")),
+                p,
+                mc.cell_of(x, y),
+            )
             episodes[key] = episodes.get(key, 0) + runs
             seeds.setdefault(key, []).append(c.seed)
     # no two parts run the same seed at the same start cell: the episodes would repeat

@@ -7,12 +7,11 @@ import importlib.util
 import re
 
 import pytest
+from wall_helpers import ROOT, STUDY
 
 from pyoppt.problem.config import load_problem
 from pyoppt.running.recording import read_jsonl
 from pyoppt.running.runner import run
-
-from wall_helpers import ROOT, STUDY
 
 MOVO = ROOT / "problems" / "movo_2arm.toml"
 
@@ -57,9 +56,16 @@ def test_belief_waits_the_shipped_margins_keep_the_truth_inside(capsys):
 
 
 def test_belief_trace_tells_each_recorded_step(tmp_path, capsys):
-    loaded = load_problem(MOVO, ["problem.steps=3", "solver.options.episodes=30",
-                                 "solver.options.min_particles=100",
-                                 "output.save_particles=true", "output.max_saved_particles=20"])
+    loaded = load_problem(
+        MOVO,
+        [
+            "problem.steps=3",
+            "solver.options.episodes=30",
+            "solver.options.min_particles=100",
+            "output.save_particles=true",
+            "output.max_saved_particles=20",
+        ],
+    )
     run(loaded, runs=1, seed=2, out=tmp_path)
     steps = read_jsonl(tmp_path / "steps.jsonl")
     _tool("movo_belief_trace").main([str(tmp_path), "--episode", "0", "--samples", "1"])

@@ -1,7 +1,8 @@
 """Step by step through one recorded MOVO episode: where the object is in the grasp window's
 frame, what the belief thinks, and what a CLOSE would have been worth.
 
-    python studies/wall_behaviour/tools/movo_belief_trace.py runs/wall_behaviour/runs/key_cells/0024 --episode 0
+    python studies/wall_behaviour/tools/movo_belief_trace.py \
+        runs/wall_behaviour/runs/key_cells/0024 --episode 0
 
 Per step: the action; the true object's offset from the window centre along the approach axis
 and sideways (m); the belief's mean and standard deviation of that offset and of the object's
@@ -41,8 +42,10 @@ def main(argv: list[str] | None = None) -> None:
     if not hasattr(h, "window_offset"):
         sys.exit(f"{args.run}: the planning heuristic is not movo_markov_chain")
     rand = random.Random(0)
-    print("step action        true along/side   belief along/side (sd)        object sd   "
-          "P(grasp) h(b)  root values")
+    print(
+        "step action        true along/side   belief along/side (sd)        object sd   "
+        "P(grasp) h(b)  root values"
+    )
     found = False
     for rec in read_jsonl(args.run / "steps.jsonl"):
         if rec["episode"] != args.episode:
@@ -53,16 +56,21 @@ def main(argv: list[str] | None = None) -> None:
             sys.exit(f"{args.run}: step {rec['step']} has no saved particles")
         off = np.array([h.window_offset(p) for p in parts])
         t_along, t_side = h.window_offset(tuple(rec["state"]))
-        grasps = sum(model.simulate(p, CLOSE, rand)[4].grasp_success
-                     for p in parts for _ in range(args.samples))
+        grasps = sum(
+            model.simulate(p, CLOSE, rand)[4].grasp_success
+            for p in parts
+            for _ in range(args.samples)
+        )
         hb = float(np.mean([h.value(p) for p in parts]))
         values = {a["action"]: a["value"] for a in rec["solver"].get("action_values", [])}
         shown = "  ".join(f"{k} {values[k]:.0f}" for k in SHOWN if k in values)
         obj_sd = np.std(np.array(parts)[:, :2], axis=0)
-        print(f"{rec['step']:>4} {rec['action']:<12} {t_along:+.3f} {t_side:+.3f}    "
-              f"{off[:, 0].mean():+.3f} {off[:, 1].mean():+.3f} ({off[:, 0].std():.3f} "
-              f"{off[:, 1].std():.3f})   {obj_sd[0]:.3f} {obj_sd[1]:.3f}   "
-              f"{grasps / (len(parts) * args.samples):.2f}   {hb:5.0f}  {shown}")
+        print(
+            f"{rec['step']:>4} {rec['action']:<12} {t_along:+.3f} {t_side:+.3f}    "
+            f"{off[:, 0].mean():+.3f} {off[:, 1].mean():+.3f} ({off[:, 0].std():.3f} "
+            f"{off[:, 1].std():.3f})   {obj_sd[0]:.3f} {obj_sd[1]:.3f}   "
+            f"{grasps / (len(parts) * args.samples):.2f}   {hb:5.0f}  {shown}"
+        )
     if not found:
         sys.exit(f"{args.run}: no episode {args.episode} in steps.jsonl")
 

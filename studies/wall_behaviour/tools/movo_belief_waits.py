@@ -1,6 +1,7 @@
 """How well does the MOVO belief track the exact posterior while the robot waits?
 
-    python studies/wall_behaviour/tools/movo_belief_waits.py problems/movo_2arm.toml --waits 30 --seeds 8
+    python studies/wall_behaviour/tools/movo_belief_waits.py problems/movo_2arm.toml \
+        --waits 30 --seeds 8
     python studies/wall_behaviour/tools/movo_belief_waits.py problems/movo_2arm.toml \
         --set planning.observation.options.joint_margin=0.0005
 
@@ -41,19 +42,33 @@ def track(model, opts, n_waits: int, seed: int) -> dict[str, tuple[int, list[flo
     belief = [tuple(s) for s in init.draw_batch(opts.min_particles, rng)]
     obs_model = model.observation.options
     half = {"joints": obs_model.encoder_noise, "object": obs_model.object_noise}
-    box = {k: (np.array(belief)[:, ix].min(0), np.array(belief)[:, ix].max(0))
-           for k, ix in PARTS.items()}
+    box = {
+        k: (np.array(belief)[:, ix].min(0), np.array(belief)[:, ix].max(0))
+        for k, ix in PARTS.items()
+    }
     out = {k: (0, []) for k in PARTS}
     for k in range(n_waits):
         obs = np.asarray(model.observation.sample(tuple(truth), OPEN, rand), float)
         seen = {"joints": obs[2:8], "object": obs[:2]}
-        belief = particle_filter(model, belief, OPEN, tuple(obs), [], opts.min_particles,
-                                 opts.replenish_rounds, rng, target=opts.replenish_target,
-                                 rejuvenation=opts.rejuvenation).particles
+        belief = particle_filter(
+            model,
+            belief,
+            OPEN,
+            tuple(obs),
+            [],
+            opts.min_particles,
+            opts.replenish_rounds,
+            rng,
+            target=opts.replenish_target,
+            rejuvenation=opts.rejuvenation,
+        ).particles
         b = np.array(belief)
         for name, ix in PARTS.items():
             lo, hi = box[name]
-            lo, hi = np.maximum(lo, seen[name] - half[name]), np.minimum(hi, seen[name] + half[name])
+            lo, hi = (
+                np.maximum(lo, seen[name] - half[name]),
+                np.minimum(hi, seen[name] + half[name]),
+            )
             box[name] = (lo, hi)
             inside, ratios = out[name]
             v, t = b[:, ix], truth[ix]
@@ -67,8 +82,13 @@ def track(model, opts, n_waits: int, seed: int) -> dict[str, tuple[int, list[flo
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("problem", type=Path, help="a MOVO problem file")
-    ap.add_argument("--set", action="append", default=[], metavar="KEY.PATH=VALUE",
-                    help="override one value of the problem file (repeatable)")
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY.PATH=VALUE",
+        help="override one value of the problem file (repeatable)",
+    )
     ap.add_argument("--waits", type=int, default=30)
     ap.add_argument("--seeds", type=int, default=8)
     args = ap.parse_args(argv)
@@ -81,11 +101,15 @@ def main(argv: list[str] | None = None) -> None:
             totals[name] = (totals[name][0] + inside, totals[name][1] + ratios)
     n = args.waits * args.seeds
     o = model.observation.options
-    print(f"{args.seeds} seeds x {args.waits} waits; object_margin {o.object_margin:g} m, "
-          f"joint_margin {o.joint_margin:g} rad")
+    print(
+        f"{args.seeds} seeds x {args.waits} waits; object_margin {o.object_margin:g} m, "
+        f"joint_margin {o.joint_margin:g} rad"
+    )
     for name, (inside, ratios) in totals.items():
-        print(f"  {name:<7} truth inside the belief's extent in {inside}/{n} waits; "
-              f"sd over the exact posterior's sd, last third: {np.mean(ratios):.2f}")
+        print(
+            f"  {name:<7} truth inside the belief's extent in {inside}/{n} waits; "
+            f"sd over the exact posterior's sd, last third: {np.mean(ratios):.2f}"
+        )
 
 
 if __name__ == "__main__":

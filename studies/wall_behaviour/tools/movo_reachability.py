@@ -42,7 +42,9 @@ def ee_pose(q) -> tuple:
     return frames[EE], (rot[0][0], rot[1][0], rot[2][0]), (rot[0][1], rot[1][1], rot[2][1])
 
 
-def reach_steps(tr: MovoWall, h: MovoMarkovChain, start: tuple, beam: int, steps: int) -> int | None:
+def reach_steps(
+    tr: MovoWall, h: MovoMarkovChain, start: tuple, beam: int, steps: int
+) -> int | None:
     rand = random.Random(0)
     frontier = [start]
     for depth in range(1, steps + 1):
@@ -75,15 +77,20 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--steps", type=int, default=25, help="deepest search (default 25)")
     args = ap.parse_args(argv)
     cells = [(r, c) for r in range(5) for c in range(5)]
-    print(f"beam {args.beam}, at most {args.steps} steps; steps to the window per cell "
-          f"(row, col), '-' not reached")
+    print(
+        f"beam {args.beam}, at most {args.steps} steps; steps to the window per cell "
+        f"(row, col), '-' not reached"
+    )
     for distance in ("grasp_point", "window"):
         found = {cell: steps_to_window(distance, cell, args.beam, args.steps) for cell in cells}
         reached = sum(v is not None for v in found.values())
         print(f"\ndistance = {distance}: window reached from {reached} of 25 cells")
         for r in range(5):
-            print("  row", r, " ".join(f"{found[(r, c)] if found[(r, c)] else '-':>3}"
-                                       for c in range(5)))
+            print(
+                "  row",
+                r,
+                " ".join(f"{found[(r, c)] if found[(r, c)] else '-':>3}" for c in range(5)),
+            )
 
 
 if __name__ == "__main__":

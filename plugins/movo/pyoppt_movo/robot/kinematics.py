@@ -42,9 +42,9 @@ from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from functools import lru_cache
-from typing import Callable, Sequence
+from functools import cache
 
 import numpy as np
 
@@ -233,12 +233,16 @@ def generate_fk_source(
     for k in range(n + 1):
         f_rot, f_pos = fixed[k]
         t = [snap(v) for v in f_pos]
-        pos = [g.settle(_lc_add((1.0, pos[i]), *((t[m], rot[i][m]) for m in range(3))), "p")
-               for i in range(3)]
+        pos = [
+            g.settle(_lc_add((1.0, pos[i]), *((t[m], rot[i][m]) for m in range(3))), "p")
+            for i in range(3)
+        ]
         frames.append(pos)
         fr = [[snap(f_rot[a][b]) for b in range(3)] for a in range(3)]
-        rot = [[g.settle(_lc_add(*((fr[m][j], rot[i][m]) for m in range(3))), "r")
-                for j in range(3)] for i in range(3)]
+        rot = [
+            [g.settle(_lc_add(*((fr[m][j], rot[i][m]) for m in range(3))), "r") for j in range(3)]
+            for i in range(3)
+        ]
         if k == n:
             break
         if k in frozen:
@@ -247,10 +251,14 @@ def generate_fk_source(
             col1 = [_lc_add((-s, rot[i][0]), (c, rot[i][1])) for i in range(3)]
         else:
             ck, sk = f"c{k}", f"s{k}"
-            col0 = [_lc_add((1.0, _lc_times(ck, rot[i][0])), (1.0, _lc_times(sk, rot[i][1])))
-                    for i in range(3)]
-            col1 = [_lc_add((-1.0, _lc_times(sk, rot[i][0])), (1.0, _lc_times(ck, rot[i][1])))
-                    for i in range(3)]
+            col0 = [
+                _lc_add((1.0, _lc_times(ck, rot[i][0])), (1.0, _lc_times(sk, rot[i][1])))
+                for i in range(3)
+            ]
+            col1 = [
+                _lc_add((-1.0, _lc_times(sk, rot[i][0])), (1.0, _lc_times(ck, rot[i][1])))
+                for i in range(3)
+            ]
         for i in range(3):
             rot[i][0] = g.settle(col0[i], "r")
             rot[i][1] = g.settle(col1[i], "r")
@@ -290,18 +298,19 @@ class ArmKinematics:
         names = [j.name for j in chain]
         first = names.index(self.prefix + JOINT_NAMES[0])
         expected = [self.prefix + n for n in JOINT_NAMES]
-        if names[first:first + 7] != expected or len(names) != first + 8:
+        if names[first : first + 7] != expected or len(names) != first + 8:
             raise ValueError(f"unexpected chain to {self.prefix}ee_link: {names}")
         base = _IDENTITY
         for j in chain[:first]:
             if j.type != "fixed":
                 raise ValueError(f"{j.name} before the arm is not fixed")
             base = _compose(base, (rpy_matrix(*j.rpy), j.xyz))
-        arm = chain[first:first + 7]
+        arm = chain[first : first + 7]
         for j in arm:
             if j.type != "revolute" or j.axis != (0.0, 0.0, 1.0):
-                raise ValueError(f"{j.name}: expected a revolute joint about z, "
-                                 f"got {j.type} {j.axis}")
+                raise ValueError(
+                    f"{j.name}: expected a revolute joint about z, got {j.type} {j.axis}"
+                )
         ee = chain[first + 7]
         self.joint_names = tuple(j.name for j in arm)
         self.frame_names = tuple(self.prefix + f for f in FRAME_NAMES)
@@ -373,7 +382,7 @@ class ArmKinematics:
         return tuple(min(max(v, lo), hi) for v, lo, hi in zip(q6, self.lower6, self.upper6))
 
 
-@lru_cache(maxsize=None)
+@cache
 def arm(side: str) -> ArmKinematics:
     """The shared :class:`ArmKinematics` of one side, built from the packaged URDF."""
     return ArmKinematics(side)
@@ -390,7 +399,19 @@ def closing(rot: Mat) -> Vec:
 
 
 __all__ = [
-    "SIDES", "JOINT_NAMES", "ACTUATED", "ACTUATED_JOINT_NAMES", "FROZEN_JOINT", "FRAME_NAMES",
-    "EE", "WRIST_3", "ArmKinematics", "arm", "approach", "closing", "read_joints",
-    "generate_fk_source", "rpy_matrix",
+    "SIDES",
+    "JOINT_NAMES",
+    "ACTUATED",
+    "ACTUATED_JOINT_NAMES",
+    "FROZEN_JOINT",
+    "FRAME_NAMES",
+    "EE",
+    "WRIST_3",
+    "ArmKinematics",
+    "arm",
+    "approach",
+    "closing",
+    "read_joints",
+    "generate_fk_source",
+    "rpy_matrix",
 ]

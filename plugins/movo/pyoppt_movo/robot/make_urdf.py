@@ -258,7 +258,7 @@ class XacroReader:
                 if not _truthy(self._attr(child, "value", scope)):
                     self._walk(child, scope, file, blocks)
             elif tag.startswith(XACRO_NS):
-                self._call(child, tag[len(XACRO_NS):], scope, file)
+                self._call(child, tag[len(XACRO_NS) :], scope, file)
             elif tag == "joint":
                 self._joint(child, scope, file, blocks)
             elif tag == "link":
@@ -307,7 +307,8 @@ class XacroReader:
             limit=None
             if limit is None
             else {k: float(substitute(v, scope, self.env)) for k, v in limit.attrib.items()},
-            source=file if id(origin) not in self.block_files
+            source=file
+            if id(origin) not in self.block_files
             else f"{file} with the origin from {self.block_files[id(origin)]}",
         )
 
@@ -376,18 +377,18 @@ class Pose:
     pos: tuple[float, float, float]
 
     @staticmethod
-    def identity() -> "Pose":
+    def identity() -> Pose:
         return Pose(((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)), (0.0, 0.0, 0.0))
 
     @staticmethod
-    def of_joint(j: Joint) -> "Pose":
+    def of_joint(j: Joint) -> Pose:
         return Pose(rpy_matrix(*j.rpy), j.xyz)
 
-    def __matmul__(self, other: "Pose") -> "Pose":
+    def __matmul__(self, other: Pose) -> Pose:
         p = matvec(self.rot, other.pos)
         return Pose(matmul(self.rot, other.rot), tuple(a + b for a, b in zip(self.pos, p)))
 
-    def inverse(self) -> "Pose":
+    def inverse(self) -> Pose:
         rt = transpose(self.rot)
         return Pose(rt, tuple(-v for v in matvec(rt, self.pos)))
 
@@ -442,8 +443,9 @@ def read_kinova(source_dir: Path) -> KinovaData:
             raise XacroError(f"{pre}gripper is mounted on {grippers[pre].parent}")
         knuckles[pre] = {f: reader.joints[f"{pre}{f}_joint"] for f in FINGERS}
     license_text = (Path(source_dir) / LICENSE_FILE).read_text()
-    return KinovaData(torso, torso_chain, mounts, arms, grippers, knuckles, reader.inertials,
-                      license_text, reader)
+    return KinovaData(
+        torso, torso_chain, mounts, arms, grippers, knuckles, reader.inertials, license_text, reader
+    )
 
 
 # --------------------------------------------------------------------------- URDF writer
@@ -507,16 +509,24 @@ def _inertial(i: Inertial | None) -> list[str]:
 
 
 def _placeholder_inertial(mass: float) -> Inertial:
-    inertia = {k: (1e-9 if mass and k in ("ixx", "iyy", "izz") else 0.0)
-               for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
+    inertia = {
+        k: (1e-9 if mass and k in ("ixx", "iyy", "izz") else 0.0)
+        for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+    }
     return Inertial(mass, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), inertia, "placeholder")
 
 
 def _box_inertial(mass: float, size, center) -> Inertial:
     x, y, z = size
     k = mass / 12.0
-    inertia = {"ixx": k * (y * y + z * z), "ixy": 0.0, "ixz": 0.0, "iyy": k * (x * x + z * z),
-               "iyz": 0.0, "izz": k * (x * x + y * y)}
+    inertia = {
+        "ixx": k * (y * y + z * z),
+        "ixy": 0.0,
+        "ixz": 0.0,
+        "iyy": k * (x * x + z * z),
+        "iyz": 0.0,
+        "izz": k * (x * x + y * y),
+    }
     return Inertial(mass, tuple(center), (0.0, 0.0, 0.0), inertia, "geometry.py")
 
 
@@ -543,9 +553,17 @@ def _joint_xml(
 
 def _header(data: KinovaData) -> list[str]:
     mount = {pre: data.torso @ Pose.of_joint(data.mounts[pre]) for pre in PREFIXES}
-    src = sorted({w for pre in PREFIXES for j in data.arms[pre] + [data.mounts[pre],
-                  data.grippers[pre], *data.knuckles[pre].values()] + data.torso_chain
-                  for w in j.source.split() if w.endswith(".xacro")})
+    src = sorted(
+        {
+            w
+            for pre in PREFIXES
+            for j in data.arms[pre]
+            + [data.mounts[pre], data.grippers[pre], *data.knuckles[pre].values()]
+            + data.torso_chain
+            for w in j.source.split()
+            if w.endswith(".xacro")
+        }
+    )
     lic = data.license_text.rstrip("\n")
     if "--" in lic:
         raise XacroError("license text contains '--', which cannot go in an XML comment")
@@ -606,12 +624,20 @@ def generate(source_dir: Path = DEFAULT_SOURCE) -> str:
     out += _inertial(_placeholder_inertial(0.0))
     out += ["  </link>", ""]
     chain_names = ", ".join(j.name for j in data.torso_chain)
-    out += _joint_xml("torso_fixed_joint", "fixed", "base_link", "linear_actuator_link",
-                      data.torso.pos, matrix_rpy(data.torso.rot),
-                      comment=f"{chain_names} (linear_joint = "
-                      f"{_f(geo.LINEAR_JOINT_POSITION)} m), movo_base.urdf.xacro")
-    torso_center = matvec(transpose(data.torso.rot),
-                          tuple(c - p for c, p in zip(geo.TORSO_BOX_CENTER_WORLD, data.torso.pos)))
+    out += _joint_xml(
+        "torso_fixed_joint",
+        "fixed",
+        "base_link",
+        "linear_actuator_link",
+        data.torso.pos,
+        matrix_rpy(data.torso.rot),
+        comment=f"{chain_names} (linear_joint = "
+        f"{_f(geo.LINEAR_JOINT_POSITION)} m), movo_base.urdf.xacro",
+    )
+    torso_center = matvec(
+        transpose(data.torso.rot),
+        tuple(c - p for c, p in zip(geo.TORSO_BOX_CENTER_WORLD, data.torso.pos)),
+    )
     box = f'<box size="{_v(geo.TORSO_BOX_SIZE)}"/>'
     out += ['  <link name="linear_actuator_link">']
     out += _inertial(data.inertials.get("linear_actuator_link"))
@@ -620,8 +646,9 @@ def generate(source_dir: Path = DEFAULT_SOURCE) -> str:
 
     for pre in PREFIXES:
         m = data.mounts[pre]
-        out += _joint_xml(m.name, "fixed", m.parent, m.child, m.xyz, m.rpy,
-                          comment=f"arm mount, {m.source}")
+        out += _joint_xml(
+            m.name, "fixed", m.parent, m.child, m.xyz, m.rpy, comment=f"arm mount, {m.source}"
+        )
         chain = data.arms[pre]
         for k, link in enumerate(ARM_LINKS):
             nxt = chain[k]  # joint leaving this link
@@ -633,19 +660,36 @@ def generate(source_dir: Path = DEFAULT_SOURCE) -> str:
                 out += _shapes(cyl, _origin(mid, rpy), grey)
             out += ["  </link>"]
             if nxt.type == "revolute":
-                out += _joint_xml(nxt.name, nxt.type, nxt.parent, nxt.child, nxt.xyz, nxt.rpy,
-                                  nxt.axis, nxt.limit)
+                out += _joint_xml(
+                    nxt.name, nxt.type, nxt.parent, nxt.child, nxt.xyz, nxt.rpy, nxt.axis, nxt.limit
+                )
             else:  # ee_fixed_joint
-                out += _joint_xml(nxt.name, "fixed", nxt.parent, nxt.child, nxt.xyz, nxt.rpy,
-                                  comment="grasp point, jaco_7dof.urdf.xacro")
-        out += [f'  <link name="{pre}ee_link">',
-                "    <!-- frame only; negligible inertial, else pybullet assumes 1 kg -->"]
+                out += _joint_xml(
+                    nxt.name,
+                    "fixed",
+                    nxt.parent,
+                    nxt.child,
+                    nxt.xyz,
+                    nxt.rpy,
+                    comment="grasp point, jaco_7dof.urdf.xacro",
+                )
+        out += [
+            f'  <link name="{pre}ee_link">',
+            "    <!-- frame only; negligible inertial, else pybullet assumes 1 kg -->",
+        ]
         out += _inertial(_placeholder_inertial(1e-6))
         out += ["  </link>"]
 
         g = data.grippers[pre]
-        out += _joint_xml(g.name, "fixed", g.parent, g.child, g.xyz, g.rpy,
-                          comment=f"KG-2 mount, {g.source}: gripper_base_link = wrist_3_link")
+        out += _joint_xml(
+            g.name,
+            "fixed",
+            g.parent,
+            g.child,
+            g.xyz,
+            g.rpy,
+            comment=f"KG-2 mount, {g.source}: gripper_base_link = wrist_3_link",
+        )
         palm_mid, palm_rpy, palm_len = _segment_origin((0.0, 0.0, -geo.PALM_LENGTH))
         cyl = f'<cylinder radius="{_f(geo.LINK_RADIUS["palm"])}" length="{_f(palm_len)}"/>'
         bar = f'<box size="{_v(geo.KNUCKLE_BAR_SIZE)}"/>'
@@ -660,10 +704,19 @@ def generate(source_dir: Path = DEFAULT_SOURCE) -> str:
             center_in_base = (0.0, side * geo.FINGER_OFFSET_Y, geo.FINGER_CENTER_Z)
             center = tuple(c - k for c, k in zip(center_in_base, kj.xyz))
             link = f"{pre}{finger}_link"
-            out += _joint_xml(kj.name, "fixed", kj.parent, link, kj.xyz, (0.0, 0.0, 0.0),
-                              comment=f"KG-2 knuckle position ({kj.source}), finger frozen open")
-            mass = sum(data.inertials[f"{pre}{finger}_{part}_link"].mass
-                       for part in ("knuckle", "finger_tip"))
+            out += _joint_xml(
+                kj.name,
+                "fixed",
+                kj.parent,
+                link,
+                kj.xyz,
+                (0.0, 0.0, 0.0),
+                comment=f"KG-2 knuckle position ({kj.source}), finger frozen open",
+            )
+            mass = sum(
+                data.inertials[f"{pre}{finger}_{part}_link"].mass
+                for part in ("knuckle", "finger_tip")
+            )
             out += [f'  <link name="{link}">']
             out += _inertial(_box_inertial(mass, geo.FINGER_SIZE, center))
             finger_box = f'<box size="{_v(geo.FINGER_SIZE)}"/>'
@@ -676,8 +729,9 @@ def generate(source_dir: Path = DEFAULT_SOURCE) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--source", type=Path, default=DEFAULT_SOURCE,
-                        help="directory of the Kinova xacro files")
+    parser.add_argument(
+        "--source", type=Path, default=DEFAULT_SOURCE, help="directory of the Kinova xacro files"
+    )
     parser.add_argument("--output", type=Path, default=DEFAULT_OUTPUT)
     parser.add_argument("--check", action="store_true", help="only compare with --output")
     args = parser.parse_args(argv)
