@@ -20,6 +20,7 @@ import textwrap
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from pyoppt.contracts.errors import PluginError, ProblemFileError, did_you_mean
 
@@ -27,7 +28,7 @@ from pyoppt.contracts.errors import PluginError, ProblemFileError, did_you_mean
 class _Parser(argparse.ArgumentParser):
     """argparse with "did you mean" for mistyped subcommands and options."""
 
-    def error(self, message: str):  # type: ignore[override]
+    def error(self, message: str):
         m = re.search(r"invalid choice: '([^']+)' \(choose from (.+)\)", message)
         if m:
             choices = re.findall(r"'([^']+)'", m.group(2))
@@ -64,7 +65,7 @@ def _console(stderr: bool = False):
     return Console(stderr=stderr, highlight=False)
 
 
-def _load(args) -> object:
+def _load(args) -> Any:
     from pyoppt.problem.config import load_problem
 
     return load_problem(args.file, list(args.set or []), registry=_manager().registry)

@@ -173,7 +173,7 @@ class RayBackend(Backend):
         # CLI's (stop the sweep and say how far it got), comes back once Ray is up
         on_term = signal.getsignal(signal.SIGTERM)
         if started:
-            quiet = dict(logging_level=logging.ERROR, log_to_driver=False)
+            quiet: dict[str, Any] = dict(logging_level=logging.ERROR, log_to_driver=False)
             if self.address:
                 try:
                     ray.init(address=self.address, **quiet)

@@ -66,7 +66,7 @@ def _part_lines(text: str) -> list[dict[tuple, int]]:
 
 def _flatten(table: dict, prefix: str = "") -> list[tuple[str, Any]]:
     """``{"a": {"b": [..]}}`` and ``{"a.b": [..]}`` both give ``[("a.b", [..])]``."""
-    out = []
+    out: list[tuple[str, Any]] = []
     for key, value in table.items():
         dotted = f"{prefix}.{key}" if prefix else key
         out += _flatten(value, dotted) if isinstance(value, dict) else [(dotted, value)]
@@ -183,7 +183,7 @@ def _read_part(
     problems += found
     if found:
         return None
-    return Part(pname, str(resolved), grid, seeds, first, sets), origin
+    return Part(str(pname), str(resolved), grid, seeds, first, sets), origin
 
 
 @dataclass

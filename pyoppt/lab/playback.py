@@ -345,8 +345,8 @@ class Playback:
             gid="belief",
         )
         bel_ax.tick_params(labelsize=fs * 0.8)
-        bel_ax.xaxis.label.set_size(fs * 0.85)
-        bel_ax.yaxis.label.set_size(fs * 0.85)
+        bel_ax.xaxis.label.set_fontsize(fs * 0.85)
+        bel_ax.yaxis.label.set_fontsize(fs * 0.85)
         if "particles" in record:
             particles = np.asarray(record["particles"], float)
             if particles.ndim != 2:
@@ -486,4 +486,5 @@ def playback(
         on_start(len(pb))
     if gif is not None:
         return [pb.write_gif(gif, frame_ms=frame_ms, on_frame=on_frame)]
+    assert png_dir is not None  # the command line asks for one of the two
     return pb.write_pngs(png_dir, on_frame=on_frame)

@@ -150,8 +150,8 @@ def rate_summary(flags: Iterable[bool | None]) -> dict:
     """``n``, ``count`` (of true flags), ``rate`` and its Wilson 95% ``ci_low`` / ``ci_high``;
     rate and interval are ``None`` when ``n`` is 0. A ``None`` flag (the measure does not apply
     to that episode) is left out of ``n``."""
-    flags = [bool(f) for f in flags if f is not None]
-    n, k = len(flags), sum(flags)
+    known = [bool(f) for f in flags if f is not None]
+    n, k = len(known), sum(known)
     if n == 0:
         return {"n": 0, "count": 0, "rate": None, "ci_low": None, "ci_high": None}
     lo, hi = wilson_interval(k, n)
@@ -416,7 +416,7 @@ class SweepResults:
 
     def problem_of(self, row: dict) -> dict | None:
         """The resolved problem of a row's combination (see :meth:`problem`)."""
-        return self.problem(row.get("combination"), row.get("part") or None)
+        return self.problem(str(row.get("combination")), row.get("part") or None)
 
     def label(self, index: int, key: str) -> str | None:
         """Row ``index``'s value of ``key`` as written in results.csv; None when empty."""
@@ -430,7 +430,7 @@ def _groupings(results: SweepResults, indices: list[int]) -> list[tuple[str, ...
     varying = [
         k for k in results.grid_keys if len({results.label(i, k) for i in indices} - {None}) > 1
     ]
-    out = [(k,) for k in varying]
+    out: list[tuple[str, ...]] = [(k,) for k in varying]
     if len(varying) > 1:
         out.append(tuple(varying))
     return out or [()]

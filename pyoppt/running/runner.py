@@ -138,7 +138,8 @@ def run(
 def _apply_changes(changes: list, planning: Any, world: Any, solver: Any, steps_left: int) -> dict:
     """Changes reach the execution model and the planning model at the same step (as in
     TAPIR's simulator); the solver applies the planning side, or not (``on_change``)."""
-    execution_parts, planning_parts = [], []
+    execution_parts: list[tuple[Any, Any]] = []
+    planning_parts: list[tuple[Any, Any]] = []
     for change in changes:
         for (role, kind), value in change.parts.items():
             model = world if role == "execution" else planning

@@ -64,7 +64,7 @@ def backup(
         _backup_max(steps, discount, sign)
         return
     g = value
-    for node, entry, r, child, _s2 in reversed(steps):
+    for node, entry, r, _child, _s2 in reversed(steps):
         g = r + discount * g
         node.n += sign
         n_old = entry[N]
@@ -143,7 +143,7 @@ def reroot(histories: list[History], child: Node) -> list[History]:
     """The histories of the subtree below ``child`` once it is the root: each that went through
     it, from there on."""
     out = []
-    for start, steps, value in histories:
+    for _start, steps, value in histories:
         if steps and steps[0][3] is child:
             out.append([steps[0][4], steps[1:], value])
     return out

@@ -134,7 +134,7 @@ class ABT(Solver[ABTOptions]):
         self.model = context
         self.n_actions = context.action_space.n
         self.grouping = make_grouping(context.observation_space, options.max_observation_distance)
-        self.root: Node | None = None
+        self.root: Node = Node([])  # until reset() gives it a belief
         #: Every search episode below the root, as a history (:mod:`.history`).
         self.histories: list[History] = []
         self.rand = random.Random(0)
@@ -355,7 +355,7 @@ class ABT(Solver[ABTOptions]):
             if n_episodes is not None:
                 if count >= n_episodes:
                     break
-            elif (count & 7) == 0 and clock() >= deadline:
+            elif (count & 7) == 0 and clock() >= deadline:  # type: ignore[operator]
                 break
             count += 1
 
@@ -429,7 +429,7 @@ class ABT(Solver[ABTOptions]):
                 add_history(path, value, discount, True)
             else:  # history.backup's mean case, inlined: this loop runs once per episode
                 g = value
-                for node, entry, r, child, _s2 in reversed(path):
+                for node, entry, r, _child, _s2 in reversed(path):
                     g = r + discount * g
                     node.n += 1
                     n = entry[1] + 1
@@ -603,7 +603,7 @@ class ABT(Solver[ABTOptions]):
             kept.append([start, path, value])
             revised += 1
         self.histories = kept
-        self._tree_size = count_nodes(self.root) if self.root is not None else 1
+        self._tree_size = count_nodes(self.root)
         return revised, deleted
 
     # Belief update -------------------------------------------------------------------------
@@ -625,10 +625,16 @@ class ABT(Solver[ABTOptions]):
             self.options.replenish_target,
             self.options.rejuvenation,
         )
-        reused = child is not None and self.options.reuse_tree
-        new_root = child if reused else self._new_node(result.particles[0])
-        new_root.particles = result.particles
-        self.root = new_root
-        self.histories = reroot(self.histories, child) if reused else []
-        self._tree_size = count_nodes(new_root) if reused else 1
+        if child is not None and self.options.reuse_tree:
+            child.particles = result.particles
+            self.root = child
+            self.histories = reroot(self.histories, child)
+            self._tree_size = count_nodes(child)
+            reused = True
+        else:
+            self.root = self._new_node(result.particles[0])
+            self.root.particles = result.particles
+            self.histories = []
+            self._tree_size = 1
+            reused = False
         return {"reused_subtree": reused, **result.stats}
