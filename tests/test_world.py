@@ -12,8 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pyoppt.world import (Scene, UnknownName, World, WorldFileError, WorldSpec, load_urdf,
-                          parse_urdf)
+from pyoppt.world import Scene, UnknownName, World, WorldFileError, WorldSpec, load_urdf, parse_urdf
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -56,13 +55,24 @@ TWO_LINK = """<robot name="two_link">
 @pytest.fixture
 def world(tmp_path):
     (tmp_path / "arm.urdf").write_text(ARM)
-    spec = WorldSpec.model_validate({"bodies": {
-        "arm": {"urdf": "arm.urdf", "position": [0.6, 0, 1.0]},
-        "table": {"box": [0.4, 0.4, 0.37], "position": [0.95, -0.2, 0.37],
-                  "color": [0.6, 0.4, 0.2, 1]},
-        "can": {"cylinder": {"radius": 0.0375, "height": 0.23}, "position": [0.9, -0.1, 0.855],
-                "fixed": False, "color": [1, 0, 0, 1]},
-    }})
+    spec = WorldSpec.model_validate(
+        {
+            "bodies": {
+                "arm": {"urdf": "arm.urdf", "position": [0.6, 0, 1.0]},
+                "table": {
+                    "box": [0.4, 0.4, 0.37],
+                    "position": [0.95, -0.2, 0.37],
+                    "color": [0.6, 0.4, 0.2, 1],
+                },
+                "can": {
+                    "cylinder": {"radius": 0.0375, "height": 0.23},
+                    "position": [0.9, -0.1, 0.855],
+                    "fixed": False,
+                    "color": [1, 0, 0, 1],
+                },
+            }
+        }
+    )
     w = World(spec, base_dir=tmp_path)
     yield w
     w.close()
@@ -84,22 +94,29 @@ def test_forward_kinematics_of_a_two_link_urdf_is_the_hand_computation(tmp_path)
         z = 0.5 + lift + 0.1
         assert ts["tool"][:3, 3] == pytest.approx([x, y, z], abs=1e-12)
         assert ts["link2"][:3, 3] == pytest.approx(
-            [1.0 + 0.4 * math.cos(q1), 2.0 + 0.4 * math.sin(q1), z], abs=1e-12)
+            [1.0 + 0.4 * math.cos(q1), 2.0 + 0.4 * math.sin(q1), z], abs=1e-12
+        )
         yaw = q1 + q2 + math.pi / 2  # the tool frame's fixed origin turns it a quarter more
-        assert ts["tool"][:3, :3] == pytest.approx(np.array(
-            [[math.cos(yaw), -math.sin(yaw), 0], [math.sin(yaw), math.cos(yaw), 0], [0, 0, 1]]),
-            abs=1e-12)
+        assert ts["tool"][:3, :3] == pytest.approx(
+            np.array(
+                [[math.cos(yaw), -math.sin(yaw), 0], [math.sin(yaw), math.cos(yaw), 0], [0, 0, 1]]
+            ),
+            abs=1e-12,
+        )
 
 
 def test_forward_kinematics_needs_no_pybullet_nor_fcl():
-    code = "\n".join([
-        "import sys",
-        "sys.modules.update(pybullet=None, fcl=None, trimesh=None)",
-        "from pyoppt.world import Scene, parse_urdf",
-        "s = Scene()",
-        f"s.add('two', parse_urdf({TWO_LINK!r}))",
-        "pos, rot = s.link_pose('two', 'tool', {'j1': 0.5})",
-        "print(round(float(pos[0]), 6))"])
+    code = "\n".join(
+        [
+            "import sys",
+            "sys.modules.update(pybullet=None, fcl=None, trimesh=None)",
+            "from pyoppt.world import Scene, parse_urdf",
+            "s = Scene()",
+            f"s.add('two', parse_urdf({TWO_LINK!r}))",
+            "pos, rot = s.link_pose('two', 'tool', {'j1': 0.5})",
+            "print(round(float(pos[0]), 6))",
+        ]
+    )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     assert float(r.stdout) == pytest.approx(0.4 * math.cos(0.5) + 0.3 * math.cos(0.5), abs=1e-6)
@@ -124,9 +141,14 @@ def box_and_sphere():
     """A unit cube turned 45 degrees about z at (1, 0, 0): its edge points along +x to
     x = 1 + sqrt(1/2); a sphere of radius 0.1 beyond it on the x axis."""
     pytest.importorskip("fcl")
-    s = Scene({"bodies": {"box": {"box": [0.5, 0.5, 0.5], "position": [1, 0, 0],
-                                  "rpy": [0, 0, math.pi / 4]},
-                          "ball": {"sphere": 0.1, "position": [2, 0, 0]}}})
+    s = Scene(
+        {
+            "bodies": {
+                "box": {"box": [0.5, 0.5, 0.5], "position": [1, 0, 0], "rpy": [0, 0, math.pi / 4]},
+                "ball": {"sphere": 0.1, "position": [2, 0, 0]},
+            }
+        }
+    )
     return s, 1.0 + math.sqrt(0.5)
 
 
@@ -208,11 +230,16 @@ def mesh_files(tmp_path, monkeypatch):
 
 def test_a_trimesh_mesh_body_loads_and_collides(mesh_files):
     pytest.importorskip("fcl")
-    s = Scene({"bodies": {
-        "cube": {"mesh": "cube.stl", "scale": 0.001, "position": [0, 0, 0.01]},
-        "ball": {"mesh": "meshpkg:meshes/ball.stl", "position": [0.1, 0, 0.01]},
-        "probe": {"sphere": 0.01, "position": [0, 0, 0.05]},
-    }}, base_dir=mesh_files)
+    s = Scene(
+        {
+            "bodies": {
+                "cube": {"mesh": "cube.stl", "scale": 0.001, "position": [0, 0, 0.01]},
+                "ball": {"mesh": "meshpkg:meshes/ball.stl", "position": [0.1, 0, 0.01]},
+                "probe": {"sphere": 0.01, "position": [0, 0, 0.05]},
+            }
+        },
+        base_dir=mesh_files,
+    )
     (cube,) = s.shapes("cube")
     assert cube.geometry.kind == "mesh"
     # the cube's top face is at z = 0.02: the probe's bottom is 0.02 above it
@@ -236,24 +263,40 @@ def test_a_urdf_link_with_a_mesh(mesh_files):
     (mesh_files / "gripper.urdf").write_text(
         '<robot name="g"><link name="palm"><collision><origin xyz="0 0 0.5"/><geometry>'
         '<mesh filename="cube.stl" scale="0.001 0.001 0.002"/></geometry></collision></link>'
-        "</robot>")
-    s = Scene({"bodies": {"g": {"urdf": "gripper.urdf"},
-                          "ball": {"sphere": 0.01, "position": [0, 0, 0.55]}}},
-              base_dir=mesh_files)
+        "</robot>"
+    )
+    s = Scene(
+        {
+            "bodies": {
+                "g": {"urdf": "gripper.urdf"},
+                "ball": {"sphere": 0.01, "position": [0, 0, 0.55]},
+            }
+        },
+        base_dir=mesh_files,
+    )
     assert s.distance("g", "ball") == pytest.approx(0.55 - 0.5 - 0.02 - 0.01, abs=1e-9)
 
 
 # Bad inputs -----------------------------------------------------------------------------------
-@pytest.mark.parametrize("text, message", [
-    ("this is not xml <", "not a URDF: it is not XML"),
-    ("<html><body/></html>", "not a URDF: the root element is <html>, not <robot>"),
-    ("<robot name='r'/>", "not a URDF: it has no <link>"),
-    ("<robot><link name='a'/><link name='b'/></robot>", "links without a parent joint: a, b"),
-    ("<robot><link name='a'/><joint name='j' type='revolute'><parent link='a'/>"
-     "<child link='c'/></joint></robot>", "joint 'j': its child link 'c' is not a <link>"),
-    ("<robot><link name='a'><collision><geometry><box size='1 x 1'/></geometry></collision>"
-     "</link></robot>", "link 'a' <collision> <box>: size='1 x 1' is not 3 numbers"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("this is not xml <", "not a URDF: it is not XML"),
+        ("<html><body/></html>", "not a URDF: the root element is <html>, not <robot>"),
+        ("<robot name='r'/>", "not a URDF: it has no <link>"),
+        ("<robot><link name='a'/><link name='b'/></robot>", "links without a parent joint: a, b"),
+        (
+            "<robot><link name='a'/><joint name='j' type='revolute'><parent link='a'/>"
+            "<child link='c'/></joint></robot>",
+            "joint 'j': its child link 'c' is not a <link>",
+        ),
+        (
+            "<robot><link name='a'><collision><geometry><box size='1 x 1'/></geometry></collision>"
+            "</link></robot>",
+            "link 'a' <collision> <box>: size='1 x 1' is not 3 numbers",
+        ),
+    ],
+)
 def test_a_urdf_that_is_not_a_urdf_names_the_body_and_file(tmp_path, text, message):
     (tmp_path / "bad.urdf").write_text(text)
     with pytest.raises(WorldFileError) as info:
@@ -267,25 +310,34 @@ def test_a_urdf_that_is_not_a_urdf_names_the_body_and_file(tmp_path, text, messa
 
 
 def test_missing_files_name_the_body_and_file(tmp_path):
-    with pytest.raises(WorldFileError, match=r"body 'cup' \(cup\.stl\): mesh 'cup\.stl' not "
-                                             r"found at .*cup\.stl"):
+    with pytest.raises(
+        WorldFileError,
+        match=r"body 'cup' \(cup\.stl\): mesh 'cup\.stl' not "
+        r"found at .*cup\.stl",
+    ):
         Scene({"bodies": {"cup": {"mesh": "cup.stl"}}}, base_dir=tmp_path)
     with pytest.raises(WorldFileError, match=r"body 'arm' \(nope:arm\.urdf\): no package 'nope'"):
         Scene({"bodies": {"arm": {"urdf": "nope:arm.urdf"}}}, base_dir=tmp_path)
     (tmp_path / "hand.urdf").write_text(
         '<robot><link name="palm"><visual><geometry><mesh filename="package://hand/palm.stl"/>'
-        "</geometry></visual></link></robot>")
+        "</geometry></visual></link></robot>"
+    )
     with pytest.raises(WorldFileError) as info:
         Scene({"bodies": {"hand": {"urdf": "hand.urdf"}}}, base_dir=tmp_path)
-    assert str(info.value).startswith(f"body 'hand' ({tmp_path / 'hand.urdf'}): link 'palm' "
-                                      "<visual>: mesh 'package://hand/palm.stl' not found")
+    assert str(info.value).startswith(
+        f"body 'hand' ({tmp_path / 'hand.urdf'}): link 'palm' "
+        "<visual>: mesh 'package://hand/palm.stl' not found"
+    )
 
 
 def test_a_file_trimesh_cannot_read_names_the_body_and_file(tmp_path):
     pytest.importorskip("trimesh")
     (tmp_path / "junk.stl").write_text("solid junk\nthis is no facet\n")
-    with pytest.raises(WorldFileError, match=r"body 'junk' \(.*junk\.stl\): (trimesh cannot "
-                                             r"read|the mesh file holds no triangles)"):
+    with pytest.raises(
+        WorldFileError,
+        match=r"body 'junk' \(.*junk\.stl\): (trimesh cannot "
+        r"read|the mesh file holds no triangles)",
+    ):
         Scene({"bodies": {"junk": {"mesh": "junk.stl"}}}, base_dir=tmp_path)
 
 
@@ -295,7 +347,8 @@ def test_unknown_names_say_where_they_were_looked_for(world, tmp_path):
     with pytest.raises(UnknownName) as info:
         world.set_joints("arm", ["shouldr"], [0.1])
     assert str(info.value).startswith(
-        f"no joint 'shouldr' in body 'arm' ({tmp_path / 'arm.urdf'}); did you mean \"shoulder\"")
+        f"no joint 'shouldr' in body 'arm' ({tmp_path / 'arm.urdf'}); did you mean \"shoulder\""
+    )
     with pytest.raises(KeyError, match="no link 'tipp' in body 'arm'.*did you mean \"tip\""):
         world.link_pose("arm", "tipp")
     with pytest.raises(KeyError, match="no joint 'elbow' in body 'arm'"):
@@ -315,26 +368,38 @@ def test_body_needs_exactly_one_shape():
 
 # Extras ---------------------------------------------------------------------------------------
 def test_the_spec_and_the_scene_import_no_extra():
-    code = ("import sys\nimport pyoppt.world.spec\nimport pyoppt.world\n"
-            "from pyoppt.world import Scene, World\n"
-            "print(sorted(m for m in ('pybullet', 'trimesh', 'fcl') if m in sys.modules))")
+    code = (
+        "import sys\nimport pyoppt.world.spec\nimport pyoppt.world\n"
+        "from pyoppt.world import Scene, World\n"
+        "print(sorted(m for m in ('pybullet', 'trimesh', 'fcl') if m in sys.modules))"
+    )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "[]"
 
 
-@pytest.mark.parametrize("module, call", [
-    ("fcl", lambda s, d: s.distance("a", "b")),
-    ("trimesh", lambda s, d: s.add_mesh("m", d / "x.stl")),
-    ("pybullet", lambda s, d: World(WorldSpec.model_validate({"bodies": {
-        "a": {"sphere": 0.1}}})).render(width=8, height=8)),
-])
+@pytest.mark.parametrize(
+    "module, call",
+    [
+        ("fcl", lambda s, d: s.distance("a", "b")),
+        ("trimesh", lambda s, d: s.add_mesh("m", d / "x.stl")),
+        (
+            "pybullet",
+            lambda s, d: World(WorldSpec.model_validate({"bodies": {"a": {"sphere": 0.1}}})).render(
+                width=8, height=8
+            ),
+        ),
+    ],
+)
 def test_a_missing_extra_gives_one_line_naming_it(monkeypatch, tmp_path, module, call):
     (tmp_path / "x.stl").write_text("")
     s = Scene({"bodies": {"a": {"sphere": 0.1}, "b": {"sphere": 0.1, "position": [1, 0, 0]}}})
     monkeypatch.setitem(sys.modules, module, None)
-    with pytest.raises(ModuleNotFoundError, match=r'needs (python-fcl|trimesh|pybullet): '
-                                                  r'pip install "pyoppt\[world\]"$') as info:
+    with pytest.raises(
+        ModuleNotFoundError,
+        match=r"needs (python-fcl|trimesh|pybullet): "
+        r'pip install "pyoppt\[world\]"$',
+    ) as info:
         call(s, tmp_path)
     assert info.value.name == module and "\n" not in str(info.value)
 
@@ -351,8 +416,12 @@ def test_render_draws_the_scene(world):
 
 
 def test_render_draws_a_mesh_body(mesh_files):
-    w = World(WorldSpec.model_validate({"bodies": {
-        "cube": {"mesh": "cube.stl", "scale": 0.01, "color": [0, 0, 1, 1]}}}), mesh_files)
+    w = World(
+        WorldSpec.model_validate(
+            {"bodies": {"cube": {"mesh": "cube.stl", "scale": 0.01, "color": [0, 0, 1, 1]}}}
+        ),
+        mesh_files,
+    )
     try:
         img = w.render(width=80, height=60, target=(0, 0, 0), distance=1.0)
         blue = (img[..., 2] > 150) & (img[..., 0] < 60) & (img[..., 1] < 60)
@@ -365,12 +434,15 @@ def test_the_world_reads_back_what_pybullet_code_did(world):
     """Playback saves and restores poses through pybullet itself; the queries follow."""
     pb, c = world.pb, world.client
     world.set_joints("arm", ["shoulder"], [0.3])
-    assert pb.getJointState(world.body("arm"), world.joint("arm", "shoulder"),
-                            physicsClientId=c)[0] == pytest.approx(0.3)
-    pb.resetJointState(world.body("arm"), world.joint("arm", "shoulder"), np.pi / 2,
-                       physicsClientId=c)
-    pb.resetBasePositionAndOrientation(world.body("can"), [0.9, -0.1, 0.955], [0, 0, 0, 1],
-                                       physicsClientId=c)
+    assert pb.getJointState(world.body("arm"), world.joint("arm", "shoulder"), physicsClientId=c)[
+        0
+    ] == pytest.approx(0.3)
+    pb.resetJointState(
+        world.body("arm"), world.joint("arm", "shoulder"), np.pi / 2, physicsClientId=c
+    )
+    pb.resetBasePositionAndOrientation(
+        world.body("can"), [0.9, -0.1, 0.955], [0, 0, 0, 1], physicsClientId=c
+    )
     assert world.link_pose("arm", "tip")[0] == pytest.approx([1.1, 0, 1.0], abs=1e-9)
     assert world.distance("can", "table") == pytest.approx(0.1, abs=1e-9)
 
@@ -390,9 +462,11 @@ def test_a_problem_file_with_a_mesh_object(mesh_files):
     from pyoppt.problem.config import load_problem
 
     problem = mesh_files / "rs_mesh.toml"
-    problem.write_text((ROOT / "problems" / "rocksample_7_8.toml").read_text()
-                       + '\n[world.bodies.cube]\nmesh = "cube.stl"\nscale = 0.001\n'
-                       '[world.bodies.ball]\nsphere = 0.01\nposition = [0, 0, 0.05]\n')
+    problem.write_text(
+        (ROOT / "problems" / "rocksample_7_8.toml").read_text()
+        + '\n[world.bodies.cube]\nmesh = "cube.stl"\nscale = 0.001\n'
+        "[world.bodies.ball]\nsphere = 0.01\nposition = [0, 0, 0.05]\n"
+    )
     world = make_world(load_problem(problem, registry=default_manager().registry))
     try:
         assert world.distance("cube", "ball") == pytest.approx(0.03, abs=1e-9)

@@ -26,8 +26,11 @@ def claimed(line: str):
     """``(expression, value)`` of a line ``expression  # value ...``, or None."""
     code, sep, comment = line.partition("  # ")
     code = code.strip()
-    if not sep or code.startswith("print(") or (
-            "=" in code.replace("==", "") and not code.startswith("world.")):
+    if (
+        not sep
+        or code.startswith("print(")
+        or ("=" in code.replace("==", "") and not code.startswith("world."))
+    ):
         return None
     try:
         ast.parse(code.strip(), mode="eval")
@@ -55,7 +58,7 @@ def test_the_worked_example_runs_and_says_what_it_gets(tmp_path, monkeypatch):
     namespace: dict = {}
     checked = 0
     try:
-        for lang, name, body in found:
+        for lang, _, body in found:
             if lang != "python":
                 continue
             exec(compile(body, f"{DOC.name} block", "exec"), namespace)

@@ -32,16 +32,17 @@ from __future__ import annotations
 
 import math
 import weakref
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any
 
 import numpy as np
 
 from pyoppt.world.errors import need
 from pyoppt.world.model import Geometry
 
-_GEOMETRY: "weakref.WeakKeyDictionary[Geometry, Any]" = weakref.WeakKeyDictionary()
-_RADIUS: "weakref.WeakKeyDictionary[Geometry, float]" = weakref.WeakKeyDictionary()
+_GEOMETRY: weakref.WeakKeyDictionary[Geometry, Any] = weakref.WeakKeyDictionary()
+_RADIUS: weakref.WeakKeyDictionary[Geometry, float] = weakref.WeakKeyDictionary()
 _REQUESTS: dict[str, Any] = {}
 _POINT: dict[str, Any] = {}
 #: how far fcl's GJK distance between curved primitives may stop short of converging
@@ -56,8 +57,9 @@ def fcl_module():
 def _requests():
     if not _REQUESTS:
         fcl = fcl_module()
-        _REQUESTS["distance"] = fcl.DistanceRequest(enable_nearest_points=True,
-                                                    enable_signed_distance=True)
+        _REQUESTS["distance"] = fcl.DistanceRequest(
+            enable_nearest_points=True, enable_signed_distance=True
+        )
         _REQUESTS["plain"] = fcl.DistanceRequest()
         _REQUESTS["collide"] = fcl.CollisionRequest()
         _REQUESTS["contacts"] = fcl.CollisionRequest(num_max_contacts=1000, enable_contact=True)
@@ -113,16 +115,19 @@ class PlacedShape:
     def fcl_object(self) -> Any:
         fcl = fcl_module()
         t = self.transform
-        return fcl.CollisionObject(fcl_geometry(self.geometry, self.body),
-                                   fcl.Transform(t[:3, :3], t[:3, 3]))
+        return fcl.CollisionObject(
+            fcl_geometry(self.geometry, self.body), fcl.Transform(t[:3, :3], t[:3, 3])
+        )
 
     @property
     def center(self) -> np.ndarray:
         return self.transform[:3, 3]
 
     def __repr__(self) -> str:
-        return (f"PlacedShape({self.body}/{self.link}#{self.index}, {self.geometry!r}, "
-                f"at {np.round(self.center, 4).tolist()})")
+        return (
+            f"PlacedShape({self.body}/{self.link}#{self.index}, {self.geometry!r}, "
+            f"at {np.round(self.center, 4).tolist()})"
+        )
 
 
 @dataclass(frozen=True)
@@ -149,9 +154,11 @@ class Closest:
         return self.distance < 0.0
 
     def __repr__(self) -> str:
-        return (f"Closest({self.distance:.6g} m between {self.body_a}/{self.link_a} at "
-                f"{np.round(self.point_a, 5).tolist()} and {self.body_b}/{self.link_b} at "
-                f"{np.round(self.point_b, 5).tolist()})")
+        return (
+            f"Closest({self.distance:.6g} m between {self.body_a}/{self.link_a} at "
+            f"{np.round(self.point_a, 5).tolist()} and {self.body_b}/{self.link_b} at "
+            f"{np.round(self.point_b, 5).tolist()})"
+        )
 
 
 def _world(shape: PlacedShape, p: np.ndarray) -> np.ndarray:
@@ -173,8 +180,13 @@ def _project(shape: PlacedShape, x: np.ndarray) -> np.ndarray:
     elif g.kind == "cylinder":
         r, half = g.size[0], 0.5 * g.size[1]
         n = math.hypot(p[0], p[1])
-        p = np.array([p[0] * r / n if n > r else p[0], p[1] * r / n if n > r else p[1],
-                      min(max(p[2], -half), half)])
+        p = np.array(
+            [
+                p[0] * r / n if n > r else p[0],
+                p[1] * r / n if n > r else p[1],
+                min(max(p[2], -half), half),
+            ]
+        )
     elif g.kind == "capsule":
         r, half = g.size[0], 0.5 * g.size[1]
         c = np.array([0.0, 0.0, min(max(p[2], -half), half)])
@@ -209,8 +221,9 @@ def _off(shape: PlacedShape, x: np.ndarray) -> float:
         return abs(_signed(shape, x))
     fcl = fcl_module()
     dot = fcl.CollisionObject(_dot(), fcl.Transform(np.eye(3), x))
-    return abs(float(fcl.distance(shape.fcl_object(), dot, _requests()["plain"],
-                                  fcl.DistanceResult())))
+    return abs(
+        float(fcl.distance(shape.fcl_object(), dot, _requests()["plain"], fcl.DistanceResult()))
+    )
 
 
 def _dot():
@@ -254,13 +267,25 @@ def pair_closest(a: PlacedShape, b: PlacedShape, exact: bool = True) -> Closest:
         if fcl.collide(oa, ob, req["contacts"], cres):
             deepest = max(cres.contacts, key=lambda c: c.penetration_depth)
             p = np.array(deepest.pos, dtype=float)
-            return Closest(-max(float(deepest.penetration_depth), 0.0), p, p.copy(),
-                           a.body, a.link, a.index, b.body, b.link, b.index)
+            return Closest(
+                -max(float(deepest.penetration_depth), 0.0),
+                p,
+                p.copy(),
+                a.body,
+                a.link,
+                a.index,
+                b.body,
+                b.link,
+                b.index,
+            )
     res = fcl.DistanceResult()
     d = float(fcl.distance(oa, ob, req["distance"], res))
     p, q = (np.array(v, dtype=float) for v in res.nearest_points)
-    if res.o1 is not None and res.o1 != fcl_geometry(a.geometry) and \
-            res.o1 == fcl_geometry(b.geometry):
+    if (
+        res.o1 is not None
+        and res.o1 != fcl_geometry(a.geometry)
+        and res.o1 == fcl_geometry(b.geometry)
+    ):
         p, q = q, p  # fcl answered in the other order
     if mesh:
         d = max(d, 0.0)  # a denormal instead of -1 when a sphere meets a mesh; not reached
@@ -279,15 +304,17 @@ def pair_closest(a: PlacedShape, b: PlacedShape, exact: bool = True) -> Closest:
 def pair_collides(a: PlacedShape, b: PlacedShape) -> bool:
     """Whether two placed shapes overlap (fcl's boolean collision test)."""
     fcl = fcl_module()
-    return bool(fcl.collide(a.fcl_object(), b.fcl_object(), _requests()["collide"],
-                            fcl.CollisionResult()))
+    return bool(
+        fcl.collide(a.fcl_object(), b.fcl_object(), _requests()["collide"], fcl.CollisionResult())
+    )
 
 
 Skip = Callable[[PlacedShape, PlacedShape], bool]
 
 
-def _pairs(shapes_a: Sequence[PlacedShape], shapes_b: Sequence[PlacedShape],
-           skip: Skip | None) -> list[tuple[float, PlacedShape, PlacedShape]]:
+def _pairs(
+    shapes_a: Sequence[PlacedShape], shapes_b: Sequence[PlacedShape], skip: Skip | None
+) -> list[tuple[float, PlacedShape, PlacedShape]]:
     """Pairs with a lower bound on their distance (bounding spheres), nearest first."""
     out = []
     for a in shapes_a:
@@ -301,8 +328,12 @@ def _pairs(shapes_a: Sequence[PlacedShape], shapes_b: Sequence[PlacedShape],
     return out
 
 
-def closest(shapes_a: Iterable[PlacedShape], shapes_b: Iterable[PlacedShape],
-            max_distance: float = math.inf, skip: Skip | None = None) -> Closest | None:
+def closest(
+    shapes_a: Iterable[PlacedShape],
+    shapes_b: Iterable[PlacedShape],
+    max_distance: float = math.inf,
+    skip: Skip | None = None,
+) -> Closest | None:
     """The closest pair between two sets of shapes, or ``None`` when every pair is farther
     than ``max_distance`` (or there is no pair). With overlaps, the deepest one."""
     found: list[tuple[Closest, PlacedShape, PlacedShape]] = []
@@ -317,14 +348,21 @@ def closest(shapes_a: Iterable[PlacedShape], shapes_b: Iterable[PlacedShape],
         best = min(best, c.distance)
     # fcl's distance between curved primitives may be long by up to ~1e-3 m: refine every
     # pair that could be the closest
-    near = [_refine(a, b, c) if c.distance > 0.0 and _primitive(a, b) else c
-            for c, a, b in found if c.distance <= best + _GJK_SLACK]
+    near = [
+        _refine(a, b, c) if c.distance > 0.0 and _primitive(a, b) else c
+        for c, a, b in found
+        if c.distance <= best + _GJK_SLACK
+    ]
     nearest = min(near, key=lambda x: x.distance, default=None)
     return nearest if nearest is not None and nearest.distance <= max_distance else None
 
 
-def collides(shapes_a: Iterable[PlacedShape], shapes_b: Iterable[PlacedShape],
-             margin: float = 0.0, skip: Skip | None = None) -> bool:
+def collides(
+    shapes_a: Iterable[PlacedShape],
+    shapes_b: Iterable[PlacedShape],
+    margin: float = 0.0,
+    skip: Skip | None = None,
+) -> bool:
     """Whether any pair overlaps, or comes closer than ``margin`` when ``margin > 0``."""
     for bound, a, b in _pairs(list(shapes_a), list(shapes_b), skip):
         if bound > max(margin, 0.0):

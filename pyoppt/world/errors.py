@@ -14,9 +14,9 @@ from __future__ import annotations
 
 import importlib
 import os
+from collections.abc import Iterable
 from pathlib import Path
 from types import ModuleType
-from typing import Iterable
 
 from pyoppt.contracts.errors import Problem, ProblemFileError, did_you_mean
 
@@ -31,8 +31,9 @@ def need(module: str, what: str) -> ModuleType:
         return importlib.import_module(module)
     except ImportError as exc:
         dist = _DISTRIBUTIONS.get(module, module)
-        raise ModuleNotFoundError(f'{what} needs {dist}: pip install "pyoppt[world]"',
-                                  name=module) from exc
+        raise ModuleNotFoundError(
+            f'{what} needs {dist}: pip install "pyoppt[world]"', name=module
+        ) from exc
 
 
 class WorldError(Exception):

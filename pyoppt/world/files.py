@@ -42,9 +42,9 @@ def resolve_urdf_mesh(filename: str, urdf_dir: Path) -> Path:
     or a path relative to the URDF.
     """
     if filename.startswith("file://"):
-        return resolve_file(filename[len("file://"):], urdf_dir, "mesh")
+        return resolve_file(filename[len("file://") :], urdf_dir, "mesh")
     if filename.startswith("package://"):
-        name, _, rest = filename[len("package://"):].partition("/")
+        name, _, rest = filename[len("package://") :].partition("/")
         try:
             return resolve_file(f"{name}:{rest}", None, "mesh")
         except FileNotFoundError:
@@ -53,7 +53,9 @@ def resolve_urdf_mesh(filename: str, urdf_dir: Path) -> Path:
             for candidate in (folder / name / rest, folder / rest):
                 if candidate.is_file():
                     return candidate
-        raise FileNotFoundError(f"mesh {filename!r} not found: no Python package {name!r} holds "
-                                f"{rest!r}, nor does a folder {name!r} next to or above "
-                                f"{urdf_dir}")
+        raise FileNotFoundError(
+            f"mesh {filename!r} not found: no Python package {name!r} holds "
+            f"{rest!r}, nor does a folder {name!r} next to or above "
+            f"{urdf_dir}"
+        )
     return resolve_file(filename, urdf_dir, "mesh")

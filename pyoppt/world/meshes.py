@@ -10,7 +10,7 @@ import numpy as np
 
 from pyoppt.world.errors import WorldFileError, need
 
-_CACHE: dict[tuple, "MeshData"] = {}
+_CACHE: dict[tuple, MeshData] = {}
 
 
 @dataclass(frozen=True, eq=False)
@@ -46,9 +46,9 @@ def load_mesh(path: Path | str, scale=(1.0, 1.0, 1.0), body: str = "") -> MeshDa
     try:
         loaded = trimesh.load(str(path), force="mesh")
     except Exception as exc:  # trimesh raises many kinds for a file it cannot read
-        raise WorldFileError(body or path.stem, path,
-                             f"trimesh cannot read the mesh ({type(exc).__name__}: {exc})"
-                             ) from None
+        raise WorldFileError(
+            body or path.stem, path, f"trimesh cannot read the mesh ({type(exc).__name__}: {exc})"
+        ) from None
     vertices = np.asarray(getattr(loaded, "vertices", ()), dtype=float).reshape(-1, 3)
     faces = np.asarray(getattr(loaded, "faces", ()), dtype=np.int64).reshape(-1, 3)
     if not len(faces):

@@ -13,9 +13,9 @@ origin only. Transforms are 4x4 arrays, world from link.
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, Mapping
 
 import numpy as np
 
@@ -47,7 +47,7 @@ class Geometry:
     scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
 
     @staticmethod
-    def box(half_extents: Iterable[float]) -> "Geometry":
+    def box(half_extents: Iterable[float]) -> Geometry:
         """A box from its half extents (the ``[world]`` table's convention)."""
         return Geometry("box", tuple(2.0 * float(v) for v in half_extents))
 
@@ -171,7 +171,7 @@ class RobotModel:
 
     # Building -------------------------------------------------------------------------------
     @staticmethod
-    def single(name: str, shape: Shape, source: Path | None = None) -> "RobotModel":
+    def single(name: str, shape: Shape, source: Path | None = None) -> RobotModel:
         """A model of one link called ``name`` holding ``shape`` (a box, a mesh...)."""
         link = Link(name, collisions=(shape,), visuals=(shape,))
         return RobotModel(name, {name: link}, {}, name, source, name)
@@ -202,8 +202,10 @@ class RobotModel:
         if movable and not j.movable:
             from pyoppt.world.errors import UnknownName
 
-            raise UnknownName(f"joint {joint!r}{self.where()} is {j.type}: it takes no value; "
-                              f"movable joints: {', '.join(self.joint_names) or 'none'}")
+            raise UnknownName(
+                f"joint {joint!r}{self.where()} is {j.type}: it takes no value; "
+                f"movable joints: {', '.join(self.joint_names) or 'none'}"
+            )
         return j
 
     def parent_link(self, link: str) -> str | None:
@@ -224,8 +226,9 @@ class RobotModel:
         return self.solid_parent(a) == b or self.solid_parent(b) == a
 
     # Forward kinematics ---------------------------------------------------------------------
-    def link_transforms(self, q: Mapping[str, float] | None = None,
-                        base: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    def link_transforms(
+        self, q: Mapping[str, float] | None = None, base: np.ndarray | None = None
+    ) -> dict[str, np.ndarray]:
         """World-from-link 4x4 transforms of every link for joint values ``q`` (by joint name;
         joints not given are at 0) and the root link's transform ``base`` (default identity)."""
         q = {} if q is None else q
@@ -242,8 +245,9 @@ class RobotModel:
             out[j.child] = t
         return out
 
-    def link_transform(self, link: str, q: Mapping[str, float] | None = None,
-                       base: np.ndarray | None = None) -> np.ndarray:
+    def link_transform(
+        self, link: str, q: Mapping[str, float] | None = None, base: np.ndarray | None = None
+    ) -> np.ndarray:
         """The world-from-link transform of one link (see :meth:`link_transforms`)."""
         self.check_link(link)
         return self.link_transforms(q, base)[link]

@@ -23,8 +23,7 @@ import numpy as np
 
 from pyoppt.world.errors import WorldFileError, need
 from pyoppt.world.scene import Scene, SceneBody
-from pyoppt.world.transforms import (as_transform, invert, matrix_quaternion,
-                                     quaternion_matrix)
+from pyoppt.world.transforms import as_transform, invert, matrix_quaternion, quaternion_matrix
 
 #: Mesh formats pybullet's URDF loader reads itself.
 _PYBULLET_MESHES = (".obj", ".stl", ".dae")
@@ -93,39 +92,50 @@ class Mirror:
                 try:
                     return pb.loadURDF(str(path), useFixedBase=body.fixed, physicsClientId=c)
                 except pb.error as exc:
-                    raise WorldFileError(body.name, body.source,
-                                         f"pybullet cannot load the URDF to render it: {exc}"
-                                         ) from None
+                    raise WorldFileError(
+                        body.name, body.source, f"pybullet cannot load the URDF to render it: {exc}"
+                    ) from None
         (shape,) = body.model.links[body.name].collisions
         g = shape.geometry
         col = vis = -1
         if g.kind == "box":
             half = list(g.half_extents)
             col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=c)
-            vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=half, rgbaColor=body.color,
-                                       physicsClientId=c)
+            vis = pb.createVisualShape(
+                pb.GEOM_BOX, halfExtents=half, rgbaColor=body.color, physicsClientId=c
+            )
         elif g.kind == "cylinder":
             r, h = g.size
             col = pb.createCollisionShape(pb.GEOM_CYLINDER, radius=r, height=h, physicsClientId=c)
-            vis = pb.createVisualShape(pb.GEOM_CYLINDER, radius=r, length=h,
-                                       rgbaColor=body.color, physicsClientId=c)
+            vis = pb.createVisualShape(
+                pb.GEOM_CYLINDER, radius=r, length=h, rgbaColor=body.color, physicsClientId=c
+            )
         elif g.kind == "sphere":
             col = pb.createCollisionShape(pb.GEOM_SPHERE, radius=g.radius, physicsClientId=c)
-            vis = pb.createVisualShape(pb.GEOM_SPHERE, radius=g.radius, rgbaColor=body.color,
-                                       physicsClientId=c)
+            vis = pb.createVisualShape(
+                pb.GEOM_SPHERE, radius=g.radius, rgbaColor=body.color, physicsClientId=c
+            )
         else:  # a mesh: its triangles, as trimesh read them
             from pyoppt.world.meshes import load_mesh
 
             mesh = load_mesh(g.mesh_file, g.scale, body.name)
-            vis = pb.createVisualShape(pb.GEOM_MESH, vertices=mesh.vertices.tolist(),
-                                       indices=mesh.faces.ravel().tolist(),
-                                       rgbaColor=body.color, physicsClientId=c)
+            vis = pb.createVisualShape(
+                pb.GEOM_MESH,
+                vertices=mesh.vertices.tolist(),
+                indices=mesh.faces.ravel().tolist(),
+                rgbaColor=body.color,
+                physicsClientId=c,
+            )
         return pb.createMultiBody(0.0 if body.fixed else 1.0, col, vis, physicsClientId=c)
 
     def _urdf_for_pybullet(self, body: SceneBody) -> Path:
         """The URDF, or a copy whose mesh files are absolute paths pybullet reads."""
-        meshes = [s.geometry for link in body.model.links.values()
-                  for s in (*link.collisions, *link.visuals) if s.geometry.kind == "mesh"]
+        meshes = [
+            s.geometry
+            for link in body.model.links.values()
+            for s in (*link.collisions, *link.visuals)
+            if s.geometry.kind == "mesh"
+        ]
         if not meshes:
             return body.source  # type: ignore[return-value]
         tree = ET.parse(body.source)  # type: ignore[arg-type]
@@ -183,9 +193,9 @@ class Mirror:
         for name, body in self.scene.bodies.items():
             bid = self.ids[name]
             t = body.pose @ self._inertial[name]
-            pb.resetBasePositionAndOrientation(bid, t[:3, 3].tolist(),
-                                               matrix_quaternion(t[:3, :3]),
-                                               physicsClientId=c)
+            pb.resetBasePositionAndOrientation(
+                bid, t[:3, 3].tolist(), matrix_quaternion(t[:3, :3]), physicsClientId=c
+            )
             for joint, index in self._joints[name].items():
                 if joint in body.model.joints and body.model.joints[joint].movable:
                     pb.resetJointState(bid, index, body.q.get(joint, 0.0), physicsClientId=c)
@@ -198,10 +208,12 @@ class Mirror:
         for name, body in self.scene.bodies.items():
             bid = self.ids[name]
             pos, orn = pb.getBasePositionAndOrientation(bid, physicsClientId=c)
-            body.pose = as_transform((pos, quaternion_matrix(orn))) @ invert(
-                self._inertial[name])
-            joints = [(j, i) for j, i in self._joints[name].items()
-                      if j in body.model.joints and body.model.joints[j].movable]
+            body.pose = as_transform((pos, quaternion_matrix(orn))) @ invert(self._inertial[name])
+            joints = [
+                (j, i)
+                for j, i in self._joints[name].items()
+                if j in body.model.joints and body.model.joints[j].movable
+            ]
             if joints:
                 states = pb.getJointStates(bid, [i for _, i in joints], physicsClientId=c)
                 for (j, _), s in zip(joints, states):
@@ -217,15 +229,22 @@ class Mirror:
             self.pull()
 
     # Pictures -------------------------------------------------------------------------------
-    def render(self, width: int = 480, height: int = 360, target=(0.9, -0.1, 0.8),
-               distance: float = 1.8, yaw: float = 90.0, pitch: float = -35.0) -> np.ndarray:
+    def render(
+        self,
+        width: int = 480,
+        height: int = 360,
+        target=(0.9, -0.1, 0.8),
+        distance: float = 1.8,
+        yaw: float = 90.0,
+        pitch: float = -35.0,
+    ) -> np.ndarray:
         """An RGB picture ``(height, width, 3)`` from pybullet's software renderer."""
         pb = self.pb
         view = pb.computeViewMatrixFromYawPitchRoll(list(target), distance, yaw, pitch, 0, 2)
         proj = pb.computeProjectionMatrixFOV(50, width / height, 0.05, 10.0)
-        _, _, rgba, _, _ = pb.getCameraImage(width, height, view, proj,
-                                             renderer=pb.ER_TINY_RENDERER,
-                                             physicsClientId=self.client)
+        _, _, rgba, _, _ = pb.getCameraImage(
+            width, height, view, proj, renderer=pb.ER_TINY_RENDERER, physicsClientId=self.client
+        )
         return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[..., :3]
 
     def close(self) -> None:

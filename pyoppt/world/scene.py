@@ -15,9 +15,10 @@ without changing the scene.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -62,8 +63,9 @@ class SceneBody:
 class Scene:
     """Bodies by name, with kinematics and collision queries (see the module docstring)."""
 
-    def __init__(self, spec: WorldSpec | Mapping | None = None,
-                 base_dir: Path | str | None = None) -> None:
+    def __init__(
+        self, spec: WorldSpec | Mapping | None = None, base_dir: Path | str | None = None
+    ) -> None:
         self.bodies: dict[str, SceneBody] = {}
         #: bumped on every change of a pose or joint (a renderer uses it to follow the scene)
         self.version = 0
@@ -74,16 +76,30 @@ class Scene:
                 self.add_spec(name, body, base)
 
     # Building -------------------------------------------------------------------------------
-    def add(self, name: str, model: RobotModel, kind: str = "urdf",
-            position: Sequence[float] = (0.0, 0.0, 0.0), rpy: Sequence[float] = (0.0, 0.0, 0.0),
-            fixed: bool = True, color: Sequence[float] = (0.7, 0.7, 0.7, 1.0),
-            source: Path | None = None) -> SceneBody:
+    def add(
+        self,
+        name: str,
+        model: RobotModel,
+        kind: str = "urdf",
+        position: Sequence[float] = (0.0, 0.0, 0.0),
+        rpy: Sequence[float] = (0.0, 0.0, 0.0),
+        fixed: bool = True,
+        color: Sequence[float] = (0.7, 0.7, 0.7, 1.0),
+        source: Path | None = None,
+    ) -> SceneBody:
         if name in self.bodies:
             raise ValueError(f"the scene already has a body {name!r}")
         model.body = name
         r, g, b, a = (float(c) for c in color)
-        body = SceneBody(name, model, kind, source if source is not None else model.source,
-                         fixed, (r, g, b, a), transform(position, rpy))
+        body = SceneBody(
+            name,
+            model,
+            kind,
+            source if source is not None else model.source,
+            fixed,
+            (r, g, b, a),
+            transform(position, rpy),
+        )
         self.bodies[name] = body
         self.version += 1
         return body
@@ -113,13 +129,17 @@ class Scene:
         """A robot (or any articulated body) from a URDF file."""
         return self.add(name, load_urdf(path, body=name), "urdf", **where)
 
-    def add_mesh(self, name: str, path: Path | str, scale: float | Sequence[float] = 1.0,
-                 **where: Any) -> SceneBody:
+    def add_mesh(
+        self, name: str, path: Path | str, scale: float | Sequence[float] = 1.0, **where: Any
+    ) -> SceneBody:
         """A rigid body of one mesh file (read by trimesh), scaled."""
         from pyoppt.world.meshes import load_mesh
 
-        scale3 = (float(scale),) * 3 if isinstance(scale, (int, float)) else tuple(
-            float(s) for s in scale)
+        scale3 = (
+            (float(scale),) * 3
+            if isinstance(scale, (int, float))
+            else tuple(float(s) for s in scale)
+        )
         path = Path(path)
         load_mesh(path, scale3, name)  # a bad file fails here, not at the first query
         geometry = Geometry("mesh", (), path, scale3)  # type: ignore[arg-type]
@@ -130,14 +150,16 @@ class Scene:
 
     def add_cylinder(self, name: str, radius: float, height: float, **where: Any) -> SceneBody:
         """An upright cylinder (axis along the body's z), centred on its position."""
-        return self._add_shape(name, "cylinder", Geometry("cylinder", (radius, height)), None,
-                               where)
+        return self._add_shape(
+            name, "cylinder", Geometry("cylinder", (radius, height)), None, where
+        )
 
     def add_sphere(self, name: str, radius: float, **where: Any) -> SceneBody:
         return self._add_shape(name, "sphere", Geometry("sphere", (radius,)), None, where)
 
-    def _add_shape(self, name: str, kind: str, geometry: Geometry, source: Path | None,
-                   where: dict) -> SceneBody:
+    def _add_shape(
+        self, name: str, kind: str, geometry: Geometry, source: Path | None, where: dict
+    ) -> SceneBody:
         r, g, b, a = (float(v) for v in where.get("color", (0.7, 0.7, 0.7, 1.0)))
         model = RobotModel.single(name, Shape(geometry, np.eye(4), (r, g, b, a)), source)
         return self.add(name, model, kind, source=source, **where)
@@ -157,8 +179,12 @@ class Scene:
         return self.body(body).joint_names
 
     # State ----------------------------------------------------------------------------------
-    def set_joints(self, body: str, joints: Mapping[str, float] | Sequence[str],
-                   values: Sequence[float] | None = None) -> None:
+    def set_joints(
+        self,
+        body: str,
+        joints: Mapping[str, float] | Sequence[str],
+        values: Sequence[float] | None = None,
+    ) -> None:
         """Set joint values: ``set_joints("robot", {"elbow": 0.3})`` or
         ``set_joints("robot", ["elbow"], [0.3])``."""
         b = self.body(body)
@@ -174,8 +200,9 @@ class Scene:
         b = self.body(body)
         return {n: b.q.get(n, 0.0) for n in b.joint_names}
 
-    def set_pose(self, body: str, position: Sequence[float] | np.ndarray,
-                 rpy: Sequence[float] | None = None) -> None:
+    def set_pose(
+        self, body: str, position: Sequence[float] | np.ndarray, rpy: Sequence[float] | None = None
+    ) -> None:
         """Place a body's base: a position and roll, pitch, yaw, or one 4x4 transform."""
         b = self.body(body)
         pos = np.asarray(position, dtype=float)
@@ -187,25 +214,37 @@ class Scene:
         return self.body(body).pose.copy()
 
     # Kinematics -----------------------------------------------------------------------------
-    def _config(self, b: SceneBody, joints: Mapping[str, float] | None,
-                pose: PoseLike | None) -> tuple[dict[str, float], np.ndarray]:
+    def _config(
+        self, b: SceneBody, joints: Mapping[str, float] | None, pose: PoseLike | None
+    ) -> tuple[dict[str, float], np.ndarray]:
         q = b.q if not joints else {**b.q, **{k: float(v) for k, v in joints.items()}}
         return q, b.pose if pose is None else as_transform(pose)
 
-    def link_transforms(self, body: str, joints: Mapping[str, float] | None = None,
-                        pose: PoseLike | None = None) -> dict[str, np.ndarray]:
+    def link_transforms(
+        self, body: str, joints: Mapping[str, float] | None = None, pose: PoseLike | None = None
+    ) -> dict[str, np.ndarray]:
         """World-from-link 4x4 transforms of every link of a body, at its state or at the
         given joint values (the others as set) and base pose."""
         b = self.body(body)
         return b.model.link_transforms(*self._config(b, joints, pose))
 
-    def link_transform(self, body: str, link: str, joints: Mapping[str, float] | None = None,
-                       pose: PoseLike | None = None) -> np.ndarray:
+    def link_transform(
+        self,
+        body: str,
+        link: str,
+        joints: Mapping[str, float] | None = None,
+        pose: PoseLike | None = None,
+    ) -> np.ndarray:
         self.body(body).model.check_link(link)
         return self.link_transforms(body, joints, pose)[link]
 
-    def link_pose(self, body: str, link: str, joints: Mapping[str, float] | None = None,
-                  pose: PoseLike | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def link_pose(
+        self,
+        body: str,
+        link: str,
+        joints: Mapping[str, float] | None = None,
+        pose: PoseLike | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
         """World position (3,) and rotation matrix (3, 3) of a link frame."""
         t = self.link_transform(body, link, joints, pose)
         return t[:3, 3].copy(), t[:3, :3].copy()
@@ -221,18 +260,33 @@ class Scene:
                 raise ValueError(f"link {n!r} of body {b.name!r} has no collision geometry")
         return names
 
-    def shapes(self, body: str, links: Links = None, joints: Mapping[str, float] | None = None,
-               pose: PoseLike | None = None) -> list[PlacedShape]:
+    def shapes(
+        self,
+        body: str,
+        links: Links = None,
+        joints: Mapping[str, float] | None = None,
+        pose: PoseLike | None = None,
+    ) -> list[PlacedShape]:
         """The collision shapes of a body's links (all by default), placed at its state or at
         the given joint values and base pose."""
         b = self.body(body)
         names = self._links(b, links)
         ts = b.model.link_transforms(*self._config(b, joints, pose))
-        return [PlacedShape(b.name, n, i, s.geometry, ts[n] @ s.origin)
-                for n in names for i, s in enumerate(b.model.links[n].collisions)]
+        return [
+            PlacedShape(b.name, n, i, s.geometry, ts[n] @ s.origin)
+            for n in names
+            for i, s in enumerate(b.model.links[n].collisions)
+        ]
 
-    def _sets(self, body_a: str, body_b: str, link_a: Links, link_b: Links,
-              joints: Joints | None, poses: Poses | None):
+    def _sets(
+        self,
+        body_a: str,
+        body_b: str,
+        link_a: Links,
+        link_b: Links,
+        joints: Joints | None,
+        poses: Poses | None,
+    ):
         joints, poses = joints or {}, poses or {}
         for name in (*joints, *poses):
             self.body(name)
@@ -242,16 +296,27 @@ class Scene:
         if body_a == body_b:
             model = self.body(body_a).model
             if link_a is None and link_b is None:  # self-collision: links meeting at a joint
+
                 def skip(x, y):  # noqa: E306 - touch by construction, and each pair once
                     return x.link >= y.link or model.adjacent(x.link, y.link)
             else:
+
                 def skip(x, y):  # noqa: E306
                     return x.link == y.link
+
         return a, b, skip
 
-    def closest(self, body_a: str, body_b: str, link_a: Links = None, link_b: Links = None, *,
-                joints: Joints | None = None, poses: Poses | None = None,
-                max_distance: float = math.inf) -> Closest | None:
+    def closest(
+        self,
+        body_a: str,
+        body_b: str,
+        link_a: Links = None,
+        link_b: Links = None,
+        *,
+        joints: Joints | None = None,
+        poses: Poses | None = None,
+        max_distance: float = math.inf,
+    ) -> Closest | None:
         """The closest pair of collision shapes between two bodies (or some of their links),
         with the distance (negative when they overlap) and the closest points; ``None`` when
         they are farther apart than ``max_distance``.
@@ -262,24 +327,42 @@ class Scene:
         a, b, skip = self._sets(body_a, body_b, link_a, link_b, joints, poses)
         return closest(a, b, max_distance, skip)
 
-    def distance(self, body_a: str, body_b: str, link_a: Links = None, link_b: Links = None,
-                 *, joints: Joints | None = None, poses: Poses | None = None,
-                 max_distance: float = math.inf) -> float:
+    def distance(
+        self,
+        body_a: str,
+        body_b: str,
+        link_a: Links = None,
+        link_b: Links = None,
+        *,
+        joints: Joints | None = None,
+        poses: Poses | None = None,
+        max_distance: float = math.inf,
+    ) -> float:
         """The smallest distance (negative when they overlap), ``max_distance`` if farther."""
-        c = self.closest(body_a, body_b, link_a, link_b, joints=joints, poses=poses,
-                         max_distance=max_distance)
+        c = self.closest(
+            body_a, body_b, link_a, link_b, joints=joints, poses=poses, max_distance=max_distance
+        )
         return max_distance if c is None else c.distance
 
-    def in_collision(self, body_a: str, body_b: str, link_a: Links = None,
-                     link_b: Links = None, *, margin: float = 0.0, joints: Joints | None = None,
-                     poses: Poses | None = None) -> bool:
+    def in_collision(
+        self,
+        body_a: str,
+        body_b: str,
+        link_a: Links = None,
+        link_b: Links = None,
+        *,
+        margin: float = 0.0,
+        joints: Joints | None = None,
+        poses: Poses | None = None,
+    ) -> bool:
         """Whether the bodies (or links) overlap, or come closer than ``margin`` > 0."""
         a, b, skip = self._sets(body_a, body_b, link_a, link_b, joints, poses)
         return collides(a, b, margin, skip)
 
 
-def _joint_items(joints: Mapping[str, float] | Sequence[str],
-                 values: Sequence[float] | None) -> list[tuple[str, float]]:
+def _joint_items(
+    joints: Mapping[str, float] | Sequence[str], values: Sequence[float] | None
+) -> list[tuple[str, float]]:
     if isinstance(joints, Mapping):
         if values is not None:
             raise TypeError("give joint values in the mapping or as values, not both")

@@ -37,31 +37,49 @@ class CylinderShape(_Strict):
 class BodySpec(_Strict):
     """One body: a URDF, a mesh file, or a primitive shape."""
 
-    urdf: str | None = Field(None, description='"package:path/in/package.urdf" or a file path '
-                                               "relative to the problem file")
-    box: list[float] | None = Field(None, min_length=3, max_length=3,
-                                    description="half extents of a box, metres")
+    urdf: str | None = Field(
+        None,
+        description='"package:path/in/package.urdf" or a file path relative to the problem file',
+    )
+    box: list[float] | None = Field(
+        None, min_length=3, max_length=3, description="half extents of a box, metres"
+    )
     cylinder: CylinderShape | None = Field(None, description="an upright cylinder")
     sphere: float | None = Field(None, gt=0, description="radius of a sphere, metres")
-    mesh: str | None = Field(None, description='a mesh file trimesh reads (STL, OBJ, PLY, ...): '
-                                               '"package:path/in/package.stl" or a file path '
-                                               "relative to the problem file")
-    scale: float | list[float] = Field(1.0, description="a mesh's scale: one factor, or one per "
-                                                        "axis [sx, sy, sz]")
-    position: list[float] = Field([0.0, 0.0, 0.0], min_length=3, max_length=3,
-                                  description="base position in the world frame")
-    rpy: list[float] = Field([0.0, 0.0, 0.0], min_length=3, max_length=3,
-                             description="base orientation as roll, pitch, yaw (radians)")
+    mesh: str | None = Field(
+        None,
+        description="a mesh file trimesh reads (STL, OBJ, PLY, ...): "
+        '"package:path/in/package.stl" or a file path '
+        "relative to the problem file",
+    )
+    scale: float | list[float] = Field(
+        1.0, description="a mesh's scale: one factor, or one per axis [sx, sy, sz]"
+    )
+    position: list[float] = Field(
+        [0.0, 0.0, 0.0], min_length=3, max_length=3, description="base position in the world frame"
+    )
+    rpy: list[float] = Field(
+        [0.0, 0.0, 0.0],
+        min_length=3,
+        max_length=3,
+        description="base orientation as roll, pitch, yaw (radians)",
+    )
     fixed: bool = Field(True, description="a fixed base; movable bodies are placed by plugins")
-    color: list[float] = Field([0.7, 0.7, 0.7, 1.0], min_length=4, max_length=4,
-                               description="RGBA for rendering primitives and meshes")
+    color: list[float] = Field(
+        [0.7, 0.7, 0.7, 1.0],
+        min_length=4,
+        max_length=4,
+        description="RGBA for rendering primitives and meshes",
+    )
 
     @model_validator(mode="after")
-    def _one_shape(self) -> "BodySpec":
+    def _one_shape(self) -> BodySpec:
         given = [k for k in SHAPES if getattr(self, k) is not None]
         if len(given) != 1:
-            raise ValueError("a body needs exactly one of urdf, box, cylinder, sphere or mesh"
-                             + (f"; got {', '.join(given)}" if given else ""))
+            raise ValueError(
+                "a body needs exactly one of urdf, box, cylinder, sphere or mesh"
+                + (f"; got {', '.join(given)}" if given else "")
+            )
         scale = [self.scale] if isinstance(self.scale, (int, float)) else self.scale
         if len(scale) not in (1, 3) or any(v <= 0 for v in scale):
             raise ValueError(f"scale is one positive factor or three, not {self.scale!r}")

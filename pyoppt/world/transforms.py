@@ -4,25 +4,33 @@ quaternions. Pure numpy; nothing here imports pybullet, trimesh or fcl."""
 from __future__ import annotations
 
 import math
-from typing import Sequence, Union
+from collections.abc import Sequence
 
 import numpy as np
 
 #: A pose given by a caller: a 4x4 transform, or ``(position, rpy)``, or ``(position, (3, 3)
 #: rotation matrix)``.
-PoseLike = Union[np.ndarray, tuple, list]
+PoseLike = np.ndarray | tuple | list
 
 
 def rpy_matrix(rpy: Sequence[float] | np.ndarray) -> np.ndarray:
     """Rotation of URDF roll, pitch, yaw (fixed axes x, y, z): ``Rz(yaw) Ry(pitch) Rx(roll)``."""
     r, p, y = (float(v) for v in rpy)
-    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), \
-        math.sin(y)
-    return np.array([
-        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-        [-sp, cp * sr, cp * cr],
-    ])
+    cr, sr, cp, sp, cy, sy = (
+        math.cos(r),
+        math.sin(r),
+        math.cos(p),
+        math.sin(p),
+        math.cos(y),
+        math.sin(y),
+    )
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
 
 
 def matrix_rpy(rot: np.ndarray) -> tuple[float, float, float]:
@@ -37,9 +45,11 @@ def matrix_rpy(rot: np.ndarray) -> tuple[float, float, float]:
     return roll, pitch, yaw
 
 
-def transform(xyz: Sequence[float] | np.ndarray = (0.0, 0.0, 0.0),
-              rpy: Sequence[float] | np.ndarray = (0.0, 0.0, 0.0),
-              rot: np.ndarray | None = None) -> np.ndarray:
+def transform(
+    xyz: Sequence[float] | np.ndarray = (0.0, 0.0, 0.0),
+    rpy: Sequence[float] | np.ndarray = (0.0, 0.0, 0.0),
+    rot: np.ndarray | None = None,
+) -> np.ndarray:
     """The 4x4 transform of a translation and a rotation (``rpy`` or a rotation matrix)."""
     t = np.eye(4)
     t[:3, :3] = rpy_matrix(rpy) if rot is None else np.asarray(rot, dtype=float)
@@ -59,8 +69,10 @@ def as_transform(pose: PoseLike) -> np.ndarray:
     if orientation.shape == (3, 3):
         return transform(position, rot=orientation)
     if orientation.shape != (3,):
-        raise ValueError(f"a pose's orientation is (roll, pitch, yaw) or a 3x3 matrix, not "
-                         f"{orientation.tolist()!r}")
+        raise ValueError(
+            f"a pose's orientation is (roll, pitch, yaw) or a 3x3 matrix, not "
+            f"{orientation.tolist()!r}"
+        )
     return transform(position, orientation)
 
 
@@ -69,11 +81,13 @@ def axis_rotation(axis: np.ndarray, angle: float) -> np.ndarray:
     x, y, z = axis
     c, s = math.cos(angle), math.sin(angle)
     k = 1.0 - c
-    return np.array([
-        [c + x * x * k, x * y * k - z * s, x * z * k + y * s],
-        [y * x * k + z * s, c + y * y * k, y * z * k - x * s],
-        [z * x * k - y * s, z * y * k + x * s, c + z * z * k],
-    ])
+    return np.array(
+        [
+            [c + x * x * k, x * y * k - z * s, x * z * k + y * s],
+            [y * x * k + z * s, c + y * y * k, y * z * k - x * s],
+            [z * x * k - y * s, z * y * k + x * s, c + z * z * k],
+        ]
+    )
 
 
 def quaternion_matrix(q: Sequence[float]) -> np.ndarray:
@@ -81,11 +95,13 @@ def quaternion_matrix(q: Sequence[float]) -> np.ndarray:
     x, y, z, w = (float(v) for v in q)
     n = x * x + y * y + z * z + w * w
     s = 2.0 / n if n > 0 else 0.0
-    return np.array([
-        [1 - s * (y * y + z * z), s * (x * y - z * w), s * (x * z + y * w)],
-        [s * (x * y + z * w), 1 - s * (x * x + z * z), s * (y * z - x * w)],
-        [s * (x * z - y * w), s * (y * z + x * w), 1 - s * (x * x + y * y)],
-    ])
+    return np.array(
+        [
+            [1 - s * (y * y + z * z), s * (x * y - z * w), s * (x * z + y * w)],
+            [s * (x * y + z * w), 1 - s * (x * x + z * z), s * (y * z - x * w)],
+            [s * (x * z - y * w), s * (y * z + x * w), 1 - s * (x * x + y * y)],
+        ]
+    )
 
 
 def matrix_quaternion(rot: np.ndarray) -> tuple[float, float, float, float]:

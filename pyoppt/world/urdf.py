@@ -25,8 +25,9 @@ class _Bad(Exception):
     """A problem inside the file; becomes a WorldFileError naming the body and file."""
 
 
-def _floats(el: ET.Element | None, attr: str, n: int, default: str | None, what: str
-            ) -> tuple[float, ...]:
+def _floats(
+    el: ET.Element | None, attr: str, n: int, default: str | None, what: str
+) -> tuple[float, ...]:
     text = default if el is None else el.get(attr, default)
     if text is None:
         raise _Bad(f"{what} has no {attr!r}")
@@ -76,8 +77,10 @@ def _geometry(el: ET.Element, what: str, urdf_dir: Path) -> Geometry:
         except FileNotFoundError as exc:
             raise _Bad(f"{what}: {exc}") from None
         return Geometry("mesh", (), path, (scale[0], scale[1], scale[2]))
-    raise _Bad(f"{what}: unknown geometry <{tag}>; a URDF geometry is a box, cylinder, "
-               "sphere or mesh (or capsule)")
+    raise _Bad(
+        f"{what}: unknown geometry <{tag}>; a URDF geometry is a box, cylinder, "
+        "sphere or mesh (or capsule)"
+    )
 
 
 def _rgba(el: ET.Element | None) -> tuple[float, ...] | None:
@@ -121,12 +124,18 @@ def _parse(text: str, urdf_dir: Path) -> tuple[str, dict[str, Link], dict[str, J
         if name in links:
             raise _Bad(f"two links are called {name!r}")
         what = f"link {name!r}"
-        collisions = tuple(Shape(_geometry(c, f"{what} <collision>", urdf_dir),
-                                 _origin(c, f"{what} <collision>"))
-                           for c in el.findall("collision"))
-        visuals = tuple(Shape(_geometry(v, f"{what} <visual>", urdf_dir),
-                              _origin(v, f"{what} <visual>"), _color(v, materials))
-                        for v in el.findall("visual"))
+        collisions = tuple(
+            Shape(_geometry(c, f"{what} <collision>", urdf_dir), _origin(c, f"{what} <collision>"))
+            for c in el.findall("collision")
+        )
+        visuals = tuple(
+            Shape(
+                _geometry(v, f"{what} <visual>", urdf_dir),
+                _origin(v, f"{what} <visual>"),
+                _color(v, materials),
+            )
+            for v in el.findall("visual")
+        )
         links[name] = Link(name, collisions, visuals)
     if not links:
         raise _Bad("not a URDF: it has no <link>")
@@ -152,8 +161,10 @@ def _parse(text: str, urdf_dir: Path) -> tuple[str, dict[str, Link], dict[str, J
                 raise _Bad(f"{what}: its {end} link {link!r} is not a <link> of the file")
             ends[end] = link
         if ends["child"] in parent_of:
-            raise _Bad(f"link {ends['child']!r} is the child of two joints "
-                       f"({parent_of[ends['child']]!r} and {name!r})")
+            raise _Bad(
+                f"link {ends['child']!r} is the child of two joints "
+                f"({parent_of[ends['child']]!r} and {name!r})"
+            )
         parent_of[ends["child"]] = name
         axis = np.array(_floats(el.find("axis"), "xyz", 3, "1 0 0", f"{what} <axis>"))
         norm = float(np.linalg.norm(axis))
@@ -164,15 +175,26 @@ def _parse(text: str, urdf_dir: Path) -> tuple[str, dict[str, Link], dict[str, J
         if kind in ("revolute", "prismatic") and limit is not None:
             (lower,) = _floats(limit, "lower", 1, "0", f"{what} <limit>")
             (upper,) = _floats(limit, "upper", 1, "0", f"{what} <limit>")
-        joints[name] = Joint(name, kind, ends["parent"], ends["child"], _origin(el, what),
-                             axis / norm if norm else axis,
-                             -np.inf if lower is None else lower,
-                             np.inf if upper is None else upper)
+        joints[name] = Joint(
+            name,
+            kind,
+            ends["parent"],
+            ends["child"],
+            _origin(el, what),
+            axis / norm if norm else axis,
+            -np.inf if lower is None else lower,
+            np.inf if upper is None else upper,
+        )
     roots = [n for n in links if n not in parent_of]
     if len(roots) != 1:
-        raise _Bad("not a URDF: its links do not form one tree"
-                   + (f"; links without a parent joint: {', '.join(roots)}" if roots else
-                      "; every link has a parent (a cycle)"))
+        raise _Bad(
+            "not a URDF: its links do not form one tree"
+            + (
+                f"; links without a parent joint: {', '.join(roots)}"
+                if roots
+                else "; every link has a parent (a cycle)"
+            )
+        )
     # every link must hang from the root (no cycle off the tree)
     seen, todo = {roots[0]}, [roots[0]]
     children: dict[str, list[str]] = {}
@@ -185,26 +207,32 @@ def _parse(text: str, urdf_dir: Path) -> tuple[str, dict[str, Link], dict[str, J
                 todo.append(c)
     if len(seen) != len(links):
         cut = sorted(set(links) - seen)
-        raise _Bad(f"not a URDF: links {', '.join(cut)} are not connected to the root "
-                   f"{roots[0]!r} (a cycle)")
+        raise _Bad(
+            f"not a URDF: links {', '.join(cut)} are not connected to the root "
+            f"{roots[0]!r} (a cycle)"
+        )
     return root.get("name", ""), links, joints, roots[0]
 
 
-def parse_urdf(text: str, source: Path | str | None = None, body: str = "",
-               base_dir: Path | None = None) -> RobotModel:
+def parse_urdf(
+    text: str, source: Path | str | None = None, body: str = "", base_dir: Path | None = None
+) -> RobotModel:
     """The model of a URDF text. ``source`` is the file it came from (for messages, and the
     folder relative mesh files are found in unless ``base_dir`` is given); ``body`` names the
     body in messages."""
     source = None if source is None else Path(source)
-    urdf_dir = base_dir if base_dir is not None else (
-        source.parent if source is not None else Path.cwd())
+    urdf_dir = (
+        base_dir if base_dir is not None else (source.parent if source is not None else Path.cwd())
+    )
     try:
         name, links, joints, root = _parse(text, urdf_dir)
     except _Bad as exc:
-        raise WorldFileError(body or (source.stem if source else "robot"), source, str(exc)
-                             ) from None
-    return RobotModel(name or (source.stem if source else "robot"), links, joints, root, source,
-                      body or name)
+        raise WorldFileError(
+            body or (source.stem if source else "robot"), source, str(exc)
+        ) from None
+    return RobotModel(
+        name or (source.stem if source else "robot"), links, joints, root, source, body or name
+    )
 
 
 def load_urdf(path: Path | str, body: str = "") -> RobotModel:
@@ -213,7 +241,10 @@ def load_urdf(path: Path | str, body: str = "") -> RobotModel:
     try:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
-        reason = "not found" if isinstance(exc, FileNotFoundError) else \
-            f"cannot be read ({type(exc).__name__}: {exc})"
+        reason = (
+            "not found"
+            if isinstance(exc, FileNotFoundError)
+            else f"cannot be read ({type(exc).__name__}: {exc})"
+        )
         raise WorldFileError(body or path.stem, path, f"the URDF {reason}") from None
     return parse_urdf(text, path, body)

@@ -20,8 +20,9 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -32,7 +33,7 @@ from pyoppt.world.render import Mirror, quiet_banner
 from pyoppt.world.scene import Joints, Links, Poses, Scene
 from pyoppt.world.spec import WorldSpec
 
-_SHARED: dict[str, "World"] = {}
+_SHARED: dict[str, World] = {}
 
 #: The message when pybullet, an optional extra, is missing.
 WORLD_NEEDS = 'a pybullet world needs pybullet: pip install "pyoppt[world]"'
@@ -57,7 +58,7 @@ class World:
         self._mirror: Mirror | None = None
 
     @classmethod
-    def shared(cls, spec: WorldSpec, base_dir: Path | None = None) -> "World":
+    def shared(cls, spec: WorldSpec, base_dir: Path | None = None) -> World:
         key = json.dumps(spec.model_dump(), sort_keys=True) + f"@{base_dir}"
         world = _SHARED.get(key)
         if world is None:
@@ -122,15 +123,23 @@ class World:
         return self._pybullet().joint_index(body, joint)
 
     # State ------------------------------------------------------------------------------------
-    def set_joints(self, body: str, joints: Sequence[str] | dict[str, float],
-                   values: Sequence[float] | None = None) -> None:
+    def set_joints(
+        self,
+        body: str,
+        joints: Sequence[str] | dict[str, float],
+        values: Sequence[float] | None = None,
+    ) -> None:
         """``set_joints(body, names, values)`` or ``set_joints(body, {name: value})``."""
         self._follow()
         self.scene.set_joints(body, joints, values)
         self._follow()
 
-    def set_pose(self, body: str, position: Sequence[float] | np.ndarray,
-                 rpy: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
+    def set_pose(
+        self,
+        body: str,
+        position: Sequence[float] | np.ndarray,
+        rpy: Sequence[float] = (0.0, 0.0, 0.0),
+    ) -> None:
         """Place a body's base: a position and roll, pitch, yaw, or one 4x4 transform."""
         self._follow()
         self.scene.set_pose(body, position, rpy)
@@ -145,51 +154,92 @@ class World:
         return self.scene.pose(body)
 
     # Queries ----------------------------------------------------------------------------------
-    def link_pose(self, body: str, link: str, joints: dict[str, float] | None = None,
-                  pose: Any = None) -> tuple[np.ndarray, np.ndarray]:
+    def link_pose(
+        self, body: str, link: str, joints: dict[str, float] | None = None, pose: Any = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """World position (3,) and rotation matrix (3, 3) of a link frame."""
         self._follow()
         return self.scene.link_pose(body, link, joints, pose)
 
-    def link_transforms(self, body: str, joints: dict[str, float] | None = None,
-                        pose: Any = None) -> dict[str, np.ndarray]:
+    def link_transforms(
+        self, body: str, joints: dict[str, float] | None = None, pose: Any = None
+    ) -> dict[str, np.ndarray]:
         """World-from-link 4x4 transforms of every link of a body."""
         self._follow()
         return self.scene.link_transforms(body, joints, pose)
 
-    def shapes(self, body: str, links: Links = None, joints: dict[str, float] | None = None,
-               pose: Any = None) -> list[PlacedShape]:
+    def shapes(
+        self,
+        body: str,
+        links: Links = None,
+        joints: dict[str, float] | None = None,
+        pose: Any = None,
+    ) -> list[PlacedShape]:
         self._follow()
         return self.scene.shapes(body, links, joints, pose)
 
-    def closest(self, body_a: str, body_b: str, link_a: Links = None, link_b: Links = None, *,
-                joints: Joints | None = None, poses: Poses | None = None,
-                max_distance: float = math.inf) -> Closest | None:
+    def closest(
+        self,
+        body_a: str,
+        body_b: str,
+        link_a: Links = None,
+        link_b: Links = None,
+        *,
+        joints: Joints | None = None,
+        poses: Poses | None = None,
+        max_distance: float = math.inf,
+    ) -> Closest | None:
         """See :meth:`pyoppt.world.scene.Scene.closest`."""
         self._follow()
-        return self.scene.closest(body_a, body_b, link_a, link_b, joints=joints, poses=poses,
-                                  max_distance=max_distance)
+        return self.scene.closest(
+            body_a, body_b, link_a, link_b, joints=joints, poses=poses, max_distance=max_distance
+        )
 
-    def distance(self, body_a: str, body_b: str, link_a: Links = None, link_b: Links = None,
-                 max_distance: float = 1.0, *, joints: Joints | None = None,
-                 poses: Poses | None = None) -> float:
+    def distance(
+        self,
+        body_a: str,
+        body_b: str,
+        link_a: Links = None,
+        link_b: Links = None,
+        max_distance: float = 1.0,
+        *,
+        joints: Joints | None = None,
+        poses: Poses | None = None,
+    ) -> float:
         """Smallest distance between two bodies (or links), negative when they penetrate;
         ``max_distance`` when they are farther apart than that."""
         self._follow()
-        return self.scene.distance(body_a, body_b, link_a, link_b, joints=joints, poses=poses,
-                                   max_distance=max_distance)
+        return self.scene.distance(
+            body_a, body_b, link_a, link_b, joints=joints, poses=poses, max_distance=max_distance
+        )
 
-    def in_collision(self, body_a: str, body_b: str, link_a: Links = None,
-                     link_b: Links = None, margin: float = 0.0, *, joints: Joints | None = None,
-                     poses: Poses | None = None) -> bool:
+    def in_collision(
+        self,
+        body_a: str,
+        body_b: str,
+        link_a: Links = None,
+        link_b: Links = None,
+        margin: float = 0.0,
+        *,
+        joints: Joints | None = None,
+        poses: Poses | None = None,
+    ) -> bool:
         """Whether two bodies (or links) overlap, or come closer than ``margin`` > 0."""
         self._follow()
-        return self.scene.in_collision(body_a, body_b, link_a, link_b, margin=margin,
-                                       joints=joints, poses=poses)
+        return self.scene.in_collision(
+            body_a, body_b, link_a, link_b, margin=margin, joints=joints, poses=poses
+        )
 
     # Pictures ---------------------------------------------------------------------------------
-    def render(self, width: int = 480, height: int = 360, target=(0.9, -0.1, 0.8),
-               distance: float = 1.8, yaw: float = 90.0, pitch: float = -35.0) -> np.ndarray:
+    def render(
+        self,
+        width: int = 480,
+        height: int = 360,
+        target=(0.9, -0.1, 0.8),
+        distance: float = 1.8,
+        yaw: float = 90.0,
+        pitch: float = -35.0,
+    ) -> np.ndarray:
         """An RGB picture ``(height, width, 3)`` from pybullet's software renderer."""
         return self._pybullet().render(width, height, target, distance, yaw, pitch)
 
