@@ -8,14 +8,12 @@ from tiger_model import build_tiger
 
 from pyoppt.contracts.model import Model
 from pyoppt.running.checker import check_model
+from pyoppt_example import tiger as t
 
 
 @pytest.fixture
 def tiger():
     return build_tiger()
-
-
-from pyoppt_example import tiger as t
 
 
 def failures(model):

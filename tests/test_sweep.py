@@ -269,22 +269,22 @@ def alive(pid: int) -> bool:
 
 def test_killing_a_worker_then_rerunning_gives_the_uninterrupted_results(tmp_path):
     env = example_env(tmp_path)
-    args = lambda out: (
-        [
+
+    def args(out):
+        return [
             "sweep",
             TIGER,
             "--grid",
             "solver.options.ucb_c=50,100",
             "--seeds",
-            "2",  # noqa: E731
+            "2",
             "--out",
             str(out),
             "--workers",
             "2",
             "--quiet",
-        ]
-        + [x for s in SLOW_TIGER for x in ("--set", s)]
-    )
+        ] + [x for s in SLOW_TIGER for x in ("--set", s)]
+
     reference = tmp_path / "ref"
     assert cli(args(reference), env).returncode == 0
     out = tmp_path / "killed"
@@ -534,21 +534,21 @@ def test_stopping_the_sweep_stops_its_workers_and_the_same_command_resumes_it(
     if "Ray" in how:
         pytest.importorskip("ray")
     env = example_env(tmp_path)
-    args = lambda out: (
-        [
+
+    def args(out):
+        return [
             "sweep",
             TIGER,
             "--grid",
-            "solver.options.ucb_c=50,100,150",  # noqa: E731
+            "solver.options.ucb_c=50,100,150",
             "--seeds",
             "2",
             "--out",
             str(out),
             "--workers",
             "2",
-        ]
-        + [x for s in SLOW_TIGER for x in ("--set", s)]
-    )
+        ] + [x for s in SLOW_TIGER for x in ("--set", s)]
+
     out = tmp_path / "stopped"
     backend = ["--backend", "ray"] if "Ray" in how else []
     # Its own session, as a command started from a terminal is its own process group.

@@ -104,7 +104,7 @@ def load_problem(
     try:
         main = read_file(path, str(path))
         extends_where = None
-        for arg, key, value in [s for s in sets if s[1] == ("extends",)]:
+        for arg, _key, value in [s for s in sets if s[1] == ("extends",)]:
             main.data["extends"], extends_where = value, f"--set {arg}"
         layers = chain(main, extends_where)
     except Fatal as fatal:

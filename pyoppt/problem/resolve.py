@@ -269,7 +269,7 @@ def resolve_changes(
                         path,
                         where,
                         lambda p: f'unknown change key "{p[-1]}"',
-                        lambda p: f"missing; {c.plugin} needs it for a change",
+                        lambda p, plugin=c.plugin: f"missing; {plugin} needs it for a change",
                     )
                 )
                 bad = True

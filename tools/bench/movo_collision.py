@@ -336,7 +336,7 @@ def main(argv=None):
         qs = queries[kind]
         args_ = py_args(kind, qs)
         base = base_fn(args_)
-        t_base = best_time(lambda: base_fn(args_), args.repeat) / n * 1e6
+        t_base = best_time(lambda fn=base_fn, a=args_: fn(a), args.repeat) / n * 1e6
         keep = [i for i, q in enumerate(qs) if axis_outside(kind, q)]
         n_hit = sum(g < 0 for g in base)
         lines.append(
@@ -347,7 +347,7 @@ def main(argv=None):
         for name, fn in others:
             inp = args_ if fn in python_rows else qs
             vals = vals_by[name] = fn(inp)
-            t = best_time(lambda: fn(inp), args.repeat) / n * 1e6
+            t = best_time(lambda fn=fn, inp=inp: fn(inp), args.repeat) / n * 1e6
             err = max(abs(vals[i] - base[i]) for i in keep)
             lines.append(f"{'':17s} {name:28s} {t:9.2f} {t / t_base:9.2f} {err:13.1e}")
         batch = np_fn(qs)

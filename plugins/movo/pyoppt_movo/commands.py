@@ -36,7 +36,9 @@ def _interval(name: str, lo: float, hi: float, lo_open: bool) -> Callable[[str],
         try:
             v = float(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number in {shown}, got {text!r}")
+            raise argparse.ArgumentTypeError(
+                f"{name} must be a number in {shown}, got {text!r}"
+            ) from None
         if not ((lo < v) if lo_open else (lo <= v)) or not v <= hi:  # also rejects NaN
             raise argparse.ArgumentTypeError(f"{name} must be in {shown}, got {text}")
         return v

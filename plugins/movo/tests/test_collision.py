@@ -361,10 +361,10 @@ def test_capsule_box_agrees_with_pybullet(bullet, which):
         lo, hi, span = (-0.1, -0.15, -0.05), (0.1, 0.15, 0.05), ((-0.3,) * 3, (0.3,) * 3)
     else:  # around the table's top front edge, where the arm meets it
         lo, hi, span = TMIN, TMAX, ((0.35, -0.8, 0.55), (0.8, 0.4, 1.0))
-    half = [(h - l) / 2 for l, h in zip(lo, hi)]
+    half = [(high - low) / 2 for low, high in zip(lo, hi)]
     shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=cid)
     box = p.createMultiBody(
-        0, shape, basePosition=[(h + l) / 2 for l, h in zip(lo, hi)], physicsClientId=cid
+        0, shape, basePosition=[(high + low) / 2 for low, high in zip(lo, hi)], physicsClientId=cid
     )
     p.changeDynamics(box, -1, collisionMargin=0.0, physicsClientId=cid)
     rng = random.Random(7)

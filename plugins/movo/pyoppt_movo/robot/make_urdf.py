@@ -567,7 +567,7 @@ def _header(data: KinovaData) -> list[str]:
     lic = data.license_text.rstrip("\n")
     if "--" in lic:
         raise XacroError("license text contains '--', which cannot go in an XML comment")
-    r, l = mount["right_"].pos, mount["left_"].pos
+    right, left = mount["right_"].pos, mount["left_"].pos
     return [
         '<?xml version="1.0"?>',
         "<!--",
@@ -596,7 +596,7 @@ def _header(data: KinovaData) -> list[str]:
         "base_link -> linear_actuator_link composes base_chassis_joint,",
         "linear_actuator_fixed_joint and linear_joint frozen at "
         f"{_f(geo.LINEAR_JOINT_POSITION)} m into torso_fixed_joint, which puts the",
-        f"arm bases at right ({_v(r)}) and left ({_v(l)}).",
+        f"arm bases at right ({_v(right)}) and left ({_v(left)}).",
         "Simplified: no meshes; each arm link is a cylinder from its frame origin to its child",
         "joint origin (radius 0.045 m up to the elbow, 0.040 m from the forearm on); the",
         "gripper is a palm cylinder, a knuckle bar and two finger boxes, fixed open (the KG-2",
