@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import tomllib
 from pathlib import Path
 
@@ -227,7 +228,7 @@ def test_heuristic_is_planning_only(base, tmp_path, registry):
     [
         ("problem.steps=12", ("problem", "steps"), 12),
         ("problem.discount=0.5", ("problem", "discount"), 0.5),
-        ('problem.name="a b"', ("problem", "name"), "a b"),
+        ('problem.name="a-b"', ("problem", "name"), "a-b"),
         ("problem.name=plain", ("problem", "name"), "plain"),
         (
             "planning.transition.options.start=[5,6]",
@@ -411,3 +412,75 @@ def test_the_changes_of_a_problem_file_are_resolved_in_step_order():
         ("execution", "reward"),
     }
     assert first.parts[("planning", "transition")].add_obstacles == [(0, 4, 0, 4)]
+
+
+# Hardening: each class of bad input gives a located message, never a traceback or a hang ---
+TAG = Path(__file__).resolve().parents[1] / "problems" / "tag.toml"
+
+
+def _problems_of(path: Path, sets: tuple[str, ...] = ()) -> str:
+    with pytest.raises(ProblemFileError) as exc:
+        load_problem(path, list(sets))
+    return str(exc.value)
+
+
+def test_nesting_too_deep_for_the_parser_or_the_checks_is_refused(tmp_path):
+    arrays = tmp_path / "arrays.toml"
+    arrays.write_text("a = " + "[" * 600 + "]" * 600 + "\n")
+    assert "nested too deeply (at most 64 levels)" in _problems_of(arrays)
+    header = tmp_path / "header.toml"
+    header.write_text("[" + ".".join(["x"] * 2000) + "]\n")
+    assert "nested more than 64 levels deep" in _problems_of(header)
+
+
+def test_extends_reads_only_regular_files_of_sensible_size(tmp_path):
+    import os
+
+    for target, says in (("/dev/zero", "is not a regular file"), ("a\0b", "expected a file name")):
+        f = tmp_path / "ext.toml"
+        f.write_text(f"extends = {json.dumps(target)}\n")
+        assert says in _problems_of(f)
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    f = tmp_path / "fifo.toml"
+    f.write_text(f'extends = "{fifo}"\n')
+    assert f"{fifo} is not a regular file" in _problems_of(f)  # and no hang
+    big = tmp_path / "big.toml"
+    big.write_text("# " + "x" * (1 << 20) + "\n")
+    assert "a problem file is at most 1,048,576" in _problems_of(big)
+
+
+def test_a_byte_order_mark_is_no_mistake(tmp_path):
+    f = tmp_path / "bom.toml"
+    f.write_bytes(b"\xef\xbb\xbf" + TAG.read_bytes())
+    assert load_problem(f).problem.name == "tag"
+
+
+@pytest.mark.parametrize("name", ["a/b", "../..", "/abs", "a\0b", "a\nb", "x" * 300, ""])
+def test_a_problem_name_is_a_safe_folder_name(name):
+    text = _problems_of(TAG, (f"problem.name={json.dumps(name)}",))
+    assert "a problem name is 1 to 100 letters, digits" in text
+
+
+@pytest.mark.parametrize(
+    "setting, says",
+    [
+        ('solver.options.ucb_c="10.0"', "Input should be a valid number"),
+        ("solver.options.episodes=true", "Input should be a valid integer"),
+        ("solver.options.planning_time=inf", "Input should be a finite number"),
+        ("solver.options.planning_time=1e9", "less than or equal to 3600"),
+        ("solver.options.min_particles=1000000000", "less than or equal to 10000000"),
+        ("planning.transition.options.stay_probability=nan", "Input should be a finite number"),
+    ],
+)
+def test_component_options_are_typed_strictly_finite_and_bounded(setting, says):
+    assert says in _problems_of(TAG, (setting,))
+
+
+def test_an_int_still_serves_for_a_float_and_an_array_for_a_tuple():
+    loaded = load_problem(TAG, ["solver.options.ucb_c=10", "solver.options.planning_time=2"])
+    assert loaded.solver_options.ucb_c == 10.0
+    rs = load_problem(
+        Path(__file__).resolve().parents[1] / "problems" / "rocksample_7_8_changes.toml"
+    )
+    assert rs.changes[0].parts[("planning", "transition")].add_obstacles == [(0, 4, 0, 4)]

@@ -66,9 +66,12 @@ MODEL_KINDS: tuple[str, ...] = KINDS[:-1]
 
 
 class Options(BaseModel):
-    """Base of every component's options: unknown keys are errors, values are validated."""
+    """Base of every component's options: unknown keys are errors, values are validated, and no
+    number is NaN or infinite. Problem files are validated strictly, as their JSON form would
+    be: ``"10.0"`` is no float and ``true`` no int, while an int serves for a float and an
+    array for a tuple."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class NoOptions(Options):

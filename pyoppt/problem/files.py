@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 import re
+import stat
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -42,19 +43,71 @@ class Layer:
 
 _LOCATION = re.compile(r"\s*\(at line (\d+), column (\d+)\)\s*$")
 
+#: A problem file is a few kilobytes; anything this large is not one (``/dev/zero``, a log).
+MAX_BYTES = 1 << 20
+#: Tables and arrays nested deeper than this are refused before anything walks them.
+MAX_DEPTH = 64
+
+
+def _depth(data: object) -> int:
+    """How deeply tables and arrays nest in ``data``, without recursion."""
+    deepest, stack = 0, [(data, 0)]
+    while stack:
+        value, level = stack.pop()
+        if isinstance(value, dict):
+            children = list(value.values())
+        elif isinstance(value, list):
+            children = value
+        else:
+            continue
+        deepest = max(deepest, level + 1)
+        if deepest > MAX_DEPTH:
+            return deepest
+        stack.extend((child, level + 1) for child in children)
+    return deepest
+
 
 def read_file(path: Path, where: str) -> Layer:
-    """Read and parse one file; ``where`` is who asked for it (for a missing file)."""
+    """Read and parse one file; ``where`` is who asked for it (for a missing file). Only a
+    regular file of at most :data:`MAX_BYTES` is read: a FIFO would hang, a device never end."""
     try:
-        text = path.read_text(encoding="utf-8")
+        info = path.stat()
+    except FileNotFoundError:
+        raise Fatal([Problem(where, "", f"no such file: {path}")]) from None
+    except (OSError, ValueError) as exc:
+        raise Fatal([Problem(where, "", f"cannot read {path}: {_reason(exc)}")]) from None
+    if not stat.S_ISREG(info.st_mode):
+        raise Fatal([Problem(where, "", f"{path} is not a regular file")])
+    if info.st_size > MAX_BYTES:
+        raise Fatal(
+            [
+                Problem(
+                    where,
+                    "",
+                    f"{path} is {info.st_size:,} bytes; a problem file is at most {MAX_BYTES:,}",
+                )
+            ]
+        )
+    try:
+        text = path.read_text(encoding="utf-8-sig")  # a byte-order mark is no mistake
     except FileNotFoundError:
         raise Fatal([Problem(where, "", f"no such file: {path}")]) from None
     except UnicodeDecodeError as exc:
         raise Fatal([Problem(str(path), "", f"not UTF-8 text: {exc}")]) from None
     except OSError as exc:
-        raise Fatal([Problem(where, "", f"cannot read {path}: {exc.strerror or exc}")]) from None
+        raise Fatal([Problem(where, "", f"cannot read {path}: {_reason(exc)}")]) from None
     try:
         data = tomllib.loads(text)
+    except RecursionError:
+        raise Fatal(
+            [
+                Problem(
+                    str(path),
+                    "",
+                    f"tables or arrays nested too deeply (at most {MAX_DEPTH} levels)",
+                )
+            ]
+        ) from None
     except tomllib.TOMLDecodeError as exc:
         msg = str(exc)
         m = _LOCATION.search(msg)
@@ -62,7 +115,15 @@ def read_file(path: Path, where: str) -> Layer:
         column = f" at column {m.group(2)}" if m else ""
         msg = _LOCATION.sub("", msg)
         raise Fatal([Problem(at, "", f"TOML syntax error{column}: {msg}")]) from None
+    if _depth(data) > MAX_DEPTH:
+        raise Fatal(
+            [Problem(str(path), "", f"tables or arrays nested more than {MAX_DEPTH} levels deep")]
+        )
     return Layer(path, data, key_lines(text))
+
+
+def _reason(exc: BaseException) -> str:
+    return getattr(exc, "strerror", None) or str(exc)
 
 
 def chain(main: Layer, extends_where: str | None) -> list[Layer]:
@@ -72,7 +133,7 @@ def chain(main: Layer, extends_where: str | None) -> list[Layer]:
     while "extends" in layer.data:
         ext = layer.data["extends"]
         where = extends_where if layer is main and extends_where else layer.where(("extends",))
-        if not isinstance(ext, str):
+        if not isinstance(ext, str) or not ext or "\0" in ext:
             raise Fatal([Problem(where, "extends", f"expected a file name; given {show(ext)}")])
         target = Path(os.path.normpath(layer.path.parent / ext))
         if target.resolve() in seen:

@@ -6,10 +6,11 @@ validated by its own ``Options`` model.
 from __future__ import annotations
 
 import copy
+import json
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from pydantic import ValidationError
+from pydantic import BaseModel, ValidationError
 
 from pyoppt.contracts.components import BASES, MODEL_KINDS, Component
 from pyoppt.contracts.errors import Problem
@@ -145,7 +146,7 @@ def validate_options(c: ComponentEntry, where: Locator, problems: list[Problem])
         )
 
     try:
-        c.options = cls.Options.model_validate(c.options)
+        c.options = validate_strictly(cls.Options, c.options)
     except ValidationError as exc:
         problems.extend(pydantic_problems(exc, c.options, base, where, unknown, missing))
     except Exception as exc:  # a plugin's validator may raise anything; still no traceback
@@ -257,10 +258,15 @@ def resolve_changes(
             continue
         parts: dict[tuple[str, str], Any] = {}
         for c in chosen:
-            model = c.cls.Change  # type: ignore[union-attr]
+            model: type[BaseModel] = c.cls.Change  # type: ignore[union-attr,assignment]
             mine = {k: v for k, v in payload.items() if k in model.model_fields}
+            plugin = str(c.plugin)
+
+            def needs(p: KeyPath, plugin: str = plugin) -> str:
+                return f"missing; {plugin} needs it for a change"
+
             try:
-                parts[(c.role, c.kind)] = model.model_validate(mine)
+                parts[(c.role, c.kind)] = validate_strictly(model, mine)
             except ValidationError as exc:
                 problems.extend(
                     pydantic_problems(
@@ -269,7 +275,7 @@ def resolve_changes(
                         path,
                         where,
                         lambda p: f'unknown change key "{p[-1]}"',
-                        lambda p, plugin=c.plugin: f"missing; {plugin} needs it for a change",
+                        needs,
                     )
                 )
                 bad = True
@@ -281,3 +287,14 @@ def resolve_changes(
 def overrides_method(cls: type[Component], method: str) -> bool:
     """Whether the component class implements ``method`` itself, not its kind's stub."""
     return getattr(cls, method) is not getattr(BASES[cls.kind], method)
+
+
+def validate_strictly(model: type[BaseModel], data: Any) -> Any:
+    """Validate options as the problem file's JSON form would be, strictly: ``"10.0"`` is no
+    float and ``true`` no int, while an int serves for a float and an array for a tuple (pydantic
+    in Python mode would coerce the first two and refuse the last)."""
+    try:
+        text = json.dumps(data)
+    except (TypeError, ValueError):  # a TOML date or time has no JSON form
+        return model.model_validate(data)
+    return model.model_validate_json(text, strict=True)

@@ -6,9 +6,10 @@ options are free tables here; the plugin's ``Options`` model validates them (:mo
 
 from __future__ import annotations
 
+import re
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from pyoppt.contracts.components import Component
 from pyoppt.world.spec import WorldSpec
@@ -35,6 +36,9 @@ _OPTIONS_NOTE = (
 # --------------------------------------------------------------------------------------------
 
 
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,99}")
+
+
 class _Section(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True)
 
@@ -42,12 +46,25 @@ class _Section(BaseModel):
 class ProblemSection(_Section):
     """``[problem]``: what the problem is called and how episodes run."""
 
-    name: str = Field(min_length=1, description="the problem's name, used in result files")
+    name: str = Field(
+        description="the problem's name, used in result files and as a folder name: letters, "
+        "digits, '_', '.' and '-', at most 100, starting with a letter or digit",
+    )
     description: str = Field("", description="free text")
     discount: float = Field(gt=0, le=1, description="discount factor, 0 < discount <= 1")
     steps: int = Field(ge=1, description="maximum steps per episode")
     runs: int = Field(1, ge=1, description="episodes per run")
     seed: int = Field(0, ge=0, description="seed of the run; episode i uses (seed, i)")
+
+    @field_validator("name")
+    @classmethod
+    def _a_safe_folder_name(cls, name: str) -> str:
+        if not _NAME.fullmatch(name):
+            raise ValueError(
+                "a problem name is 1 to 100 letters, digits, '_', '.' or '-', starting with a "
+                "letter or digit (it names the folder of the records)"
+            )
+        return name
 
 
 class OutputSection(_Section):

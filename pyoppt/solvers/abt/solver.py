@@ -38,11 +38,14 @@ class ABTOptions(Options):
     planning_time: float = Field(
         1.0,
         gt=0,
-        description="CPU seconds of search per step (process time); ignored when `episodes` is set",
+        le=3600,
+        description="CPU seconds of search per step (process time), at most an hour; ignored "
+        "when `episodes` is set",
     )
     episodes: int | None = Field(
         None,
         ge=1,
+        le=100_000_000,
         description="a fixed number of search episodes per step, for reproducible "
         "runs; overrides planning_time",
     )
@@ -55,7 +58,13 @@ class ABTOptions(Options):
         description="deepest an episode goes below the root; also "
         "capped by the steps left in the episode",
     )
-    min_particles: int = Field(1000, ge=1, description="particles in each new root belief")
+    min_particles: int = Field(
+        1000,
+        ge=1,
+        le=10_000_000,
+        description="particles in each new root belief (at most ten million: each is a state "
+        "in memory, several times over during an update)",
+    )
     max_observation_distance: float = Field(
         0.0,
         ge=0,
