@@ -472,3 +472,29 @@ def test_a_problem_file_with_a_mesh_object(mesh_files):
         assert world.distance("cube", "ball") == pytest.approx(0.03, abs=1e-9)
     finally:
         world.close()
+
+
+def test_package_data_is_found_without_importing_and_only_in_plugin_packages(tmp_path):
+    # `urdf = "this:x.urdf"` once imported the module `this` (and printed the Zen of Python):
+    # naming a module in a problem file must run none of its code.
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "from pyoppt.world.files import resolve_file\n"
+        "for ref in ('this:x.urdf', 'antigravity:x', 'os:x', 'pyoppt_movo:robot/nope.urdf'):\n"
+        "    try:\n"
+        "        resolve_file(ref, None, 'URDF')\n"
+        "    except FileNotFoundError as exc:\n"
+        "        print(exc)\n"
+        "print(sorted(m for m in ('this', 'antigravity', 'pyoppt_movo') if m in sys.modules))\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    lines = r.stdout.splitlines()
+    assert "'this' is no package of an installed pyoppt plugin" in lines[0]
+    assert "'antigravity' is no package of an installed pyoppt plugin" in lines[1]
+    assert "'os' is no package of an installed pyoppt plugin" in lines[2]
+    assert "URDF 'pyoppt_movo:robot/nope.urdf' not found" in lines[3]
+    assert lines[-1] == "[]"  # nothing was imported
+    assert "Beautiful is better than ugly" not in r.stdout

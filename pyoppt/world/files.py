@@ -4,21 +4,45 @@ and ``file:///path``."""
 
 from __future__ import annotations
 
-import importlib.resources
+import importlib.metadata
+import importlib.util
+import re
 from pathlib import Path
 
 
-def resolve_file(ref: str, base_dir: Path | None, what: str = "file") -> Path:
-    """``package:path`` inside an importable package, or a path (relative to ``base_dir``).
+def plugin_packages() -> set[str]:
+    """The top-level packages of the installed pyoppt plugins, and pyoppt's own."""
+    names = {"pyoppt"}
+    for ep in importlib.metadata.entry_points(group="pyoppt"):
+        names.add(ep.value.split(":")[0].split(".")[0])
+    return names
 
-    Raises ``FileNotFoundError`` naming ``what`` (``"URDF"``, ``"mesh"``) when it is not there.
-    """
+
+def package_dir(package: str, what: str, ref: str) -> Path:
+    """The folder of a plugin's top-level ``package``, found without importing it: a problem
+    file names data, and naming a module must not run its code. Only packages that provide
+    pyoppt plugins qualify."""
+    if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", package):
+        raise FileNotFoundError(f"{what} {ref!r}: {package!r} is not a package name")
+    known = plugin_packages()
+    if package not in known:
+        raise FileNotFoundError(
+            f"{what} {ref!r}: {package!r} is no package of an installed pyoppt plugin "
+            f"(package:path names data inside one: {', '.join(sorted(known))})"
+        )
+    spec = importlib.util.find_spec(package)  # a top-level name is found, not imported
+    if spec is None or not spec.submodule_search_locations:
+        raise FileNotFoundError(f"no package {package!r} for {what} {ref!r}")
+    return Path(next(iter(spec.submodule_search_locations)))
+
+
+def resolve_file(ref: str, base_dir: Path | None, what: str = "file") -> Path:
+    """``package:path`` inside an installed plugin's package, or a path (relative to
+    ``base_dir``). Raises ``FileNotFoundError`` naming ``what`` (``"URDF"``, ``"mesh"``) when it
+    is not there."""
     if ":" in ref and not Path(ref).exists() and not ref[1:3] == ":\\":
         package, _, rel = ref.partition(":")
-        try:
-            path = Path(str(importlib.resources.files(package) / rel))
-        except (ModuleNotFoundError, TypeError, ValueError):
-            raise FileNotFoundError(f"no package {package!r} for {what} {ref!r}") from None
+        path = package_dir(package, what, ref) / rel
     else:
         path = Path(ref)
         if not path.is_absolute() and base_dir is not None:
