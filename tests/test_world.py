@@ -217,12 +217,17 @@ def test_self_collision_skips_links_that_meet_at_a_joint():
 @pytest.fixture
 def mesh_files(tmp_path, monkeypatch):
     """An STL cube of 2 cm... in millimetres (20 mm), next to the problem, and an icosphere
-    inside an importable package ("meshpkg:meshes/ball.stl")."""
+    inside the package of an installed plugin ("meshpkg:meshes/ball.stl"): package data is
+    looked for only in packages that provide pyoppt plugins."""
     trimesh = pytest.importorskip("trimesh")
     trimesh.creation.box(extents=(20.0, 20.0, 20.0)).export(tmp_path / "cube.stl")
     pkg = tmp_path / "site" / "meshpkg"
     (pkg / "meshes").mkdir(parents=True)
     (pkg / "__init__.py").write_text("")
+    info = tmp_path / "site" / "meshpkg-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: meshpkg\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text("[pyoppt]\nmeshpkg = meshpkg.plugin\n")
     trimesh.creation.icosphere(subdivisions=3, radius=0.05).export(pkg / "meshes" / "ball.stl")
     monkeypatch.syspath_prepend(str(tmp_path / "site"))
     return tmp_path
@@ -316,7 +321,11 @@ def test_missing_files_name_the_body_and_file(tmp_path):
         r"found at .*cup\.stl",
     ):
         Scene({"bodies": {"cup": {"mesh": "cup.stl"}}}, base_dir=tmp_path)
-    with pytest.raises(WorldFileError, match=r"body 'arm' \(nope:arm\.urdf\): no package 'nope'"):
+    with pytest.raises(
+        WorldFileError,
+        match=r"body 'arm' \(nope:arm\.urdf\): URDF 'nope:arm\.urdf': 'nope' is no package of an "
+        r"installed pyoppt plugin",
+    ):
         Scene({"bodies": {"arm": {"urdf": "nope:arm.urdf"}}}, base_dir=tmp_path)
     (tmp_path / "hand.urdf").write_text(
         '<robot><link name="palm"><visual><geometry><mesh filename="package://hand/palm.stl"/>'
