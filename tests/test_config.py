@@ -484,3 +484,21 @@ def test_an_int_still_serves_for_a_float_and_an_array_for_a_tuple():
         Path(__file__).resolve().parents[1] / "problems" / "rocksample_7_8_changes.toml"
     )
     assert rs.changes[0].parts[("planning", "transition")].add_obstacles == [(0, 4, 0, 4)]
+
+
+def test_plugins_of_different_problems_are_refused_before_they_run(tmp_path):
+    # The RockSample heuristic in Tag passed `pyoppt check` and ran to garbage.
+    from pyoppt.problem.build import build
+
+    f = tmp_path / "mixed.toml"
+    f.write_text(
+        f'extends = "{TAG.as_posix()}"\n\n[model]\nmap = "7_8"\n\n'
+        '[planning.heuristic]\nplugin = "rocksample_mdp"\n'
+    )
+    with pytest.raises(
+        ProblemFileError,
+        match=r"planning.heuristic.plugin: heuristic plugin "
+        r"rocksample_mdp reads states \(x, y, rocks\), but the transition "
+        r"tag_transition makes states \(robot, opponent, tagged\)",
+    ):
+        build(load_problem(f))

@@ -133,6 +133,9 @@ class Component(Generic[OptionsT]):
     #: Filled in by the plugin manager: the distribution that registered the component.
     package: ClassVar[str] = ""
 
+    #: The state dimensions this component reads, by name, or None. The core refuses a
+    #: problem whose transition's state space differs (a RockSample heuristic in Tag).
+    reads_state: ClassVar[tuple[str, ...] | None] = None
     #: The pydantic model of the changes this component understands (a problem file's
     #: ``[[changes]]`` tables, less ``step`` and ``kinds``), or None: it does not change.
     Change: ClassVar[type[BaseModel] | None] = None

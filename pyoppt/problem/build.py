@@ -51,7 +51,33 @@ def build_model(loaded: Any, role: str, world: Any = None) -> Model:
             if getattr(comp, "observation_space", None) is None:
                 raise PluginError(kind, cls.name, "sets no observation_space in __init__")
             ctx.observation_space = comp.observation_space
+    _check_spaces(loaded, role, parts)
     return Model(context=ctx, heuristic=parts.pop("heuristic", None), **parts)
+
+
+def _check_spaces(loaded: Any, role: str, parts: dict[str, Any]) -> None:
+    """Components that say which state dimensions they read must get them from the transition:
+    otherwise they would run on states they cannot read, and answer garbage."""
+    from pyoppt.contracts.errors import Problem, ProblemFileError
+
+    transition = parts["transition"]
+    names = tuple(transition.state_space.names)
+    problems = []
+    for kind, comp in parts.items():
+        wants = type(comp).reads_state
+        if wants is not None and tuple(wants) != names:
+            problems.append(
+                Problem(
+                    str(loaded.path),
+                    f"{role}.{kind}.plugin",
+                    f"{kind} plugin {comp.name} reads states ({', '.join(wants)}), but the "
+                    f"transition {transition.name} makes states ({', '.join(names)}): they are "
+                    "plugins of "
+                    "different problems",
+                )
+            )
+    if problems:
+        raise ProblemFileError(problems)
 
 
 def make_world(loaded: Any):

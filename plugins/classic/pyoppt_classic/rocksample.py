@@ -51,6 +51,7 @@ MOVE_OK, MOVE_EXIT, MOVE_ILLEGAL, MOVE_NONE = 0, 1, 2, 3
 NO_ROCK, EXITED = -1, -2
 
 OBS_NONE, OBS_GOOD, OBS_BAD = (0,), (1,), (2,)
+STATE_NAMES = ("x", "y", "rocks")
 
 
 @dataclass(frozen=True)
@@ -190,6 +191,8 @@ class _Obstacles:
 class RockSampleTransition(_Obstacles, Transition):
     """Deterministic moves and sampling; checks leave the state unchanged."""
 
+    reads_state = STATE_NAMES
+
     name = "rocksample_transition"
 
     class Options(Options):
@@ -279,6 +282,8 @@ def accuracy_tables(map_name: str, half_efficiency_distance: float) -> tuple[tup
 class RockSampleObservation(Observation):
     """Check i reports rock i's type, right with probability (1 + 2^(-d/d0)) / 2."""
 
+    reads_state = STATE_NAMES
+
     name = "rocksample_observation"
 
     class Options(Options):
@@ -336,6 +341,8 @@ class RockSampleObservation(Observation):
 # Reward --------------------------------------------------------------------------------------
 class RockSampleReward(_Obstacles, Reward):
     """+sample_reward for a good rock, -sample_reward for a bad one, exit_reward for leaving."""
+
+    reads_state = STATE_NAMES
 
     name = "rocksample_reward"
 
@@ -409,6 +416,8 @@ class RockSampleReward(_Obstacles, Reward):
 class RockSampleTerminal(Terminal):
     """The episode ends, successfully, when the robot exits east."""
 
+    reads_state = STATE_NAMES
+
     name = "rocksample_terminal"
 
     class Options(Options):
@@ -431,6 +440,8 @@ class RockSampleTerminal(Terminal):
 # Initial belief ------------------------------------------------------------------------------
 class RockSampleInitialBelief(InitialBelief):
     """The map's start cell; each rock good with probability 1/2, independently."""
+
+    reads_state = STATE_NAMES
 
     name = "rocksample_initial_belief"
 
@@ -515,6 +526,8 @@ def mdp_values(
 
 class RockSampleMDP(_Obstacles, Heuristic):
     """The exact value of the fully observed problem (rock types known): an upper bound."""
+
+    reads_state = STATE_NAMES
 
     name = "rocksample_mdp"
 

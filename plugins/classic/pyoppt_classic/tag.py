@@ -42,6 +42,7 @@ from .common import ObstacleChange, component_option, frozen, rectangle_cells
 from .maps import tag_map
 
 NORTH, SOUTH, EAST, WEST, TAG = 0, 1, 2, 3, 4
+STATE_NAMES = ("robot", "opponent", "tagged")
 _DELTAS = ((0, -1), (0, 1), (1, 0), (-1, 0), (0, 0))  # (dcol, drow); tag does not move
 
 
@@ -178,6 +179,8 @@ class _Walls:
 class TagTransition(_Walls, Transition):
     """Robot moves deterministically; the opponent stays or runs away at random."""
 
+    reads_state = STATE_NAMES
+
     name = "tag_transition"
 
     class Options(Options):
@@ -251,6 +254,8 @@ class TagTransition(_Walls, Transition):
 class TagObservation(Observation):
     """The robot's cell, and whether the opponent is in it: deterministic."""
 
+    reads_state = STATE_NAMES
+
     name = "tag_observation"
 
     def __init__(self, options: Options, context: ModelContext) -> None:
@@ -287,6 +292,8 @@ class TagObservation(Observation):
 # Reward --------------------------------------------------------------------------------------
 class TagReward(Reward):
     """tag_reward for a tag on the opponent's cell, tag_penalty for a miss, move_cost a move."""
+
+    reads_state = STATE_NAMES
 
     name = "tag_reward"
 
@@ -327,6 +334,8 @@ class TagReward(Reward):
 class TagTerminal(Terminal):
     """The episode ends, successfully, with a tag."""
 
+    reads_state = STATE_NAMES
+
     name = "tag_terminal"
 
     def is_terminal(self, next_state: tuple, info: Any) -> bool:
@@ -342,6 +351,8 @@ class TagTerminal(Terminal):
 # Initial belief ------------------------------------------------------------------------------
 class TagInitialBelief(InitialBelief):
     """Robot and opponent in independent, uniformly random free cells."""
+
+    reads_state = STATE_NAMES
 
     name = "tag_initial_belief"
 
@@ -380,6 +391,8 @@ def tapir_value(
 
 class TagDistance(_Walls, Heuristic):
     """TAPIR's default Tag heuristic from the robot-opponent shortest-path distance."""
+
+    reads_state = STATE_NAMES
 
     name = "tag_distance"
 

@@ -29,6 +29,8 @@ LISTEN, OPEN_LEFT, OPEN_RIGHT = 0, 1, 2
 class TigerTransition(Transition):
     """Tiger: opening a door ends the episode; listening changes nothing."""
 
+    reads_state = ("tiger_side", "opened")
+
     name = "tiger_transition"
 
     def __init__(self, options, context):
@@ -59,6 +61,8 @@ class SensorOptions(Options):
 
 class TigerObservation(Observation):
     """Tiger: after listening, hear left (0) or right (1); opening a door observes 2."""
+
+    reads_state = ("tiger_side", "opened")
 
     name = "tiger_observation"
     Options = SensorOptions
@@ -96,6 +100,8 @@ class RewardOptions(Options):
 class TigerReward(Reward):
     """Tiger: -1 to listen, +10 for the safe door, -100 for the tiger's."""
 
+    reads_state = ("tiger_side", "opened")
+
     name = "tiger_reward"
     Options = RewardOptions
 
@@ -116,6 +122,8 @@ class TigerReward(Reward):
 class TigerTerminal(Terminal):
     """Tiger: a door opened ends the episode; the safe door is a success."""
 
+    reads_state = ("tiger_side", "opened")
+
     name = "tiger_terminal"
 
     def is_terminal_batch(self, next_states, info):
@@ -131,6 +139,8 @@ class TigerTerminal(Terminal):
 class TigerBelief(InitialBelief):
     """Tiger: behind either door with probability 1/2."""
 
+    reads_state = ("tiger_side", "opened")
+
     name = "tiger_initial_belief"
 
     def draw_batch(self, n, rng):
@@ -139,6 +149,8 @@ class TigerBelief(InitialBelief):
 
 class TigerHeuristic(Heuristic):
     """Tiger: the value of listening forever, a pessimistic but safe leaf estimate."""
+
+    reads_state = ("tiger_side", "opened")
 
     name = "tiger_listen_value"
 

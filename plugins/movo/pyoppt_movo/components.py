@@ -40,8 +40,12 @@ from .scene import (
     WALL_UP,
     SceneOptions,
     WindowOptions,
+    state_space,
 )
 from .transition import StepInfo, single_info
+
+#: The MOVO state's dimensions (scene.state_space), which every MOVO component reads.
+STATE_NAMES = state_space().names
 
 
 # Observation ---------------------------------------------------------------------------------
@@ -91,6 +95,8 @@ def _draw_in_box(
 class MovoSensors(Observation):
     """Object (x, y) and right-arm encoders with uniform errors; wall, gripper and grasp flags
     exact. Encoders do not split the belief tree (``group=False``)."""
+
+    reads_state = STATE_NAMES
 
     name = "movo_sensors"
     Options = SensorOptions
@@ -190,6 +196,8 @@ class RewardOptions(Options):
 class MovoReward(Reward):
     """The spec's reward table: every line is one term, summed."""
 
+    reads_state = STATE_NAMES
+
     name = "movo_reward"
     Options = RewardOptions
 
@@ -234,6 +242,8 @@ class MovoReward(Reward):
 # Terminal -------------------------------------------------------------------------------------
 class MovoTerminal(Terminal):
     """Ends on a successful grasp (a success) or the object leaving the working area."""
+
+    reads_state = STATE_NAMES
 
     name = "movo_terminal"
 
@@ -290,6 +300,8 @@ class BeliefOptions(SceneOptions):
 class MovoInitialBelief(InitialBelief):
     """The nominal start with uniform error on the object position and the right-arm joints;
     wall up, gripper open, nothing grasped."""
+
+    reads_state = STATE_NAMES
 
     name = "movo_initial_belief"
     Options = BeliefOptions
@@ -350,6 +362,8 @@ class MovoMarkovChain(Heuristic):
     """V(s) = gamma^t (P_S R_S - P_F R_F) - t c - c d / step_length, from the absorbing chain of
     grasp attempts on the 5 x 5 grid (wall up or down); d the distance still to travel to a
     grasp (the ``distance`` option: to the grasp window, or the spec's grasp-point distance)."""
+
+    reads_state = STATE_NAMES
 
     name = "movo_markov_chain"
     Options = ChainOptions
@@ -438,6 +452,8 @@ class DistanceOptions(Options):
 class MovoDistance(Heuristic):
     """scale * exp(-rate * d), d the gripper-object distance in the table plane: the plain
     distance heuristic of OPPT's single-arm MOVO demo, for ablations."""
+
+    reads_state = STATE_NAMES
 
     name = "movo_distance"
     Options = DistanceOptions

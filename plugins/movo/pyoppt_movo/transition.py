@@ -110,6 +110,8 @@ class WallOptions(WindowOptions):
 class MovoWall(Transition):
     """MOVO two-arm wall task: arm motion with collisions and pushing, grasps, the wall."""
 
+    reads_state = state_space().names
+
     name = "movo_wall"
     Options = WallOptions
 
