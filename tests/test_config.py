@@ -502,3 +502,23 @@ def test_plugins_of_different_problems_are_refused_before_they_run(tmp_path):
         r"tag_transition makes states \(robot, opponent, tagged\)",
     ):
         build(load_problem(f))
+
+
+def test_small_things_in_messages(tmp_path):
+    # the separator before the list when nothing is close; a long name shortened
+    text = _problems_of(TAG, ("planning.transition.plugin=os:system",))
+    assert 'no transition plugin "os:system"; installed: ' in text
+    text = _problems_of(TAG, ("planning.transition.plugin=" + "x" * 10_000,))
+    assert max(len(line) for line in text.splitlines()) < 400
+
+
+def test_a_bad_grid_value_is_labelled_with_its_grid():
+    from pyoppt.lab.sweep import Part, check_parts
+
+    part = Part("p", str(TAG), [("solver.options.ucb_c", ["abc", "5"])], 1, 1, [])
+    with pytest.raises(ProblemFileError) as exc:
+        check_parts([part])
+    assert (
+        "--grid solver.options.ucb_c=abc: solver.options.ucb_c: Input should be a valid "
+        "number" in str(exc.value)
+    )

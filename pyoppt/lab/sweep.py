@@ -19,6 +19,7 @@ process pool, or Ray); everything else here is shared by the backends.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import itertools
 import json
 import math
@@ -192,14 +193,20 @@ def check_parts(parts: Sequence[Part], relocate: Relocate | None = None) -> None
     """Load every grid point's problem file before anything runs, so that a typo fails in
     seconds; raises one ProblemFileError with every problem (``relocate`` may say where)."""
     from pyoppt.problem.config import load_problem
+    from pyoppt.problem.messages import set_label
 
     problems: list[Problem] = []
     for part in parts:
         for vals in dict.fromkeys(c.values for c in part.combinations()):
+            grid = [f"{k}={v}" for k, v in vals]
+            # a grid value is passed on as an override; its mistakes are the --grid's
+            from_grid = {set_label(g): f"--grid {g}" for g in grid}
             try:
-                load_problem(part.file, list(part.sets) + [f"{k}={v}" for k, v in vals])
+                load_problem(part.file, list(part.sets) + grid)
             except ProblemFileError as err:
                 for p in err.problems:
+                    if p.where in from_grid:
+                        p = dataclasses.replace(p, where=from_grid[p.where])
                     p = relocate(part, p) if relocate else p
                     if p not in problems:
                         problems.append(p)

@@ -30,7 +30,7 @@ from pyoppt.contracts.errors import Problem, ProblemFileError
 from pyoppt.problem.files import Fatal, chain, read_file
 from pyoppt.problem.keys import KeyPath, walk
 from pyoppt.problem.merging import apply_sets, merge, parse_set
-from pyoppt.problem.messages import Locator, missing_key, pydantic_problems, unknown_key
+from pyoppt.problem.messages import Locator, missing_key, pydantic_problems, set_label, unknown_key
 from pyoppt.problem.resolve import ModelChange, resolve_changes, resolve_components
 from pyoppt.problem.schema import (
     ROLES,
@@ -99,13 +99,13 @@ def load_problem(
         try:
             sets.append((arg, *parse_set(arg)))
         except ValueError as exc:
-            problems.append(Problem(f"--set {arg}", "", str(exc)))
+            problems.append(Problem(set_label(arg), "", str(exc)))
 
     try:
         main = read_file(path, str(path))
         extends_where = None
         for arg, _key, value in [s for s in sets if s[1] == ("extends",)]:
-            main.data["extends"], extends_where = value, f"--set {arg}"
+            main.data["extends"], extends_where = value, set_label(arg)
         layers = chain(main, extends_where)
     except Fatal as fatal:
         raise ProblemFileError(problems + fatal.problems) from None

@@ -12,7 +12,7 @@ from typing import Any
 
 from pyoppt.contracts.errors import Problem
 from pyoppt.problem.keys import KeyPath, dotted, get_path, walk
-from pyoppt.problem.messages import show
+from pyoppt.problem.messages import set_label, show
 from pyoppt.problem.schema import DEFAULT_SOLVER, ROLES
 
 
@@ -78,7 +78,7 @@ def apply_sets(
     layer: dict = {}
     origins: dict[KeyPath, str] = {}
     for arg, path, value in sets:
-        where = f"--set {arg}"
+        where = set_label(arg)
         blocked = None
         for n in range(1, len(path)):
             found = get_path(layer, path[:n])

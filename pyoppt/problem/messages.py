@@ -157,3 +157,8 @@ def missing_key(path: KeyPath) -> str:
     model = section_model(path[:-1])
     fld = model.model_fields.get(str(path[-1])) if model else None
     return f"missing; required: {fld.description}" if fld and fld.description else "missing"
+
+
+def set_label(arg: str) -> str:
+    """Where a ``--set`` came from, as messages name it, shortened."""
+    return "--set " + (arg if len(arg) <= 80 else arg[:77] + "...")
