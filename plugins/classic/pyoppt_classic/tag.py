@@ -20,7 +20,7 @@ import math
 import random
 from collections import deque
 from dataclasses import dataclass
-from functools import cache
+from functools import cache, lru_cache
 from typing import Any
 
 import numpy as np
@@ -175,6 +175,32 @@ class _Walls:
         return flags
 
 
+@lru_cache(maxsize=16)
+def outcome_table(walls: frozenset) -> dict[tuple, tuple]:
+    """Every outcome of every (state, action) on the grid with ``walls``, as shared tuples: the
+    single-state step is then one dict lookup and one random number. ``outcomes[s][a] =
+    (stayed, c0, c1, c2, c3, c3)``; the last entry repeats c3 in case rounding gives index 4.
+    Cached: the planning and execution models, and every episode, share one per wall layout
+    (building one takes some 50 ms)."""
+    g = grid(walls)
+    n = g.n_cells
+    states = {(r, o, t): (r, o, t) for r in range(n) for o in range(n) for t in (0, 1)}
+    table: dict[tuple, tuple] = {}
+    for s in states.values():
+        r, o, t = s
+        per_action = []
+        for a in range(5):
+            if t or (a == TAG and r == o):
+                done = states[(r, o, 1)]
+                per_action.append((done,) * 6)
+                continue
+            nr = g.move[a][r]
+            moved = tuple(states[(nr, c, 0)] for c in g.candidates[r][o])
+            per_action.append((states[(nr, o, 0)],) + moved + moved[-1:])
+        table[s] = tuple(per_action)
+    return table
+
+
 # Transition ----------------------------------------------------------------------------------
 class TagTransition(_Walls, Transition):
     """Robot moves deterministically; the opponent stays or runs away at random."""
@@ -203,25 +229,7 @@ class TagTransition(_Walls, Transition):
 
     def _derive(self, g: Grid) -> None:
         self.grid = g
-        n = g.n_cells
-        # Every outcome of every (state, action), as shared tuples: the single-state step is
-        # then one dict lookup and one random number. outcomes[s][a] = (stayed, c0, c1, c2, c3,
-        # c3); the last entry repeats c3 in case rounding gives index 4.
-        states = {(r, o, t): (r, o, t) for r in range(n) for o in range(n) for t in (0, 1)}
-        table: dict[tuple, tuple] = {}
-        for s in states.values():
-            r, o, t = s
-            per_action = []
-            for a in range(5):
-                if t or (a == TAG and r == o):
-                    done = states[(r, o, 1)]
-                    per_action.append((done,) * 6)
-                    continue
-                nr = g.move[a][r]
-                moved = tuple(states[(nr, c, 0)] for c in g.candidates[r][o])
-                per_action.append((states[(nr, o, 0)],) + moved + moved[-1:])
-            table[s] = tuple(per_action)
-        self._outcomes = table
+        self._outcomes = outcome_table(g.walls)
 
     def step(self, state: tuple, action: int, rand: random.Random) -> tuple[tuple, None]:
         outcomes = self._outcomes[state][action]

@@ -109,20 +109,52 @@ def refresh_values(root: Node, discount: float) -> None:
         node.v = node_value(node)
 
 
-def prune(steps: list[Step]) -> None:
+def prune(steps: list[Step], later: Removals | None = None) -> None:
     """After a history was taken out: forget its actions that no history takes any more (they
-    are untried again) and its nodes that no history reaches, and the states it brought."""
+    are untried again) and its nodes that no history reaches, and the states it brought.
+
+    With ``later``, the states and nodes are only noted there, for :meth:`Removals.apply`: a
+    revision of many histories then removes each node's states in one pass instead of one
+    search of its list per state (a node near the root holds thousands)."""
     for node, entry, _r, child, s2 in steps:
         if child is not None and s2 is not None:
-            try:
-                child.particles.remove(s2)
-            except ValueError:
-                pass
+            if later is not None:
+                later.note(entry, child, s2)
+            else:
+                try:
+                    child.particles.remove(s2)
+                except ValueError:
+                    pass
         if entry[N] == 0 and entry in node.entries:
             node.entries.remove(entry)
             node.untried.append(entry[2])
-        if child is not None and not child.particles:
+        if later is None and child is not None and not child.particles:
             _drop_child(entry[CHILDREN], child)
+
+
+class Removals:
+    """States to take out of nodes' particles, and then the nodes left with none."""
+
+    def __init__(self) -> None:
+        self._by_node: dict[int, tuple[Node, list, dict[tuple, int]]] = {}
+
+    def note(self, entry: list, child: Node, state: tuple) -> None:
+        _node, _entry, counts = self._by_node.setdefault(id(child), (child, entry, {}))
+        counts[state] = counts.get(state, 0) + 1
+
+    def apply(self) -> None:
+        for child, entry, counts in self._by_node.values():
+            kept = []
+            for s in child.particles:
+                left = counts.get(s, 0)
+                if left:
+                    counts[s] = left - 1
+                else:
+                    kept.append(s)
+            child.particles = kept
+            if not kept:
+                _drop_child(entry[CHILDREN], child)
+        self._by_node.clear()
 
 
 def _drop_child(children: dict, child: Node) -> None:

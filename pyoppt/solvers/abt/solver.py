@@ -27,10 +27,17 @@ from pyoppt.contracts.components import (
     Solver,
     overrides,
 )
-from pyoppt.contracts.model import Model
+from pyoppt.contracts.model import Model, no_legal_actions
 from pyoppt.solvers.abt.belief_update import BeliefUpdate, particle_filter
 from pyoppt.solvers.abt.grouping import make_grouping
-from pyoppt.solvers.abt.history import History, backup, prune, refresh_values, reroot
+from pyoppt.solvers.abt.history import (
+    History,
+    Removals,
+    backup,
+    prune,
+    refresh_values,
+    reroot,
+)
 from pyoppt.solvers.abt.tree import ACTION, CHILDREN, N, Node, Q, TreeView, child_nodes, count_nodes
 
 
@@ -179,7 +186,10 @@ class ABT(Solver[ABTOptions]):
 
         def new_node(state):
             acts = legal(state)
-            return Node(list(acts) if acts is not None else all_actions[:])
+            node = Node(list(acts) if acts is not None else all_actions[:])
+            if not node.untried:  # an empty legal set: nothing could ever be tried here
+                raise no_legal_actions(self.model.transition.name, state)
+            return node
 
         return new_node
 
@@ -453,17 +463,7 @@ class ABT(Solver[ABTOptions]):
         if mode == "zero":
             return lambda s, depth: 0.0
         if mode == "heuristic":
-            h = self.model.heuristic_value
-            name = self.model.heuristic.name
-            from pyoppt.contracts.errors import PluginError
-
-            def heuristic(s, depth):
-                v = h(s)
-                if v != v:
-                    raise PluginError("heuristic", name, "returned NaN")
-                return v
-
-            return heuristic
+            return self.model.checked_heuristic_value  # (s, depth); raises for NaN and +-inf
         step, rand, n_actions = self.model.simulate, self.rand, self.n_actions
         discount, depth_max = self.model.discount, self.options.rollout_depth
 
@@ -546,7 +546,7 @@ class ABT(Solver[ABTOptions]):
         yet, as TAPIR updates its legal-action pools; tried actions keep their histories. The
         leaf estimate of a node whose state's heuristic value changed is taken anew."""
         legal = (
-            self.model.transition.legal_actions
+            self.model.checked_legal_actions
             if self.options.legal_actions and overrides(self.model.transition, "legal_actions")
             else None
         )
@@ -578,11 +578,12 @@ class ABT(Solver[ABTOptions]):
         moved_into = ChangeFlag.DELETED | ChangeFlag.OBSERVATION
         kept: list[History] = []
         revised = deleted = 0
+        later = Removals()
         for history in self.histories:
             start, steps, value = history
             if flags.get(start, 0) & ChangeFlag.DELETED:
                 backup(steps, value, discount, max_backup, sign=-1)
-                prune(steps)
+                prune(steps, later)
                 deleted += 1
                 continue
             first = None
@@ -608,9 +609,10 @@ class ABT(Solver[ABTOptions]):
             node = steps[first][0]
             value, _depth = descend(node, state, first, path)
             backup(path, value, discount, max_backup, sign=1)
-            prune(steps[first:])
+            prune(steps[first:], later)
             kept.append([start, path, value])
             revised += 1
+        later.apply()  # the max backup's sums are made whole again by refresh_values after
         self.histories = kept
         self._tree_size = count_nodes(self.root)
         return revised, deleted
