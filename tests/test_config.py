@@ -522,3 +522,19 @@ def test_a_bad_grid_value_is_labelled_with_its_grid():
         "--grid solver.options.ucb_c=abc: solver.options.ucb_c: Input should be a valid "
         "number" in str(exc.value)
     )
+
+
+def test_world_bodies_are_finite_and_of_sensible_size(tmp_path):
+    movo = Path(__file__).resolve().parents[1] / "problems" / "movo_2arm.toml"
+    f = tmp_path / "bodies.toml"
+    f.write_text(
+        f'extends = "{movo.as_posix()}"\n[world.bodies.table]\nbox = [-1, 0, 1e308]\n'
+        "position = [nan, inf, -inf]\n"
+    )
+    text = _problems_of(f)
+    assert "world.bodies.table.box[0]: Input should be greater than 0; given -1" in text
+    assert "world.bodies.table.box[2]: Input should be less than or equal to 1000" in text
+    for i, v in enumerate(("nan", "inf", "-inf")):
+        assert (
+            f"world.bodies.table.position[{i}]: Input should be a finite number; given {v}" in text
+        )

@@ -22,16 +22,25 @@ optional libraries (pybullet, trimesh, python-fcl).
 
 from __future__ import annotations
 
+from typing import Annotated
+
 from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+#: A length in metres: positive, and at most a kilometre (a scene is a room, not a planet).
+Length = Annotated[float, Field(gt=0, le=1000)]
+#: A coordinate in metres or an angle in radians, within a kilometre.
+Coordinate = Annotated[float, Field(ge=-1000, le=1000)]
+#: A colour channel.
+Channel = Annotated[float, Field(ge=0, le=1)]
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
 class CylinderShape(_Strict):
-    radius: float = Field(gt=0, description="metres")
-    height: float = Field(gt=0, description="metres, along the body's z axis")
+    radius: Length = Field(description="metres")
+    height: Length = Field(description="metres, along the body's z axis")
 
 
 class BodySpec(_Strict):
@@ -41,11 +50,11 @@ class BodySpec(_Strict):
         None,
         description='"package:path/in/package.urdf" or a file path relative to the problem file',
     )
-    box: list[float] | None = Field(
+    box: list[Length] | None = Field(
         None, min_length=3, max_length=3, description="half extents of a box, metres"
     )
     cylinder: CylinderShape | None = Field(None, description="an upright cylinder")
-    sphere: float | None = Field(None, gt=0, description="radius of a sphere, metres")
+    sphere: Length | None = Field(None, description="radius of a sphere, metres")
     mesh: str | None = Field(
         None,
         description="a mesh file trimesh reads (STL, OBJ, PLY, ...): "
@@ -55,17 +64,17 @@ class BodySpec(_Strict):
     scale: float | list[float] = Field(
         1.0, description="a mesh's scale: one factor, or one per axis [sx, sy, sz]"
     )
-    position: list[float] = Field(
+    position: list[Coordinate] = Field(
         [0.0, 0.0, 0.0], min_length=3, max_length=3, description="base position in the world frame"
     )
-    rpy: list[float] = Field(
+    rpy: list[Coordinate] = Field(
         [0.0, 0.0, 0.0],
         min_length=3,
         max_length=3,
         description="base orientation as roll, pitch, yaw (radians)",
     )
     fixed: bool = Field(True, description="a fixed base; movable bodies are placed by plugins")
-    color: list[float] = Field(
+    color: list[Channel] = Field(
         [0.7, 0.7, 0.7, 1.0],
         min_length=4,
         max_length=4,
