@@ -30,7 +30,7 @@ def plan_steps(loaded, steps: int, wrap: bool):
     model, solver = built.planning, built.solver
     calls_step, calls_h = [], []
     if wrap:
-        step, h = model.step, model.heuristic_value
+        step, h = model.simulate, model.heuristic_value
 
         def rec_step(s, a, rand):
             calls_step.append((s, a))
@@ -40,7 +40,7 @@ def plan_steps(loaded, steps: int, wrap: bool):
             calls_h.append(s)
             return h(s)
 
-        model.step, model.heuristic_value = rec_step, rec_h
+        model.simulate, model.heuristic_value = rec_step, rec_h
     world = built.execution
     from pyoppt.running.runner import episode_streams
 
@@ -64,7 +64,7 @@ def plan_steps(loaded, steps: int, wrap: bool):
 def replay(model, calls_step, calls_h) -> float:
     import random
 
-    step, h = model.step, model.heuristic_value
+    step, h = model.simulate, model.heuristic_value
     rand = random.Random(0)
     t0 = time.process_time()
     for s, a in calls_step:
