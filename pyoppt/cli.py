@@ -120,17 +120,44 @@ def _need_world(loaded, file) -> None:
 
 # run ------------------------------------------------------------------------------------------
 def _default_out(name: str) -> Path:
-    return Path("runs") / name / time.strftime("%Y%m%d-%H%M%S")
+    """``runs/NAME/TIMESTAMP``, with ``-2``, ``-3``... when a run of the same second has it."""
+    base = Path("runs") / name / time.strftime("%Y%m%d-%H%M%S")
+    out, n = base, 1
+    while out.exists():
+        n += 1
+        out = base.with_name(f"{base.name}-{n}")
+    return out
+
+
+def _check_out(out: Path, overwrite: bool) -> None:
+    """Before the run: a RecordsError when ``out`` cannot hold the records, or holds an earlier
+    run's records and ``--overwrite`` was not given."""
+    from pyoppt.contracts.errors import RecordsError
+    from pyoppt.running.recording import check_out, earlier_records
+
+    check_out(out)
+    found = earlier_records(out)
+    if found and not overwrite:
+        raise RecordsError(
+            f"{out} holds the records of an earlier run ({found}); give another --out, "
+            "or --overwrite to replace them"
+        )
 
 
 def cmd_run(args) -> int:
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
+    from pyoppt.contracts.errors import RecordsError
     from pyoppt.running.runner import RunError, run
 
     loaded = _load(args)
     _need_world(loaded, args.file)
     out = Path(args.out) if args.out else _default_out(loaded.problem.name)
+    try:
+        _check_out(out, args.overwrite)
+    except RecordsError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     runs = args.runs if args.runs is not None else loaded.problem.runs
     if args.episode:
         runs = len(args.episode)
@@ -182,6 +209,13 @@ def cmd_run(args) -> int:
             )
         except RunError as err:
             progress.stop()
+            print(f"error: {err}\nrecords so far are in {out}", file=sys.stderr)
+            return 1
+        except RecordsError as err:
+            progress.stop()
+            if not err.during_run:  # the folder could not be used: nothing ran
+                print(f"error: {err}", file=sys.stderr)
+                return 2
             print(f"error: {err}\nrecords so far are in {out}", file=sys.stderr)
             return 1
     print_summary(console, loaded.problem.name, summary)
@@ -678,7 +712,16 @@ def build_parser() -> argparse.ArgumentParser:
         help="run only episode I (repeatable): replays it exactly, since episode I "
         "depends on the seed and I alone",
     )
-    p.add_argument("--out", help="folder for the records (default: runs/NAME/TIMESTAMP)")
+    p.add_argument(
+        "--out",
+        help="folder for the records (default: runs/NAME/TIMESTAMP); a folder that holds "
+        "earlier records is refused unless --overwrite is given",
+    )
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace the records of an earlier run in the --out folder",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress display")
     p.set_defaults(func=cmd_run)
 

@@ -8,6 +8,7 @@ is a plain chain of bound-method calls.
 
 from __future__ import annotations
 
+import numbers
 import random
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -26,7 +27,7 @@ from pyoppt.contracts.components import (
     Transition,
     overrides,
 )
-from pyoppt.contracts.errors import PluginError
+from pyoppt.contracts.errors import PluginError, non_finite
 
 StepFn = Callable[[tuple, int, random.Random], tuple[tuple, tuple, float, bool, Any]]
 
@@ -121,13 +122,16 @@ class Model:
             def t_term(s2, info):
                 return bool(te.is_terminal_batch(space.to_batch([s2]), batch_info([info]))[0])
 
-        reward_name = rw.name
-
         def step(s: tuple, a: int, rand: random.Random):
             s2, info = t_step(s, a, rand)
             r = r_value(s, a, s2, info)
-            if r != r:  # NaN: the one check the hot path pays for
-                raise PluginError("reward", reward_name, f"returned NaN for action {a}")
+            try:
+                # The one check the hot path pays for: r - r is 0.0 (false) for a finite
+                # number, NaN (true) for NaN and for +-inf.
+                if r - r:
+                    raise self.reward_fault(s, a, s2, r)
+            except TypeError:  # not a number at all
+                raise self.reward_fault(s, a, s2, r) from None
             return s2, o_sample(s2, a, rand), r, t_term(s2, info), info
 
         self.simulate: StepFn = step
@@ -143,6 +147,71 @@ class Model:
             self.heuristic_value = h.value
         else:
             self.heuristic_value = lambda s: float(h.value_batch(space.to_batch([s]))[0])
+        value = self.heuristic_value
+
+        def checked_heuristic_value(s: tuple, _depth: int = 0) -> float:
+            v: Any = value(s)
+            try:
+                if v - v:  # NaN or +-inf, as for rewards
+                    raise self.heuristic_fault(s, v)
+            except TypeError:  # not a number at all
+                raise self.heuristic_fault(s, v) from None
+            return v
+
+        #: The heuristic's value of a state, a PluginError when it is not a finite number. A
+        #: solver's leaf estimate calls this one, and may pass the depth (ignored), so that it
+        #: can be the estimate itself: one call fewer per search episode.
+        self.checked_heuristic_value: Callable[..., float] = checked_heuristic_value
+
+    # Faults, named for the component that produced them --------------------------------------
+    def _state_fault(self, state: tuple, what: str) -> PluginError | None:
+        """A transition fault when ``state`` (which the transition made) is not finite."""
+        if is_finite(state):
+            return None
+        return PluginError(
+            "transition",
+            self.transition.name,
+            f"returned a non-finite state {tuple(state)}; found when the {what}",
+        )
+
+    def reward_fault(self, s: tuple, a: int, s2: tuple, r: Any) -> PluginError:
+        """The error for reward ``r`` of ``(s, a, s2)``, which is not a finite number: the
+        transition's when ``s2`` is not finite, the reward's otherwise."""
+        fault = self._state_fault(s2, f"reward of action {self._action_name(a)} was {r!r}")
+        if fault is not None:
+            return fault
+        what = non_finite(r) if isinstance(r, numbers.Real) else f"a {type(r).__name__} ({r!r})"
+        return PluginError(
+            "reward",
+            self.reward.name,
+            f"returned {what} for action {self._action_name(a)} from state {tuple(s)} "
+            f"to {tuple(s2)}; rewards must be finite numbers",
+        )
+
+    def heuristic_fault(self, s: tuple, v: Any) -> PluginError:
+        """The error for heuristic value ``v`` of ``s``, which is not a finite number."""
+        fault = self._state_fault(s, f"heuristic valued it {v!r}")
+        if fault is not None:
+            return fault
+        name = self.heuristic.name if self.heuristic is not None else "(none)"
+        what = non_finite(v) if isinstance(v, numbers.Real) else "a value that is not a number"
+        return PluginError(
+            "heuristic",
+            name,
+            f"returned {what} for state {tuple(s)}; heuristic values must be finite numbers",
+        )
+
+    def checked_legal_actions(self, state: tuple) -> Any:
+        """The transition's legal actions of ``state`` (``None``: all of them); an empty set
+        is a PluginError naming the transition and the state."""
+        acts = self.transition.legal_actions(state)
+        if acts is not None and len(acts) == 0:
+            raise no_legal_actions(self.transition.name, state)
+        return acts
+
+    def _action_name(self, a: int) -> str:
+        names = self.action_space.names
+        return f"{names[a]!r} ({a})" if isinstance(a, int) and 0 <= a < len(names) else repr(a)
 
     # Batched calls, adapting single-state components ---------------------------------------
     def step_batch(self, states: np.ndarray, actions: np.ndarray, rng: np.random.Generator):
@@ -219,3 +288,22 @@ def finite_or_raise(kind: str, name: str, what: str, values: np.ndarray) -> None
     if not np.all(np.isfinite(arr)):
         bad = int(np.size(arr) - np.count_nonzero(np.isfinite(arr)))
         raise PluginError(kind, name, f"{what} contains {bad} non-finite value(s)")
+
+
+def is_finite(values: Any) -> bool:
+    """Whether every number in ``values`` (a state, an observation) is finite; entries that
+    are not numbers are left to the spaces to judge."""
+    try:
+        return bool(np.all(np.isfinite(np.asarray(values, dtype=float))))
+    except (TypeError, ValueError):
+        return True
+
+
+def no_legal_actions(transition: str, state: tuple) -> PluginError:
+    """``legal_actions`` gave an empty set: no action could be tried from ``state``."""
+    return PluginError(
+        "transition",
+        transition,
+        f"legal_actions returned no action for state {tuple(state)}; return None to allow "
+        "every action, or at least one action",
+    )

@@ -2,8 +2,9 @@
 
 Discovery loads every entry point of the group ``pyoppt``; a module that fails to import is
 recorded as a :class:`~pyoppt.contracts.errors.LoadFailure` naming its entry point and package,
-and the other plugins still load. pyoppt's built-in plugins are registered through the same
-hooks.
+and the other plugins still load. That holds for any exception, ``SystemExit`` (a module that
+calls ``sys.exit`` on import) included; only a ``KeyboardInterrupt`` stops discovery. pyoppt's
+built-in plugins are registered through the same hooks.
 """
 
 from __future__ import annotations
@@ -46,8 +47,10 @@ class Registry:
 
     def unknown_message(self, kind: str, name: str) -> str:
         names = sorted(self.components.get(kind, {}))
-        msg = f'no {kind} plugin "{name}"{did_you_mean(name, names)}'
-        msg += f" installed: {', '.join(names) if names else '(none)'}"
+        shown = name if len(name) <= 60 else name[:57] + "..."
+        hint = did_you_mean(name, names)
+        msg = f'no {kind} plugin "{shown}"{hint}{" " if hint else "; "}'
+        msg += f"installed: {', '.join(names) if names else '(none)'}"
         broken = [f for f in self.failures if not f.names or name in f.names]
         if broken:
             msg += "; plugins that failed to load: " + ", ".join(
@@ -59,6 +62,26 @@ class Registry:
         for kind in KINDS:
             for name, cls in sorted(self.components[kind].items()):
                 yield kind, name, cls
+
+
+#: Where each registered plugin object came from, by ``id``: (the object, its entry point or
+#: module, its package). Every manager adds to it, so that a hook's failure can name the
+#: package behind the hookimpl whichever manager's hooks were called.
+_ORIGINS: dict[int, tuple[object, str, str]] = {}
+
+
+def plugin_origin(plugin: object) -> tuple[str, str] | None:
+    """(entry point or module, package) of a registered plugin object, or ``None``."""
+    found = _ORIGINS.get(id(plugin))
+    if found is None or found[0] is not plugin:
+        return None
+    return found[1], found[2]
+
+
+def _load_error(exc: BaseException) -> str:
+    if isinstance(exc, SystemExit):
+        return f"SystemExit: the module called sys.exit({exc.code!r})"
+    return f"{type(exc).__name__}: {exc}"
 
 
 def _dist_version(package: str) -> str:
@@ -91,8 +114,12 @@ class PluginManager:
     def register_module(self, module: object, package: str = "local") -> None:
         """Register an already imported plugin module (tests, notebooks) and collect its parts."""
         self.pm.register(module)
-        self._origin[module] = (getattr(module, "__name__", repr(module)), package)
+        self._remember(module, getattr(module, "__name__", repr(module)), package)
         self._collect_from(module)
+
+    def _remember(self, module: object, label: str, package: str) -> None:
+        self._origin[module] = (label, package)
+        _ORIGINS[id(module)] = (module, label, package)
 
     def _register(self, modname: str, label: str, package: str, ep=None) -> None:
         try:
@@ -100,12 +127,12 @@ class PluginManager:
             if self.pm.is_registered(module):
                 return
             self.pm.register(module)
-        except Exception as exc:  # a broken plugin must not stop the others
-            self.registry.failures.append(
-                LoadFailure(label, package, f"{type(exc).__name__}: {exc}")
-            )
+        except KeyboardInterrupt:
+            raise
+        except BaseException as exc:  # a broken plugin, even one that exits, spares the others
+            self.registry.failures.append(LoadFailure(label, package, _load_error(exc)))
             return
-        self._origin[module] = (label, package)
+        self._remember(module, label, package)
         self.registry.versions[package] = _dist_version(package)
 
     def _collect(self) -> None:
@@ -119,11 +146,11 @@ class PluginManager:
             return
         try:
             classes = list(fn() or [])
-        except Exception as exc:
+        except KeyboardInterrupt:
+            raise
+        except BaseException as exc:
             self.registry.failures.append(
-                LoadFailure(
-                    label, package, f"pyoppt_register_components raised {type(exc).__name__}: {exc}"
-                )
+                LoadFailure(label, package, f"pyoppt_register_components raised {_load_error(exc)}")
             )
             return
         for cls in classes:

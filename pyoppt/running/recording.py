@@ -7,6 +7,11 @@ A run folder holds:
 - ``episodes.jsonl``: one line per finished episode;
 - ``summary.json``: the figures over the finished episodes, rewritten atomically after each one;
 - ``problem.toml``: the resolved problem file; ``versions.json``: the plugin packages used.
+
+Every file is standard JSON that strict readers accept: a NaN or infinite number is written as
+``null``. A folder that cannot hold the records, or a write that fails (a full disk), is a
+:class:`~pyoppt.contracts.errors.RecordsError` with one line saying which file and why; the
+lines written before it stay readable.
 """
 
 from __future__ import annotations
@@ -20,6 +25,11 @@ from typing import Any
 
 import numpy as np
 
+from pyoppt.contracts.errors import RecordsError
+
+#: The files of a run folder that hold an earlier run's records.
+RECORD_FILES: tuple[str, ...] = ("steps.jsonl", "episodes.jsonl", "summary.json")
+
 
 def _default(obj: Any) -> Any:
     if isinstance(obj, np.generic):
@@ -28,11 +38,40 @@ def _default(obj: Any) -> Any:
         return obj.tolist()
     if isinstance(obj, (set, frozenset)):
         return sorted(obj)
-    raise TypeError(f"cannot record {type(obj).__name__}")
+    raise TypeError(
+        f"cannot record a {type(obj).__name__} value: records hold numbers, strings, "
+        "booleans, None, lists and dicts"
+    )
+
+
+def _strict(obj: Any) -> Any:
+    """``obj`` with every NaN and infinite number replaced by ``None``."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _strict(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_strict(v) for v in obj]
+    if isinstance(obj, (np.generic, np.ndarray, set, frozenset)):
+        return _strict(_default(obj))
+    return obj
+
+
+def _json(data: Any, **kw: Any) -> str:
+    """Standard JSON (no ``NaN``, ``Infinity``): non-finite numbers become ``null``."""
+    try:
+        return json.dumps(data, default=_default, allow_nan=False, **kw)
+    except ValueError:  # a non-finite number somewhere: the rare case pays for the walk
+        return json.dumps(_strict(data), default=_default, allow_nan=False, **kw)
 
 
 def dumps(record: dict) -> str:
-    return json.dumps(record, default=_default, separators=(",", ":"), allow_nan=True)
+    return _json(record, separators=(",", ":"))
+
+
+def _open_append(path: Path):
+    """The file object a JSON-lines file appends through (tests replace it to fill a disk)."""
+    return open(path, "a", encoding="utf-8", buffering=1)
 
 
 class JsonLines:
@@ -40,30 +79,89 @@ class JsonLines:
 
     def __init__(self, path: Path) -> None:
         self.path = path
-        self._f = open(path, "a", encoding="utf-8", buffering=1)
+        self._f = _open_append(path)
 
     def write(self, record: dict) -> None:
-        self._f.write(dumps(record) + "\n")
+        line = dumps(record) + "\n"  # a value that cannot be recorded fails before a write
+        self._f.write(line)
         self._f.flush()
 
     def close(self) -> None:
-        self._f.close()
+        """Close the file; a flush that fails again (a full disk) is not raised twice."""
+        try:
+            self._f.close()
+        except OSError:
+            pass
 
 
 def write_json_atomic(path: Path, data: Any) -> None:
+    """Replace ``path`` with ``data`` as JSON: a kill or a failed write leaves the old file."""
     tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(data, default=_default, indent=2) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
+    try:
+        tmp.write_text(_json(data, indent=2) + "\n", encoding="utf-8")
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def write_jsonl_atomic(path: Path, records: Iterable[dict]) -> None:
     """Replace a JSON-lines file whole (tools that rewrite records), in the format the runner
     appends them in; a kill leaves the old file or the new one, never a mix."""
     tmp = path.with_suffix(path.suffix + ".tmp")
-    with open(tmp, "w", encoding="utf-8") as f:
-        for rec in records:
-            f.write(dumps(rec) + "\n")
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "w", encoding="utf-8") as f:
+            for rec in records:
+                f.write(dumps(rec) + "\n")
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def _reason(exc: OSError) -> str:
+    return exc.strerror if exc.strerror else f"{type(exc).__name__}: {exc}"
+
+
+def check_out(out: Path) -> None:
+    """Raise a RecordsError when ``out`` cannot become a run folder: it is a file, it lies
+    under a file, or the folder that would hold it is not writable. Creates nothing."""
+    if out.exists() and not out.is_dir():
+        raise RecordsError(f"cannot write the records to {out}: it is a file, not a folder")
+    here = out
+    while not here.exists():
+        if here.parent == here:
+            break
+        here = here.parent
+    if here != out and not here.is_dir():
+        raise RecordsError(
+            f"cannot write the records to {out}: {here} is a file, so no folder can be made "
+            "under it"
+        )
+    if not os.access(here, os.W_OK | os.X_OK):
+        raise RecordsError(f"cannot write the records to {out}: {here} is read-only")
+
+
+def earlier_records(out: Path) -> str | None:
+    """What earlier records ``out`` holds (``"episodes.jsonl: 4 episodes, ..."``), or ``None``."""
+    if not out.is_dir():
+        return None
+    found = []
+    for name in RECORD_FILES:
+        path = out / name
+        if not path.exists():
+            continue
+        if name.endswith(".jsonl"):
+            try:
+                with open(path, "rb") as f:
+                    n = sum(1 for _ in f)
+            except OSError:
+                n = -1
+            what = {"steps.jsonl": "step", "episodes.jsonl": "episode"}[name]
+            found.append(f"{name}: {n} {what}{'s' if n != 1 else ''}" if n >= 0 else name)
+        else:
+            found.append(name)
+    return ", ".join(found) if found else None
 
 
 def read_jsonl(path: str | Path) -> list[dict]:
@@ -102,7 +200,13 @@ def summarise(episodes: Iterable[dict]) -> dict:
 
 
 class RunRecorder:
-    """Writes one run's folder. ``out=None`` records nothing but still summarises."""
+    """Writes one run's folder. ``out=None`` records nothing but still summarises.
+
+    Earlier records in ``out`` are replaced (the command line refuses such a folder unless
+    given ``--overwrite``; a sweep resumes a combination into its own folder). A folder that
+    cannot be made or written raises a RecordsError; so does a write that fails during the
+    run (``during_run``), after which every line written before it is intact.
+    """
 
     def __init__(self, out: Path | None) -> None:
         self.out = out
@@ -110,36 +214,89 @@ class RunRecorder:
         self._steps: JsonLines | None = None
         self._eps: JsonLines | None = None
         if out is not None:
-            out.mkdir(parents=True, exist_ok=True)
-            for name in ("steps.jsonl", "episodes.jsonl", "summary.json"):
-                (out / name).unlink(missing_ok=True)
-            self._steps = JsonLines(out / "steps.jsonl")
-            self._eps = JsonLines(out / "episodes.jsonl")
+            try:
+                out.mkdir(parents=True, exist_ok=True)
+                for name in RECORD_FILES:
+                    (out / name).unlink(missing_ok=True)
+                self._steps = JsonLines(out / "steps.jsonl")
+                self._eps = JsonLines(out / "episodes.jsonl")
+            except OSError as exc:
+                self.close()
+                raise RecordsError(
+                    f"cannot write the records to {out}: {_where(exc, out)}{_reason(exc)}"
+                ) from exc
 
     def write_problem(self, toml_text: str, versions: dict[str, str]) -> None:
         if self.out is not None:
-            (self.out / "problem.toml").write_text(toml_text, encoding="utf-8")
-            write_json_atomic(self.out / "versions.json", versions)
+            try:
+                (self.out / "problem.toml").write_text(toml_text, encoding="utf-8")
+                write_json_atomic(self.out / "versions.json", versions)
+            except OSError as exc:
+                raise RecordsError(
+                    f"cannot write the records to {self.out}: {_where(exc, self.out)}{_reason(exc)}"
+                ) from exc
 
     def step(self, record: dict) -> None:
         if self._steps is not None:
-            self._steps.write(record)
+            self._write(self._steps, record)
 
     def episode(self, record: dict) -> dict:
         self.episodes.append(record)
         summary = summarise(self.episodes)
         if self._eps is not None and self.out is not None:
-            self._eps.write(record)
-            write_json_atomic(self.out / "summary.json", summary)
+            self._write(self._eps, record)
+            self._summary(summary)
         return summary
 
-    def finish(self, extra: dict | None = None) -> dict:
+    def finish(self, extra: dict | None = None, *, quiet: bool = False) -> dict:
+        """Write the final summary and close the files. ``quiet``: after a failure, a summary
+        that cannot be written (the disk is full) leaves the last one and raises nothing."""
         summary = summarise(self.episodes)
         if extra:
             summary.update(extra)
-        if self.out is not None:
-            write_json_atomic(self.out / "summary.json", summary)
+        try:
+            if self.out is not None:
+                self._summary(summary)
+        except RecordsError:
+            if not quiet:
+                raise
+        finally:
+            self.close()
+        return summary
+
+    def close(self) -> None:
         for lines in (self._steps, self._eps):
             if lines is not None:
                 lines.close()
-        return summary
+
+    def _write(self, lines: JsonLines, record: dict) -> None:
+        try:
+            lines.write(record)
+        except OSError as exc:
+            raise RecordsError(
+                f"writing {lines.path} failed",
+                during_run=True,
+                reason=_reason(exc),
+                kept="every line written before it is kept",
+            ) from exc
+
+    def _summary(self, summary: dict) -> None:
+        assert self.out is not None
+        path = self.out / "summary.json"
+        try:
+            write_json_atomic(path, summary)
+        except OSError as exc:
+            raise RecordsError(
+                f"writing {path} failed",
+                during_run=True,
+                reason=_reason(exc),
+                kept="the summary written before it is kept",
+            ) from exc
+
+
+def _where(exc: OSError, out: Path) -> str:
+    """``"x.jsonl: "`` when the error names a file inside ``out``."""
+    name = getattr(exc, "filename", None)
+    if name is None or Path(name) == out:
+        return ""
+    return f"{Path(name).name}: "

@@ -8,7 +8,6 @@ search episodes per step the same seed gives the same results, run to run.
 
 from __future__ import annotations
 
-import math
 import random
 import time
 import traceback
@@ -20,9 +19,11 @@ from typing import Any
 import numpy as np
 
 from pyoppt.contracts.components import ChangeFlag, Component, overrides
-from pyoppt.contracts.errors import PluginError
+from pyoppt.contracts.errors import HookError, PluginError, RecordsError
+from pyoppt.contracts.model import is_finite
+from pyoppt.contracts.registry import plugin_origin
 from pyoppt.problem.build import Built, build
-from pyoppt.running.recording import RunRecorder
+from pyoppt.running.recording import RunRecorder, dumps
 
 
 @dataclass
@@ -39,15 +40,59 @@ class RunContext:
 
 
 class RunError(Exception):
-    """A plugin failed during a run; says which plugin, where, and what."""
+    """A plugin failed during a run; says which plugin, where, and what. ``episode`` and
+    ``step`` are ``None`` for a hook that failed before the first episode or after the last."""
 
-    def __init__(self, error: PluginError, run_id: str, episode: int, step: int) -> None:
+    def __init__(
+        self, error: PluginError, run_id: str, episode: int | None, step: int | None
+    ) -> None:
         self.error = error
         self.run_id, self.episode, self.step = run_id, episode, step
-        super().__init__(
-            f"{error.kind} plugin {error.name!r} failed in run {run_id}, "
-            f"episode {episode}, step {step}: {error.message}"
-        )
+        if episode is None:
+            where = f"run {run_id}"
+        elif step is None:
+            where = f"run {run_id}, episode {episode}"
+        else:
+            where = f"run {run_id}, episode {episode}, step {step}"
+        super().__init__(f"{error.who()} failed in {where}: {error.message}")
+
+
+def _hook_error(name: str, caller: Any, exc: BaseException) -> HookError:
+    """A HookError naming hook ``name`` and the plugin whose hookimpl raised ``exc``: the
+    hookimpl whose function is in the traceback (pluggy's ``plugin`` of it), its entry point
+    and package from the registry."""
+    codes = {frame.f_code for frame, _ in traceback.walk_tb(exc.__traceback__)}
+    impls = list(caller.get_hookimpls()) if hasattr(caller, "get_hookimpls") else []
+    found = None
+    for impl in impls:
+        fn = getattr(impl.function, "__func__", impl.function)
+        if getattr(fn, "__code__", None) in codes:
+            found = impl
+    if found is None and len(impls) == 1:
+        found = impls[0]
+    last = traceback.extract_tb(exc.__traceback__)[-1] if exc.__traceback__ else None
+    at = f" at {Path(last.filename).name}:{last.lineno}" if last else ""
+    message = f"raised {type(exc).__name__}: {exc}{at}"
+    if found is None:
+        return HookError(name, "(unknown plugin)", "", message)
+    return HookError(name, *_plugin_label(found.plugin), message)
+
+
+class _Hooks:
+    """``hooks(name, **kwargs)``: every implementation of lifecycle hook ``name`` through
+    pluggy; one that raises becomes a HookError naming the hook and its plugin."""
+
+    def __init__(self, hook: Any) -> None:
+        self.hook = hook
+
+    def __call__(self, name: str, **kw: Any) -> Any:
+        if self.hook is None:
+            return []
+        caller = getattr(self.hook, name)
+        try:
+            return caller(**kw)
+        except Exception as exc:
+            raise _hook_error(name, caller, exc) from exc
 
 
 def episode_streams(
@@ -76,10 +121,46 @@ def _blame(exc: BaseException) -> PluginError:
     return PluginError(culprit.kind, culprit.name, msg)
 
 
-def _check_finite(kind: str, name: str, what: str, values) -> None:
-    for v in values:
-        if isinstance(v, float) and not math.isfinite(v):
-            raise PluginError(kind, name, f"{what} contains a non-finite value: {tuple(values)}")
+def _unrecordable(metrics: Any) -> str | None:
+    """Why ``metrics`` cannot join an episode record, or ``None`` when it can."""
+    if not isinstance(metrics, dict):
+        return f"a {type(metrics).__name__}, not a dict of metrics"
+    try:
+        dumps(metrics)
+    except (TypeError, ValueError) as exc:
+        return f"a metric that cannot be recorded: {exc}"
+    return None
+
+
+def _bad_metrics(hook: Any, extras: list, i: int, problem: str) -> HookError:
+    """The HookError for the ``i``-th metrics a ``pyoppt_episode_end`` call returned: pluggy
+    returns the answers that are not ``None`` in the reverse order of its hookimpls, so the
+    plugin is known when every hookimpl answered, and otherwise named among the candidates."""
+    caller: Any = getattr(hook, "pyoppt_episode_end", None)
+    impls = list(reversed(caller.get_hookimpls())) if hasattr(caller, "get_hookimpls") else []
+    names = [_plugin_label(impl.plugin) for impl in impls]
+    if len(impls) == len(extras):
+        label, origin = names[i]
+    else:
+        label = "(one of " + ", ".join(n for n, _ in names) + ")"
+        origin = ""
+    return HookError("pyoppt_episode_end", label, origin, f"returned {problem}")
+
+
+def _plugin_label(plugin: object) -> tuple[str, str]:
+    """(how messages name a hook's plugin, its package) from the registry, or from itself."""
+    origin = plugin_origin(plugin)
+    if origin is not None:
+        return origin[0], f"package {origin[1]}"
+    label = getattr(plugin, "__name__", None) or (
+        f"{type(plugin).__module__}.{type(plugin).__qualname__}"
+    )
+    return label, ""
+
+
+def _check_finite(kind: str, name: str, what: str, values, after: str = "") -> None:
+    if not is_finite(values):
+        raise PluginError(kind, name, f"{what} contains a non-finite value: {tuple(values)}{after}")
 
 
 def _sample_particles(particles: np.ndarray, k: int, rng: np.random.Generator) -> np.ndarray:
@@ -111,27 +192,44 @@ def run(
     built = build(loaded)
     run_id = f"{p.name}-s{seed}"
     recorder = RunRecorder(out)
-    recorder.write_problem(loaded.to_toml(), versions or {})
     ctx = RunContext(loaded, built, out, run_id, seed, runs)
-    call = (
-        (lambda name, **kw: getattr(hook, name)(**kw))
-        if hook is not None
-        else (lambda name, **kw: [])
-    )
-    call("pyoppt_run_start", run=ctx)
-    for episode in episodes if episodes is not None else range(runs):
+    call = _Hooks(hook)
+    episode: int | None = None
+    try:
+        recorder.write_problem(loaded.to_toml(), versions or {})
         try:
+            call("pyoppt_run_start", run=ctx)
+        except PluginError as exc:
+            raise RunError(exc, run_id, None, None) from exc
+        for episode in episodes if episodes is not None else range(runs):
             record = _episode(ctx, episode, recorder, call, on_step)
-        except RunError as err:
-            # Keep what finished: the summary covers the completed episodes and names the failure.
-            recorder.finish({"run_id": run_id, "seed": seed, "failed": str(err)})
-            raise
-        summary = recorder.episode(record)
-        ctx.episodes_done.append(record)
-        if on_episode is not None:
-            on_episode(episode, record, summary)
-    summary = recorder.finish({"run_id": run_id, "seed": seed})
-    call("pyoppt_run_end", run=ctx, summary=summary)
+            summary = recorder.episode(record)
+            ctx.episodes_done.append(record)
+            if on_episode is not None:
+                on_episode(episode, record, summary)
+        episode = None
+        summary = recorder.finish({"run_id": run_id, "seed": seed})
+        try:
+            call("pyoppt_run_end", run=ctx, summary=summary)
+        except PluginError as exc:
+            raise RunError(exc, run_id, None, None) from exc
+    except RunError as err:
+        # Keep what finished: the summary covers the completed episodes and names the failure.
+        recorder.finish({"run_id": run_id, "seed": seed, "failed": str(err)}, quiet=True)
+        raise
+    except RecordsError as err:
+        if err.during_run:
+            step = getattr(err, "step", None)
+            err.where = (
+                f"run {run_id}"
+                + ("" if episode is None else f", episode {episode}")
+                + ("" if step is None else f", step {step}")
+            )
+        recorder.finish({"run_id": run_id, "seed": seed, "failed": str(err)}, quiet=True)
+        raise
+    except BaseException:
+        recorder.close()  # Ctrl-C and the unforeseen: every line written so far is kept
+        raise
     return summary
 
 
@@ -167,7 +265,7 @@ def _true_state_flags(parts: list, state: tuple, space: Any) -> int:
     return total
 
 
-def _episode(ctx: RunContext, episode: int, recorder: RunRecorder, call, on_step) -> dict:
+def _episode(ctx: RunContext, episode: int, recorder: RunRecorder, call: _Hooks, on_step) -> dict:
     loaded, built = ctx.loaded, ctx.built
     if loaded.changes:
         # changes alter the components: every episode starts from the model as written
@@ -235,9 +333,21 @@ def _episode(ctx: RunContext, episode: int, recorder: RunRecorder, call, on_step
                 tree=solver.tree(),
                 stats=stats,
             )
-            next_state, obs, reward, term, info = world.simulate(state, action, world_rand)
-            _check_finite("transition", world.transition.name, "next state", next_state)
-            _check_finite("observation", world.observation.name, "observation", obs)
+            # Each part of the true step in turn, each checked before the next part uses it,
+            # so that a bad value is blamed on the component that made it.
+            next_state, info = world.transition_step(state, action, world_rand)
+            after = f" after action {names[action]!r} from state {tuple(state)}"
+            _check_finite("transition", world.transition.name, "next state", next_state, after)
+            obs = world.observation_sample(next_state, action, world_rand)
+            _check_finite("observation", world.observation.name, "observation", obs, after)
+            reward = world.reward_value(state, action, next_state, info)
+            try:
+                bad = reward - reward != 0.0  # NaN, +-inf
+            except TypeError:
+                bad = True
+            if bad:
+                raise world.reward_fault(state, action, next_state, reward)
+            term = world.is_terminal(next_state, info)
             total += reward
             disc_total += weight * reward
             line = {
@@ -302,11 +412,24 @@ def _episode(ctx: RunContext, episode: int, recorder: RunRecorder, call, on_step
         if loaded.changes:
             record["invalidated_by_change"] = invalidated
         for comp in world.components:
-            record.update(comp.episode_metrics(trajectory))
-        for extra in call("pyoppt_episode_end", run=ctx, episode=episode, record=record) or []:
+            metrics = comp.episode_metrics(trajectory)
+            if metrics is None:
+                continue
+            problem = _unrecordable(metrics)
+            if problem:
+                raise PluginError(comp.kind, comp.name, f"episode_metrics returned {problem}")
+            record.update(metrics)
+        extras = call("pyoppt_episode_end", run=ctx, episode=episode, record=record) or []
+        for i, extra in enumerate(extras):
+            problem = _unrecordable(extra) if extra else None
+            if problem:
+                raise _bad_metrics(call.hook, extras, i, problem)
             if extra:
                 record.update(extra)
         return record
+    except RecordsError as err:
+        err.step = step_i  # type: ignore[attr-defined]
+        raise
     except RunError:
         raise
     except Exception as exc:

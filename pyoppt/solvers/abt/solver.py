@@ -186,10 +186,10 @@ class ABT(Solver[ABTOptions]):
 
         def new_node(state):
             acts = legal(state)
-            node = Node(list(acts) if acts is not None else all_actions[:])
-            if not node.untried:  # an empty legal set: nothing could ever be tried here
+            untried = list(acts) if acts is not None else all_actions[:]
+            if not untried:  # an empty legal set: nothing could ever be tried here
                 raise no_legal_actions(self.model.transition.name, state)
-            return node
+            return Node(untried)
 
         return new_node
 
