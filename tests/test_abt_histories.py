@@ -13,6 +13,7 @@ from tiger_model import build_tiger
 from pyoppt.solvers.abt import ABT
 from pyoppt.solvers.abt.history import (
     backup,
+    backup_sampled,
     node_value,
     prune,
     statistics,
@@ -40,7 +41,13 @@ def searched(
 
 
 def expected_values(s: ABT) -> dict[int, float]:
-    return values_from_histories(s.root, s.histories, s.model.discount, s.options.backup == "max")
+    return values_from_histories(
+        s.root,
+        s.histories,
+        s.model.discount,
+        s.options.backup == "max",
+        sampled=s.options.backup == "max_sampled",
+    )
 
 
 def entries(s: ABT) -> list[list]:
@@ -53,7 +60,7 @@ def entries(s: ABT) -> list[list]:
     return out
 
 
-@pytest.mark.parametrize("mode", ["mean", "max"])
+@pytest.mark.parametrize("mode", ["mean", "max", "max_sampled"])
 def test_every_episode_is_a_history_and_the_values_are_what_the_histories_give(mode):
     s = searched(mode)
     assert len(s.histories) == 1500
@@ -63,7 +70,7 @@ def test_every_episode_is_a_history_and_the_values_are_what_the_histories_give(m
         assert e[Q] == pytest.approx(expected[id(e)], abs=1e-9)
     # a node's particles are the states its histories brought to it
     brought: dict[int, int] = defaultdict(int)
-    for _start, steps, _v in s.histories:
+    for _start, steps, _v, *_ in s.histories:
         for _n, _e, _r, child, s2 in steps:
             if child is not None:
                 brought[id(child)] += 1
@@ -101,14 +108,18 @@ def test_a_history_taken_out_and_put_back_leaves_the_tree_as_it_was(mode):
         assert after[k] == pytest.approx(before[k], abs=1e-6)
 
 
-@pytest.mark.parametrize("mode", ["mean", "max"])
+@pytest.mark.parametrize("mode", ["mean", "max", "max_sampled"])
 def test_deleting_histories_leaves_the_values_the_others_give(mode):
     s = searched(mode)
     rng = random.Random(1)
     gone = set(rng.sample(range(len(s.histories)), 600))
     for i in sorted(gone):
-        _start, steps, value = s.histories[i]
-        backup(steps, value, s.model.discount, mode == "max", sign=-1)
+        history = s.histories[i]
+        _start, steps, value = history[:3]
+        if mode == "max_sampled":
+            backup_sampled(history, s.model.discount, sign=-1)
+        else:
+            backup(steps, value, s.model.discount, mode == "max", sign=-1)
         prune(steps)
     s.histories = [h for i, h in enumerate(s.histories) if i not in gone]
     assert s.root.n == 900 == sum(e[N] for e in s.root.entries)
@@ -145,3 +156,15 @@ def test_the_new_root_keeps_the_histories_below_it():
     expected = expected_values(s)
     for e in entries(s):
         assert e[Q] == pytest.approx(expected[id(e)], abs=1e-9)
+
+
+def test_max_sampled_values_beliefs_as_they_were_when_each_episode_passed():
+    # MOVO's setting: with many actions each tried once below, "max" values a belief at the
+    # best of many single draws; "max_sampled" keeps each episode's return as it was.
+    s = searched("max_sampled", accuracy=1.0, episodes=5000)
+    e = s.root.entry(LISTEN)
+    assert e[Q] == pytest.approx(-1 + 0.95 * 10, abs=0.6)
+    stored = [
+        g for h in s.histories for (_n, en, _r, _c, _s), g in zip(reversed(h[1]), h[3]) if en is e
+    ]
+    assert len(stored) == e[N] and e[Q] == pytest.approx(sum(stored) / len(stored), abs=1e-9)

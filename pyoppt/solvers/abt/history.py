@@ -109,6 +109,38 @@ def refresh_values(root: Node, discount: float) -> None:
         node.v = node_value(node)
 
 
+def backup_sampled(history: History, discount: float, sign: int = 1) -> None:
+    """``backup = "max_sampled"``: an action's value is the mean of ``r + discount * V(b')``
+    with ``V(b')`` the next belief's value *as it was when the history was backed up* (its
+    best action's, the leaf estimate standing in while actions are untried). Adding a history
+    stores those returns in it as a fourth element, bottom up; taking it out subtracts exactly
+    them. Unlike "max", a belief reached once whose 60 actions were each tried once is not
+    valued at the best of 60 single draws: the values are means over the histories' own times,
+    less biased upwards where actions are many and samples few."""
+    _start, steps, value = history[:3]
+    if sign > 0:
+        returns: list[float] = []
+        g = value
+        for node, entry, r, _child, _s2 in reversed(steps):
+            g = r + discount * g
+            returns.append(g)
+            node.n += 1
+            n = entry[N] + 1
+            entry[N] = n
+            entry[Q] += (g - entry[Q]) / n
+            g = node.v = node_value(node)
+        del history[3:]
+        history.append(returns)
+        return
+    for (node, entry, _r, _child, _s2), g in zip(reversed(steps), history[3]):
+        node.n -= 1
+        n_old = entry[N]
+        n = n_old - 1
+        entry[N] = n
+        entry[Q] = (entry[Q] * n_old - g) / n if n else 0.0
+        node.v = node_value(node)
+
+
 def prune(steps: list[Step], later: Removals | None = None) -> None:
     """After a history was taken out: forget its actions that no history takes any more (they
     are untried again) and its nodes that no history reaches, and the states it brought.
@@ -175,9 +207,13 @@ def reroot(histories: list[History], child: Node) -> list[History]:
     """The histories of the subtree below ``child`` once it is the root: each that went through
     it, from there on."""
     out = []
-    for _start, steps, value in histories:
+    for history in histories:
+        steps = history[1]
         if steps and steps[0][3] is child:
-            out.append([steps[0][4], steps[1:], value])
+            rerooted = [steps[0][4], steps[1:], history[2]]
+            if len(history) > 3:  # max_sampled's returns, bottom up: the root's was last
+                rerooted.append(history[3][:-1])
+            out.append(rerooted)
     return out
 
 
@@ -199,16 +235,26 @@ def statistics(root: Node) -> dict[int, Any]:
 
 
 def values_from_histories(
-    root: Node, histories: list[History], discount: float, max_backup: bool
+    root: Node,
+    histories: list[History],
+    discount: float,
+    max_backup: bool,
+    sampled: bool = False,
 ) -> dict[int, float]:
     """Every action entry's value below ``root`` computed afresh from ``histories`` alone, by
     the definitions above rather than by the incremental backups: the reference the tests hold
     the tree to after searches and revisions. Keyed by ``id(entry)``."""
     from collections import defaultdict
 
+    if sampled:  # the mean of the returns each history stored
+        stored: dict[int, list[float]] = defaultdict(list)
+        for history in histories:
+            for (_node, entry, _r, _child, _s2), g in zip(reversed(history[1]), history[3]):
+                stored[id(entry)].append(g)
+        return {k: sum(v) / len(v) for k, v in stored.items()}
     if not max_backup:
         returns: dict[int, list[float]] = defaultdict(list)
-        for _start, steps, value in histories:
+        for _start, steps, value, *_ in histories:
             g = value
             for _node, entry, r, _child, _s2 in reversed(steps):
                 g = r + discount * g
@@ -216,7 +262,7 @@ def values_from_histories(
         return {k: sum(v) / len(v) for k, v in returns.items()}
     rewards: dict[int, list[float]] = defaultdict(list)
     to_child: dict[int, dict[int, int]] = defaultdict(lambda: defaultdict(int))
-    for _start, steps, _value in histories:
+    for _start, steps, _value, *_ in histories:
         for _node, entry, r, child, _s2 in steps:
             rewards[id(entry)].append(r)
             if child is not None:

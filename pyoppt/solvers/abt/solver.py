@@ -34,6 +34,7 @@ from pyoppt.solvers.abt.history import (
     History,
     Removals,
     backup,
+    backup_sampled,
     prune,
     refresh_values,
     reroot,
@@ -104,14 +105,14 @@ class ABTOptions(Options):
         description="replenishing stops once this fraction of min_particles "
         "candidates agree with the observation",
     )
-    backup: Literal["mean", "max"] = Field(
+    backup: Literal["mean", "max", "max_sampled"] = Field(
         "mean",
-        description="mean: an action's value is the mean of the sampled discounted "
-        "returns through it; max: the mean of r + gamma V(b'), V(b') = the "
-        "best action value of the next belief (ABT's V(b) = max_a Q(b, a)), "
-        "with its leaf estimate standing in for actions not yet tried, so "
-        "that untried-first exploration of wide action sets does not drag "
-        "an action's value towards that of random continuations",
+        description="mean: an action's value is the mean of the sampled discounted returns "
+        "through it; max (TAPIR's): its mean reward plus gamma times the current values of "
+        "the beliefs it led to, weighted by visits, a belief's value being its best action's "
+        "(ABT's V(b) = max_a Q(b, a)), the leaf estimate standing in for untried actions; "
+        "max_sampled: the mean of r + gamma V(b') with V(b') as it was when each episode "
+        "passed, less biased upwards than max where actions are many and visits few (MOVO)",
     )
     rejuvenation: float = Field(
         0.0,
@@ -364,6 +365,7 @@ class ABT(Solver[ABTOptions]):
         max_seen = 0
         created = 0
         max_backup = self.options.backup == "max"
+        sampled = self.options.backup == "max_sampled"
 
         histories = self.histories
         keep = histories.append
@@ -443,9 +445,12 @@ class ABT(Solver[ABTOptions]):
                 s = s2
             if depth > max_seen:
                 max_seen = depth
-            keep([start, path, value])
+            history = [start, path, value]
+            keep(history)
             if max_backup:
                 add_history(path, value, discount, True)
+            elif sampled:
+                backup_sampled(history, discount)
             else:  # history.backup's mean case, inlined: this loop runs once per episode
                 g = value
                 for node, entry, r, _child, _s2 in reversed(path):
@@ -518,7 +523,7 @@ class ABT(Solver[ABTOptions]):
             kept_particles = [p for p in root.particles if not flags[p] & ChangeFlag.DELETED]
         else:
             states = list(root.particles)
-            for start, steps, _value in self.histories:
+            for start, steps, *_rest in self.histories:
                 states.append(start)
                 states.extend(st[4] for st in steps if st[4] is not None)
             flags = flags_of(states)
@@ -574,15 +579,29 @@ class ABT(Solver[ABTOptions]):
         depth_limit = min(self.options.max_depth, steps_left)
         descend = self._descender(depth_limit, depth_limit == steps_left)
         discount, max_backup = self.model.discount, self.options.backup == "max"
+        sampled = self.options.backup == "max_sampled"
+
+        def take_out(history: list) -> None:
+            if sampled:
+                backup_sampled(history, discount, sign=-1)
+            else:
+                backup(history[1], history[2], discount, max_backup, sign=-1)
+
+        def put_in(history: list) -> None:
+            if sampled:
+                backup_sampled(history, discount)
+            else:
+                backup(history[1], history[2], discount, max_backup, sign=1)
+
         moved_from = ChangeFlag.TRANSITION | ChangeFlag.REWARD
         moved_into = ChangeFlag.DELETED | ChangeFlag.OBSERVATION
         kept: list[History] = []
         revised = deleted = 0
         later = Removals()
         for history in self.histories:
-            start, steps, value = history
+            start, steps, value = history[:3]
             if flags.get(start, 0) & ChangeFlag.DELETED:
-                backup(steps, value, discount, max_backup, sign=-1)
+                take_out(history)
                 prune(steps, later)
                 deleted += 1
                 continue
@@ -604,13 +623,14 @@ class ABT(Solver[ABTOptions]):
                 continue
             # Out with the whole history, in with its unaffected part and a new episode on
             # from there (the model's new answers), then forget what no history reaches.
-            backup(steps, value, discount, max_backup, sign=-1)
+            take_out(history)
             path = steps[:first]
             node = steps[first][0]
             value, _depth = descend(node, state, first, path)
-            backup(path, value, discount, max_backup, sign=1)
+            revision = [start, path, value]
+            put_in(revision)
             prune(steps[first:], later)
-            kept.append([start, path, value])
+            kept.append(revision)
             revised += 1
         later.apply()  # the max backup's sums are made whole again by refresh_values after
         self.histories = kept
