@@ -189,6 +189,10 @@ class Transition(Component[OptionsT]):
         A solver may restrict a belief node to the legal actions of the state that created it
         (TAPIR's "legal" action pools), so offer this only where the legal set depends on fully
         observed parts of the state, such as the robot's own cell.
+
+        An empty set is an error, not "no restriction": no action could be tried from such a
+        state, so the run stops with a PluginError naming this transition and the state (exit
+        status 1). Return ``None`` to allow every action.
         """
         return None
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numbers
 import random
+import traceback
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -135,6 +136,7 @@ class Model:
             return s2, o_sample(s2, a, rand), r, t_term(s2, info), info
 
         self.simulate: StepFn = step
+        _STATE_FRAMES[step.__code__] = "s2"
         self.transition_step = t_step
         self.observation_sample = o_sample
         self.reward_value = r_value
@@ -162,6 +164,7 @@ class Model:
         #: solver's leaf estimate calls this one, and may pass the depth (ignored), so that it
         #: can be the estimate itself: one call fewer per search episode.
         self.checked_heuristic_value: Callable[..., float] = checked_heuristic_value
+        _STATE_FRAMES[checked_heuristic_value.__code__] = "s"
 
     # Faults, named for the component that produced them --------------------------------------
     def _state_fault(self, state: tuple, what: str) -> PluginError | None:
@@ -209,7 +212,7 @@ class Model:
             raise no_legal_actions(self.transition.name, state)
         return acts
 
-    def _action_name(self, a: int) -> str:
+    def _action_name(self, a: Any) -> str:
         names = self.action_space.names
         return f"{names[a]!r} ({a})" if isinstance(a, int) and 0 <= a < len(names) else repr(a)
 
@@ -288,6 +291,38 @@ def finite_or_raise(kind: str, name: str, what: str, values: np.ndarray) -> None
     if not np.all(np.isfinite(arr)):
         bad = int(np.size(arr) - np.count_nonzero(np.isfinite(arr)))
         raise PluginError(kind, name, f"{what} contains {bad} non-finite value(s)")
+
+
+#: The code of the composed step and the checked heuristic, each with the name of its local
+#: that holds a state a transition made: what :func:`state_fault` looks for in a traceback.
+_STATE_FRAMES: dict[Any, str] = {}
+
+
+def state_fault(exc: BaseException, then: str) -> PluginError | None:
+    """The transition's PluginError when ``exc`` was raised in the composed step, or in the
+    checked heuristic, by a component given a non-finite state that the transition made: the
+    search checks rewards and heuristic values, not states (that would slow every step), so a
+    NaN state shows as some other component's crash; this finds it afterwards, for free.
+    ``then`` says what that other component did."""
+    for frame, _ in traceback.walk_tb(exc.__traceback__):
+        local = _STATE_FRAMES.get(frame.f_code)
+        if local is None:
+            continue
+        values = frame.f_locals
+        model, state = values.get("self"), values.get(local)
+        if not isinstance(model, Model) or state is None or is_finite(state):
+            continue
+        if local == "s2" and not is_finite(values.get("s", ())):
+            return None  # not made here: the state the transition was given was not finite
+        came = ""
+        if local == "s2" and "s" in values:
+            came = f" for action {model._action_name(values.get('a'))} from state {values['s']}"
+        return PluginError(
+            "transition",
+            model.transition.name,
+            f"returned a non-finite state {tuple(state)}{came}; then {then}",
+        )
+    return None
 
 
 def is_finite(values: Any) -> bool:

@@ -20,7 +20,7 @@ import numpy as np
 
 from pyoppt.contracts.components import ChangeFlag, Component, overrides
 from pyoppt.contracts.errors import HookError, PluginError, RecordsError
-from pyoppt.contracts.model import is_finite
+from pyoppt.contracts.model import is_finite, state_fault
 from pyoppt.contracts.registry import plugin_origin
 from pyoppt.problem.build import Built, build
 from pyoppt.running.recording import RunRecorder, dumps
@@ -117,8 +117,11 @@ def _blame(exc: BaseException) -> PluginError:
     at = f" at {Path(last.filename).name}:{last.lineno}" if last else ""
     msg = f"raised {type(exc).__name__}: {exc}{at}"
     if culprit is None:
-        return PluginError("model", "(unknown component)", msg)
-    return PluginError(culprit.kind, culprit.name, msg)
+        error = PluginError("model", "(unknown component)", msg)
+    else:
+        error = PluginError(culprit.kind, culprit.name, msg)
+    # a crash on a NaN state the transition made in the search is the transition's fault
+    return state_fault(exc, f"{error.who()} {msg}") or error
 
 
 def _unrecordable(metrics: Any) -> str | None:
@@ -281,6 +284,7 @@ def _episode(ctx: RunContext, episode: int, recorder: RunRecorder, call: _Hooks,
     step_i = 0
     try:
         state = world.state_space.to_single(world.initial_batch(1, start_rng)[0])
+        _check_finite("initial_belief", world.initial_belief.name, "start state", state)
         solver.reset(plan_rng)
         call("pyoppt_episode_start", run=ctx, episode=episode)
         total = disc_total = 0.0
