@@ -1,4 +1,5 @@
-"""The component checker: shapes, dtypes, determinism, finite values, and both call shapes agreeing.
+"""The component checker: shapes, determinism, finite values, both call shapes agreeing in
+distribution, and the likelihood agreeing with the sampler.
 
 Plugin authors call it on a model built from their components, like Gymnasium's environment
 checker::
@@ -8,19 +9,28 @@ checker::
     assert report.ok, report.render()
 
 or ``pyoppt check FILE --deep``. Every check draws from generators seeded by ``seed`` alone.
+
+The statistical checks (docs/plugins.md, 'Checking a component') draw ``DRAWS`` samples at
+each of ``PAIRS`` (state, action) pairs and test at a false-alarm rate of ``ALPHA`` each: a
+sound component fails one of them for about one seed in a thousand, and then passes with
+another seed, while a sampler with twice the noise, say, fails with every seed.
 """
 
 from __future__ import annotations
 
+import math
 import random
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from statistics import NormalDist
+from typing import Any
 
 import numpy as np
 
 from pyoppt.contracts.components import overrides
 from pyoppt.contracts.model import Model
+from pyoppt.contracts.spaces import Space
 
 
 @dataclass
@@ -79,18 +89,416 @@ def _finite(arr, what) -> str | None:
     return f"{what} has {bad} non-finite value(s)" if bad else None
 
 
-def _close_in_distribution(a: np.ndarray, b: np.ndarray, what: str) -> str | None:
-    """Means of two samples agree within a few standard errors, per dimension."""
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    se = np.sqrt(a.var(axis=0) / len(a) + b.var(axis=0) / len(b)) + 1e-9
-    z = np.abs(a.mean(axis=0) - b.mean(axis=0)) / se
-    worst = int(np.argmax(z))
-    if z[worst] > 5.0:
-        return (
-            f"{what}: single-state and batched samples differ in dimension {worst} "
-            f"(means {a.mean(axis=0)[worst]:.4g} vs {b.mean(axis=0)[worst]:.4g})"
-        )
+#: The false-alarm rate of each statistical check, split evenly over the dimensions it tests.
+ALPHA = 1e-3
+#: The (state, action) pairs at which the statistical checks draw.
+PAIRS = 16
+#: Draws per pair and call shape.
+DRAWS = 64
+#: Values closer than this, relative to their magnitude (at least 1), count as one value: the
+#: two call shapes may round differently.
+SAME = 1e-9
+
+
+def _ks_statistic(a: np.ndarray, b: np.ndarray) -> float:
+    """The two-sample Kolmogorov-Smirnov statistic, sup |F_a - F_b|; ties allowed."""
+    a, b = np.sort(a), np.sort(b)
+    t = np.concatenate([a, b])
+    fa = np.searchsorted(a, t, side="right") / len(a)
+    fb = np.searchsorted(b, t, side="right") / len(b)
+    return float(np.abs(fa - fb).max())
+
+
+def _ks_threshold(n: int, m: int, alpha: float) -> float:
+    """The asymptotic critical value c(alpha) sqrt((n + m) / (n m)) of the two-sample statistic,
+    c(alpha) = sqrt(-ln(alpha / 2) / 2); conservative for distributions with atoms."""
+    return math.sqrt(-math.log(alpha / 2) / 2 * (n + m) / (n * m))
+
+
+def _chi2_threshold(df: int, alpha: float) -> float:
+    """The upper ``alpha`` quantile of chi-square with ``df`` degrees of freedom
+    (Wilson-Hilferty; slightly above the exact value for few degrees of freedom)."""
+    z = NormalDist().inv_cdf(1 - alpha)
+    h = 2 / (9 * df)
+    return df * (1 - h + z * math.sqrt(h)) ** 3
+
+
+def _snap(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per row of ``x``: values within ``SAME`` of their sorted neighbour replaced by the first
+    of their run, and the number of distinct values that leaves."""
+    order = np.argsort(x, axis=1, kind="stable")
+    s = np.take_along_axis(x, order, axis=1)
+    tol = SAME * np.maximum(1.0, np.abs(s).max(axis=1, keepdims=True))
+    new = np.ones(s.shape, bool)
+    new[:, 1:] = np.diff(s, axis=1) > tol
+    first = np.maximum.accumulate(np.where(new, np.arange(s.shape[1]), 0), axis=1)
+    out = np.empty_like(s)
+    np.put_along_axis(out, order, np.take_along_axis(s, first, axis=1), axis=1)
+    return out, new.sum(axis=1)
+
+
+def _number(v: float) -> str:
+    return f"{v:.4g}"
+
+
+def _frequencies(labels: Sequence[str], p: np.ndarray, most: int = 4) -> str:
+    """``{value: share, ...}`` of the ``most`` largest shares."""
+    top = np.argsort(-p, kind="stable")[:most]
+    more = ", ..." if len(p) > most else ""
+    return "{" + ", ".join(f"{labels[i]}: {p[i]:.2f}" for i in top) + more + "}"
+
+
+def _differ_continuous(
+    a: np.ndarray, b: np.ndarray, alpha: float, names: tuple[str, str]
+) -> str | None:
+    """Two-sample KS test of ``a`` against ``b`` (``(P, k)``: k draws at each of P pairs).
+
+    Each pair's draws of both are shifted and scaled alike (by the median and standard deviation
+    of the pair's 2k values), so that the pairs pool into one comparison of P k draws a side.
+    Pairs whose 2k values are all one value (``SAME``) are left out: they agree."""
+    k = a.shape[1]
+    x, distinct = _snap(np.concatenate([a, b], axis=1))
+    x = x[distinct > 1]
+    if not len(x):
+        return None
+    x = (x - np.median(x, axis=1, keepdims=True)) / x.std(axis=1, keepdims=True)
+    xa, xb = x[:, :k].ravel(), x[:, k:].ravel()
+    stat, limit = _ks_statistic(xa, xb), _ks_threshold(len(xa), len(xb), alpha)
+    if stat <= limit:
+        return None
+    return (
+        f"KS {stat:.2f} > {limit:.2f} ({len(xa)} draws each, {k} at each of {len(x)} states); "
+        f"standardised per state, {names[0]} has mean {xa.mean():.2f} and spread {xa.std():.2f}, "
+        f"{names[1]} {xb.mean():.2f} and {xb.std():.2f}"
+    )
+
+
+def _differ_discrete(
+    a: np.ndarray, b: np.ndarray, alpha: float, names: tuple[str, str], where: list[str]
+) -> str | None:
+    """Chi-square test of homogeneity of ``a`` and ``b`` (``(P, k)``), summed over the pairs."""
+    k = a.shape[1]
+    total, df, worst = 0.0, 0, None
+    for i in range(len(a)):
+        values, inv = np.unique(np.concatenate([a[i], b[i]]), return_inverse=True)
+        if len(values) < 2:
+            continue
+        ca = np.bincount(inv[:k], minlength=len(values))
+        cb = np.bincount(inv[k:], minlength=len(values))
+        stat = float(((ca - cb) ** 2 / (ca + cb)).sum())
+        total, df = total + stat, df + len(values) - 1
+        if worst is None or stat > worst[0]:
+            worst = (stat, i, values, ca, cb)
+    if worst is None or total <= (limit := _chi2_threshold(df, alpha)):
+        return None
+    _, i, values, ca, cb = worst
+    labels = [_number(v) for v in values.tolist()]
+    return (
+        f"chi-square {total:.1f} > {limit:.1f} on {df} degrees of freedom ({k} draws each at "
+        f"each of {len(a)} states); most at {where[i]}: {names[0]} drew "
+        f"{_frequencies(labels, ca / k)}, {names[1]} {_frequencies(labels, cb / k)}"
+    )
+
+
+def _differ(
+    one: np.ndarray,
+    many: np.ndarray,
+    space: Space,
+    what: str,
+    names: tuple[str, str],
+    where: list[str],
+) -> str | None:
+    """How the draws ``one`` of a single-state method and ``many`` of its batched form, both
+    ``(P, k, d)`` at the same P (state, action) pairs, differ in distribution, or None: per
+    dimension a KS test for continuous ones, a chi-square test for discrete ones."""
+    if one.shape != many.shape:
+        return f"{names[0]} drew values of shape {one.shape[2:]}, {names[1]} {many.shape[2:]}"
+    for arr, name in ((one, names[0]), (many, names[1])):
+        bad = int(arr.size - np.count_nonzero(np.isfinite(arr)))
+        if bad:
+            return f"{name} drew {bad} non-finite value(s)"
+    alpha = ALPHA / space.size
+    for j, dim in enumerate(space.dims):
+        a, b = one[:, :, j], many[:, :, j]
+        if dim.discrete:
+            problem = _differ_discrete(a, b, alpha, names, where)
+        else:
+            problem = _differ_continuous(a, b, alpha, names)
+        if problem:
+            return (
+                f"{names[0]} and {names[1]} differ on {what} dimension {j} ({dim.name}): {problem}"
+            )
     return None
+
+
+def _calibration(la: np.ndarray, lb: np.ndarray, where: list[str]) -> str | None:
+    """Whether likelihoods are one density up to a constant shared by all states.
+
+    ``la[i]`` holds (L(o | s, a), L(o | s2, a)) for k observations o drawn at (s, a) of pair i,
+    ``lb[i]`` the same for k drawn at (s2, a). For L = c Z (Z the sampler's density or
+    probability, c the same at every state) and R = L(o | s2) / L(o | s), the mean over o ~ s
+    of R where R <= 1 (zero elsewhere) equals the fraction of o ~ s2 with R <= 1: both are
+    the integral of Z(o | s2) where Z(o | s2) <= Z(o | s). Both lie in [0, 1], unlike the mean
+    of R itself, whose variance is unbounded for a sound Gaussian likelihood at distant states.
+    A likelihood narrower than the sampler's noise puts the first below the second, a wider one
+    above. Per pair a z-score (the variance of a [0, 1] variable of mean m is at most
+    m (1 - m)); their squares summed against chi-square."""
+    total, df, below, worst = 0.0, 0, 0, None
+    for i in range(len(la)):
+        own_a, own_b = la[i, :, 0] > 0, lb[i, :, 1] > 0  # the rest fail the support check
+        ka, kb = int(own_a.sum()), int(own_b.sum())
+        if not ka or not kb:
+            continue
+        r = la[i, own_a, 1] / la[i, own_a, 0]
+        x = float(np.where(r <= 1 + SAME, np.minimum(r, 1.0), 0.0).mean())
+        y = float((lb[i, own_b, 1] <= lb[i, own_b, 0] * (1 + SAME)).mean())
+        m = (ka * x + kb * y) / (ka + kb)
+        var = m * (1 - m) * (1 / ka + 1 / kb)
+        if var <= 0:  # all draws alike: nothing to learn from this pair
+            continue
+        z = (x - y) / math.sqrt(var)
+        total, df, below = total + z * z, df + 1, below + (x < y)
+        if worst is None or abs(z) > abs(worst[0]):
+            worst = (z, i, x, y, ka, kb)
+    if worst is None or total <= (limit := _chi2_threshold(df, ALPHA)):
+        return None
+    _, i, x, y, ka, kb = worst
+    above = df - below
+    if below >= 0.75 * df:
+        hint = (
+            f"the mean is below at {below} of {df} pairs, as for a likelihood narrower than the "
+            "noise"
+        )
+    elif above >= 0.75 * df:
+        hint = (
+            f"the mean is above at {above} of {df} pairs, as for a likelihood wider than the noise"
+        )
+    else:
+        hint = (
+            f"the mean is below at {below} and above at {above} pairs, as for a constant that "
+            "differs between states"
+        )
+    return (
+        "the likelihood is not the sampler's density (or probability) up to a constant "
+        f"shared by all states: chi-square {total:.1f} > {limit:.1f} over {df} pairs of states; "
+        f"most at {where[i]}: the mean of L(o|s2)/L(o|s) over {ka} o drawn at s, counting "
+        f"those where it is at most 1, is {x:.3f}, but {y:.3f} of {kb} o drawn at s2 have "
+        f"L(o|s2) <= L(o|s) (equal in expectation); {hint}"
+    )
+
+
+def _likelihood_frequencies(draws: np.ndarray, lik: np.ndarray, where: list[str]) -> str | None:
+    """Discrete observations: the sampler's frequencies at each pair's state against the
+    likelihood normalised over the values drawn there, chi-square summed over the pairs.
+    ``draws[i]`` are k observations drawn at pair i, ``lik[i]`` their likelihoods there."""
+    k = draws.shape[1]
+    total, df, worst = 0.0, 0, None
+    for i in range(len(draws)):
+        values, first, counts = np.unique(draws[i], axis=0, return_index=True, return_counts=True)
+        w = lik[i, first]
+        if len(values) < 2 or not np.all(w > 0):
+            continue
+        p = w / w.sum()
+        stat = float(((counts - k * p) ** 2 / (k * p)).sum())
+        total, df = total + stat, df + len(values) - 1
+        if worst is None or stat > worst[0]:
+            worst = (stat, i, values, counts / k, p)
+    if worst is None or total <= (limit := _chi2_threshold(df, ALPHA)):
+        return None
+    _, i, values, f, p = worst
+    labels = [str(tuple(v)) for v in values.tolist()]
+    return (
+        f"chi-square {total:.1f} > {limit:.1f} on {df} degrees of freedom ({k} draws at each "
+        f"of {len(draws)} states); most at {where[i]}: sample_batch drew "
+        f"{_frequencies(labels, f)}, the likelihood normalised over those gives "
+        f"{_frequencies(labels, p)}"
+    )
+
+
+def _produce(checks: _Checks, what: str, fn: Callable[[], Any]) -> Any:
+    """Compute a value the later checks need; a crash is recorded and stops the component."""
+    try:
+        return fn()
+    except Exception as exc:
+        message = str(exc) if isinstance(exc, _Problem) else f"raised {type(exc).__name__}: {exc}"
+        checks(what, lambda: message)
+        return None
+
+
+def _repeat(row: np.ndarray) -> np.ndarray:
+    """``DRAWS`` copies of one state, a batch."""
+    return np.repeat(row[None], DRAWS, axis=0)
+
+
+def _state(values: Sequence[float]) -> str:
+    return "(" + ", ".join(_number(v) for v in values) + ")"
+
+
+def _draws(rows: list[list[tuple]], name: str, size: int) -> np.ndarray | str:
+    """Single-state draws as a ``(P, k, size)`` array; a message when they are not numbers."""
+    try:
+        arr = np.array(rows, dtype=float)
+    except (TypeError, ValueError):
+        arr = None
+    if arr is None or arr.ndim != 3 or arr.shape[2] != size:
+        return f"{name} returned values that are not tuples of {size} numbers"
+    return arr
+
+
+class _Problem(Exception):
+    """A finding raised from inside a computation that later checks need."""
+
+
+def _likelihoods(
+    model: Model, draws: np.ndarray, own: np.ndarray, partner: np.ndarray, actions: list[int]
+) -> np.ndarray:
+    """``(P, k, 2)``: L(o | own[i], a_i) and L(o | partner[i], a_i) for each of the k
+    observations ``draws[i]``, one ``likelihood_batch`` call per distinct observation."""
+    out = np.empty(draws.shape[:2] + (2,))
+    for i in range(len(draws)):
+        states, acts = np.stack([own[i], partner[i]]), np.full(2, actions[i])
+        seen: dict[bytes, np.ndarray] = {}
+        for j, obs in enumerate(draws[i]):
+            w = seen.get(key := obs.tobytes())
+            if w is None:
+                w = np.asarray(model.likelihood_batch(obs, states, acts), float)
+                if w.shape != (2,):
+                    raise _Problem(f"returned shape {w.shape} for 2 states, expected (2,)")
+                if not (np.isfinite(w).all() and (w >= 0).all()):
+                    raise _Problem(
+                        f"returned {w.tolist()} for observation {_state(obs)}: likelihoods "
+                        "are finite non-negative numbers"
+                    )
+                seen[key] = w
+            out[i, j] = w
+    return out
+
+
+def _partners(
+    model: Model,
+    obs: np.ndarray,
+    nxt: np.ndarray,
+    siblings: np.ndarray | None,
+    acts: np.ndarray,
+    pairs: int,
+    g: np.random.Generator,
+) -> np.ndarray:
+    """For each of the first ``pairs`` states ``nxt[i]``, another state that its own
+    observation ``obs[i]`` makes plausible: drawn in proportion to the likelihood of ``obs[i]``
+    (as a particle filter weighs) among the states of ``nxt`` and ``siblings[i]`` (drawn from
+    the state ``nxt[i]`` came from: close to it) that differ from ``nxt[i]``; where none has
+    a positive likelihood, ``nxt[i + pairs]``. ``obs`` and ``siblings`` are independent of the
+    draws the likelihood checks then make at both states, so choosing by them biases none."""
+    n = len(nxt)
+    out = nxt[(np.arange(pairs) + pairs) % n].copy()
+    for i in range(pairs):
+        cand = nxt if siblings is None else np.concatenate([nxt, siblings[i].astype(nxt.dtype)])
+        w = np.asarray(model.likelihood_batch(obs[i], cand, np.full(len(cand), acts[i])), float)
+        if w.shape != (len(cand),):
+            raise _Problem(f"returned shape {w.shape} for {len(cand)} states")
+        if not (np.isfinite(w).all() and (w >= 0).all()):
+            raise _Problem(f"returned values that are not finite non-negative numbers for {obs[i]}")
+        w = np.where(np.any(cand != nxt[i], axis=1), w, 0.0)
+        if w.sum() > 0:
+            out[i] = cand[g.choice(len(cand), p=w / w.sum())]
+    return out
+
+
+def _check_observation(
+    ob: _Checks,
+    model: Model,
+    nxt: np.ndarray,
+    acts: np.ndarray,
+    obs: np.ndarray,
+    siblings: np.ndarray | None,
+    pairs: int,
+    rng: Callable[[int], np.random.Generator],
+    seed: int,
+    at: Callable[[tuple, int], str],
+) -> None:
+    """The observation's statistical checks, at the first ``pairs`` propagated states ``nxt``
+    with their actions ``acts``; ``obs`` are observations drawn at all of ``nxt`` and
+    ``siblings[i]`` states drawn as ``nxt[i]`` was (or None)."""
+    sp, obs_sp, o = model.state_space, model.observation_space, model.observation_space.size
+    own, actions = nxt[:pairs], acts[:pairs].tolist()
+    single = [sp.to_single(s) for s in own]
+    where = [at(single[i], actions[i]) for i in range(pairs)]
+
+    def draw(rows: np.ndarray, g: np.random.Generator) -> np.ndarray:
+        out = [
+            np.asarray(model.sample_batch(_repeat(rows[i]), np.full(DRAWS, actions[i]), g))
+            for i in range(pairs)
+        ]
+        bad = next((x.shape for x in out if x.shape != (DRAWS, o)), None)
+        if bad is not None:
+            raise _Problem(f"sample_batch of {DRAWS} copies of one state has shape {bad}")
+        return np.stack(out)
+
+    here = _produce(ob, "sample_batch at one state", lambda: draw(own, rng(6)))
+    if here is None:
+        return  # DRAWS observations at each of the own states
+
+    if overrides(model.observation, "sample") and overrides(model.observation, "sample_batch"):
+
+        def single_agrees():
+            rand = random.Random(seed)
+            one = [
+                [model.observation_sample(single[i], actions[i], rand) for _ in range(DRAWS)]
+                for i in range(pairs)
+            ]
+            drawn_one = _draws(one, "sample()", o)
+            if isinstance(drawn_one, str):
+                return drawn_one
+            names = ("sample()", "sample_batch()")
+            return _differ(drawn_one, here.astype(float), obs_sp, "observation", names, where)
+
+        ob("single-state sample agrees with sample_batch", single_agrees)
+
+    if not overrides(model.observation, "likelihood_batch"):
+        return
+    try:
+        partner = _partners(model, obs, nxt, siblings, acts, pairs, rng(7))
+        there = draw(partner, rng(8))  # DRAWS observations at each partner
+        la = _likelihoods(model, here, own, partner, actions)
+        lb = _likelihoods(model, there, own, partner, actions)
+        problem = None
+    except _Problem as exc:
+        problem = str(exc)
+    except Exception as exc:  # a crash is a finding
+        problem = f"raised {type(exc).__name__}: {exc}"
+    ob("likelihood_batch gives one finite non-negative number per state", lambda: problem)
+    if problem is not None:
+        return
+
+    def support():
+        zero = np.concatenate([la[:, :, 0] <= 0, lb[:, :, 1] <= 0])
+        if not zero.any():
+            return None
+        i, j = np.argwhere(zero)[0]
+        drawn = (here if i < pairs else there)[i % pairs, j]
+        state = (own if i < pairs else partner)[i % pairs]
+        return (
+            f"{int(zero.sum())} of {zero.size} observations that sample_batch drew have "
+            f"likelihood 0 at the state they were drawn at, e.g. {_state(drawn)} at "
+            f"{at(sp.to_single(state), actions[i % pairs])} (is the likelihood narrower "
+            "than the noise?)"
+        )
+
+    ob("likelihood is positive for its own samples", support)
+    pair_where = [
+        f"s = {_state(single[i])}, s2 = {_state(partner[i].tolist())}, action "
+        f"{model.action_space.names[actions[i]]!r} ({actions[i]})"
+        for i in range(pairs)
+    ]
+    ob(
+        "likelihood is the sampler's density up to one constant",
+        lambda: _calibration(la, lb, pair_where),
+    )
+    if all(dim.discrete for dim in obs_sp.dims):
+        ob(
+            "likelihood matches the sampler's frequencies",
+            lambda: _likelihood_frequencies(here, la[:, :, 0], where),
+        )
 
 
 def check_model(model: Model, n: int = 256, seed: int = 0) -> CheckReport:
@@ -99,17 +507,8 @@ def check_model(model: Model, n: int = 256, seed: int = 0) -> CheckReport:
     sp, obs_sp = model.state_space, model.observation_space
     d, o = sp.size, obs_sp.size
     rng = lambda k=0: np.random.default_rng([seed, k])  # noqa: E731 - fresh, identical streams
-    reps = 64  # samples per (state, action) when comparing the two call shapes
 
-    def produce(checks: _Checks, what: str, fn: Callable[[], object]):
-        """Compute a value the later checks need; a crash is recorded and stops the component."""
-        try:
-            return fn()
-        except Exception as exc:
-            message = f"raised {type(exc).__name__}: {exc}"
-            checks(what, lambda: message)
-            return None
-
+    produce = _produce
     ib = _Checks(report, f"initial_belief {model.initial_belief.name}")
     states = produce(ib, "sample_batch", lambda: model.initial_batch(n, rng(1)))
     if states is None:
@@ -131,14 +530,14 @@ def check_model(model: Model, n: int = 256, seed: int = 0) -> CheckReport:
 
     acts = np.random.default_rng([seed, 2]).integers(model.action_space.n, size=n)
     single_s = [sp.to_single(s) for s in states]
-    pairs = list(zip(single_s, acts.tolist()))[:16]
+    pairs = min(PAIRS, n)  # the statistical checks draw DRAWS samples at each of these
     tr = _Checks(report, f"transition {model.transition.name}")
     out = produce(tr, "step_batch", lambda: model.step_batch(states, acts, rng(3)))
     if out is None:
         return report
     nxt, info = out
-    tr("shape", lambda: _shape(nxt, (n, d), "propagate next states"))
-    tr("finite", lambda: _finite(nxt, "propagate next states"))
+    tr("shape", lambda: _shape(nxt, (n, d), "step_batch next states"))
+    tr("finite", lambda: _finite(nxt, "step_batch next states"))
     tr(
         "info arrays have length B",
         lambda: next(
@@ -152,18 +551,42 @@ def check_model(model: Model, n: int = 256, seed: int = 0) -> CheckReport:
         ),
     )
 
+    def at(state, a) -> str:
+        return f"state {_state(state)}, action {model.action_space.names[a]!r} ({a})"
+
+    def from_one_state() -> np.ndarray:
+        g = rng(4)
+        out = [
+            np.asarray(model.step_batch(_repeat(states[i]), np.full(DRAWS, acts[i]), g)[0])
+            for i in range(pairs)
+        ]
+        bad = next((x.shape for x in out if x.shape != (DRAWS, d)), None)
+        if bad is not None:
+            raise _Problem(f"step_batch of {DRAWS} copies of one state has shape {bad}")
+        return np.stack(out)
+
+    # DRAWS next states from each of the first states, with its action: siblings of nxt[i]
+    siblings = produce(tr, "step_batch at one state", from_one_state)
+
     def transition_agrees():
         rand = random.Random(seed)
-        for s, a in pairs:
-            one = np.array([model.transition_step(s, a, rand)[0] for _ in range(reps)], float)
-            many, _ = model.step_batch(sp.to_batch([s] * reps), np.full(reps, a), rng(4))
-            problem = _close_in_distribution(one, many, f"state {s}, action {a}")
-            if problem:
-                return problem
-        return None
+        one = [
+            [model.transition_step(single_s[i], int(acts[i]), rand)[0] for _ in range(DRAWS)]
+            for i in range(pairs)
+        ]
+        drawn_one = _draws(one, "step()", d)
+        if isinstance(drawn_one, str):
+            return drawn_one
+        where = [at(single_s[i], int(acts[i])) for i in range(pairs)]
+        names = ("step()", "step_batch()")
+        return _differ(drawn_one, siblings.astype(float), sp, "state", names, where)
 
-    if overrides(model.transition, "step") and overrides(model.transition, "step_batch"):
-        tr("single-state step agrees with propagate", transition_agrees)
+    if (
+        siblings is not None
+        and overrides(model.transition, "step")
+        and overrides(model.transition, "step_batch")
+    ):
+        tr("single-state step agrees with step_batch", transition_agrees)
 
     ob = _Checks(report, f"observation {model.observation.name}")
     obs = produce(ob, "sample_batch", lambda: model.sample_batch(nxt, acts, rng(5)))
@@ -176,36 +599,8 @@ def check_model(model: Model, n: int = 256, seed: int = 0) -> CheckReport:
                 None if np.array_equal(obs, model.sample_batch(nxt, acts, rng(5))) else "differs"
             ),
         )
-    if obs is not None and overrides(model.observation, "likelihood_batch"):
-
-        def likelihood_ok():
-            for i in range(min(n, 32)):
-                w = model.likelihood_batch(obs[i], nxt[i : i + 1], acts[i : i + 1])
-                if w.shape != (1,):
-                    return f"likelihood returned shape {w.shape}, expected (1,)"
-                if not np.isfinite(w).all() or w[0] < 0:
-                    return f"likelihood {w[0]} is not a finite non-negative number"
-                if w[0] <= 0:
-                    return (
-                        f"a sampled observation {tuple(obs[i])} has likelihood 0 at its own state"
-                    )
-            return None
-
-        ob("likelihood is positive for its own samples", likelihood_ok)
-    if overrides(model.observation, "sample") and overrides(model.observation, "sample_batch"):
-
-        def single_obs_agrees():
-            rand = random.Random(seed)
-            for s, a in zip(nxt[:16], acts[:16].tolist()):
-                s1 = sp.to_single(s)
-                one = np.array([model.observation_sample(s1, a, rand) for _ in range(reps)], float)
-                many = model.sample_batch(sp.to_batch([s1] * reps), np.full(reps, a), rng(6))
-                problem = _close_in_distribution(one, many, f"state {s1}, action {a}")
-                if problem:
-                    return problem
-            return None
-
-        ob("single-state sample agrees with sample_batch", single_obs_agrees)
+    if obs is not None and np.shape(obs) == (n, o) and np.shape(nxt) == (n, d):
+        _check_observation(ob, model, nxt, acts, obs, siblings, pairs, rng, seed, at)
 
     rw = _Checks(report, f"reward {model.reward.name}")
     r = produce(rw, "reward_batch", lambda: model.reward_batch(states, acts, nxt, info))
