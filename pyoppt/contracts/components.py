@@ -22,7 +22,7 @@ method taking tuples and a ``random.Random``. The names say which is which: ``st
 ``_batch`` take a batch, and so does every method that has only a batched form
 (``likelihood_batch``, ``consistent_states_batch``, ``draw_batch``). Whichever shape a component
 lacks, the core adapts (:mod:`pyoppt.contracts.model`), and
-:func:`pyoppt.running.checker.check_component` verifies that both agree.
+:func:`pyoppt.running.checker.check_model` verifies that both agree in distribution.
 
 Every call that draws random numbers takes its generator explicitly; components keep no hidden
 random state, so a seed and an episode index reproduce a run.
@@ -218,7 +218,7 @@ class Observation(Component[OptionsT]):
         impossible. Used by belief updates, never inside the tree search. Optional: without
         it the belief update keeps the particles whose own simulated observation equals the
         real one, which is exact for discrete observations and hopeless for continuous ones
-        (``pyoppt check --deep`` says so).
+        (``pyoppt check`` says so, through the solver's warnings).
         """
         raise NotImplementedError
 
