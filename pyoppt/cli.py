@@ -479,6 +479,8 @@ def cmd_check(args) -> int:
         f"state: {sp.state_space.size} dims ({', '.join(sp.state_space.names)}); "
         f"actions: {sp.action_space.n}; observation: {sp.observation_space.size} dims"
     )
+    for warning in built.solver.warnings():
+        print(f"warning: solver {built.solver.name}: {warning}", file=sys.stderr)
     if args.deep:
         from pyoppt.running.checker import check_model
 

@@ -319,3 +319,30 @@ def test_a_ctrl_c_before_the_command_starts_ends_with_a_line(monkeypatch, capsys
     monkeypatch.setitem(sys.modules, "pyoppt.cli", Importing("pyoppt.cli"))
     assert console.main() == 130
     assert capsys.readouterr().err == "interrupted\n"
+
+
+def test_check_prints_the_solvers_warnings(tmp_path):
+    # MOVO's object position is continuous: at max_observation_distance = 0 the tree would not
+    # grow below the first step, and `pyoppt check` says so
+    f = tmp_path / "movo0.toml"
+    f.write_text(
+        f'extends = "{(ROOT / "problems" / "movo_2arm.toml").as_posix()}"\n'
+        "[solver.options]\nmax_observation_distance = 0.0\n"
+    )
+    r = subprocess.run(
+        [sys.executable, "-m", "pyoppt.cli", "check", str(f)],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+    )
+    assert r.returncode == 0
+    assert (
+        "warning: solver abt: observation dimension(s) object_x, object_y are continuous and "
+        "max_observation_distance = 0"
+    ) in r.stderr
+    r = subprocess.run(
+        [sys.executable, "-m", "pyoppt.cli", "check", str(ROOT / "problems" / "movo_2arm.toml")],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 0 and "warning" not in r.stderr
