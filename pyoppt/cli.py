@@ -234,7 +234,13 @@ def print_summary(console, title: str, s: dict) -> None:
             f"{s['mean_discounted_return']:.3f} ± {s['stderr_discounted_return']:.3f} (s.e.)",
         )
         t.add_row("mean return", f"{s['mean_return']:.3f}")
-        t.add_row("success rate", f"{s['success_rate']:.1%}")
+        means = s.get("success_means", "success")
+        t.add_row(
+            f"{means} (success rate)" if means != "success" else "success rate",
+            f"{s['success_rate']:.1%}",
+        )
+        for key, value in (s.get("metrics") or {}).items():
+            t.add_row(f"{key.replace('_', ' ')} (mean per episode)", f"{value:.3g}")
         t.add_row("mean steps", f"{s['mean_steps']:.2f}")
         t.add_row("planning episodes per step", f"{s['mean_episodes_per_step']:.1f}")
         if s.get("episodes_per_cpu_s"):

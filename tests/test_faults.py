@@ -586,3 +586,67 @@ def test_a_summary_that_cannot_be_written_keeps_the_one_before(tmp_path, capsys,
     assert summary["n_episodes"] == 1 and "failed" not in summary
     assert [e["episode"] for e in read_jsonl(out / "episodes.jsonl")] == [0, 1]
     assert not (out / "summary.json.tmp").exists()
+
+
+def test_the_summary_says_what_success_means_and_the_problems_own_counts():
+    from pyoppt.running.recording import summarise
+
+    eps = [
+        {
+            "discounted_return": 1.0,
+            "return": 1.0,
+            "steps": 3,
+            "success": True,
+            "planning_cpu_s": 0.1,
+            "search_episodes": 30,
+            "collisions": 2,
+            "grasped": True,
+            "wall_down_step": None,
+            "start_state": [0, 1],
+        },
+        {
+            "discounted_return": 0.0,
+            "return": 0.0,
+            "steps": 5,
+            "success": False,
+            "planning_cpu_s": 0.1,
+            "search_episodes": 50,
+            "collisions": 0,
+            "grasped": False,
+            "wall_down_step": 4,
+            "start_state": [1, 1],
+        },
+    ]
+    s = summarise(eps)
+    assert s["metrics"] == {"collisions": 1.0, "grasped": 0.5, "wall_down_step": 4.0}
+
+
+def test_a_run_summary_names_success_in_the_problems_words(tmp_path):
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    out = tmp_path / "rs"
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pyoppt.cli",
+            "run",
+            str(root / "problems" / "rocksample_7_8.toml"),
+            "--runs",
+            "2",
+            "--out",
+            str(out),
+            "--set",
+            "solver.options.episodes=200",
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 0, r.stderr
+    assert "exited east (success rate)" in r.stdout
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["success_means"] == "exited east" and summary["metrics"] == {}

@@ -272,6 +272,9 @@ class Terminal(Component[OptionsT]):
         """Single state. Optional; the core adapts ``is_terminal_batch``."""
         raise NotImplementedError
 
+    #: What a success is for this problem, as the run summary names it ("grasped").
+    success_means: ClassVar[str] = "success"
+
     def is_success(self, next_state: tuple, info: Info) -> bool:
         """Whether reaching ``next_state`` is a success (the episode's ``success`` field)."""
         return False

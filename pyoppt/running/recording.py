@@ -196,7 +196,39 @@ def summarise(episodes: Iterable[dict]) -> dict:
         "mean_episodes_per_step": float(sum(n_search) / max(steps.sum(), 1)),
         "episodes_per_cpu_s": float(sum(n_search) / total_cpu) if total_cpu > 0 else None,
         "planning_cpu_s": total_cpu,
+        "metrics": _metric_means(eps),
     }
+
+
+#: The fields every episode record has; the others come from the problem's components.
+STANDARD_FIELDS = frozenset(
+    {
+        "run",
+        "episode",
+        "discounted_return",
+        "return",
+        "steps",
+        "success",
+        "terminated",
+        "planning_cpu_s",
+        "search_episodes",
+        "start_state",
+        "invalidated_by_change",
+    }
+)
+
+
+def _metric_means(eps: list[dict]) -> dict[str, float]:
+    """The mean per episode of each number the problem's own components add to the records
+    (a yes/no one as a share), over the episodes where it applies (not None)."""
+    out: dict[str, float] = {}
+    keys = [k for k in dict.fromkeys(k for e in eps for k in e) if k not in STANDARD_FIELDS]
+    for key in keys:
+        values = [e.get(key) for e in eps]
+        numbers = [float(v) for v in values if isinstance(v, (bool, int, float)) and v == v]
+        if numbers and all(v is None or isinstance(v, (bool, int, float)) for v in values):
+            out[key] = sum(numbers) / len(numbers)
+    return out
 
 
 class RunRecorder:
@@ -208,8 +240,10 @@ class RunRecorder:
     run (``during_run``), after which every line written before it is intact.
     """
 
-    def __init__(self, out: Path | None) -> None:
+    def __init__(self, out: Path | None, about: dict | None = None) -> None:
         self.out = out
+        #: Put into every summary (what success means for the problem, say).
+        self.about = dict(about or {})
         self.episodes: list[dict] = []
         self._steps: JsonLines | None = None
         self._eps: JsonLines | None = None
@@ -242,7 +276,7 @@ class RunRecorder:
 
     def episode(self, record: dict) -> dict:
         self.episodes.append(record)
-        summary = summarise(self.episodes)
+        summary = {**summarise(self.episodes), **self.about}
         if self._eps is not None and self.out is not None:
             self._write(self._eps, record)
             self._summary(summary)
@@ -251,7 +285,7 @@ class RunRecorder:
     def finish(self, extra: dict | None = None, *, quiet: bool = False) -> dict:
         """Write the final summary and close the files. ``quiet``: after a failure, a summary
         that cannot be written (the disk is full) leaves the last one and raises nothing."""
-        summary = summarise(self.episodes)
+        summary = {**summarise(self.episodes), **self.about}
         if extra:
             summary.update(extra)
         try:

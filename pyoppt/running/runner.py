@@ -194,7 +194,7 @@ def run(
     seed = p.seed if seed is None else seed
     built = build(loaded)
     run_id = f"{p.name}-s{seed}"
-    recorder = RunRecorder(out)
+    recorder = RunRecorder(out, {"success_means": built.execution.terminal.success_means})
     ctx = RunContext(loaded, built, out, run_id, seed, runs)
     call = _Hooks(hook)
     episode: int | None = None

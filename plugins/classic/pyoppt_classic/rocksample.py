@@ -416,6 +416,8 @@ class RockSampleReward(_Obstacles, Reward):
 class RockSampleTerminal(Terminal):
     """The episode ends, successfully, when the robot exits east."""
 
+    success_means = "exited east"
+
     reads_state = STATE_NAMES
 
     name = "rocksample_terminal"

@@ -342,6 +342,8 @@ class TagReward(Reward):
 class TagTerminal(Terminal):
     """The episode ends, successfully, with a tag."""
 
+    success_means = "tagged"
+
     reads_state = STATE_NAMES
 
     name = "tag_terminal"

@@ -122,6 +122,8 @@ class TigerReward(Reward):
 class TigerTerminal(Terminal):
     """Tiger: a door opened ends the episode; the safe door is a success."""
 
+    success_means = "opened the safe door"
+
     reads_state = ("tiger_side", "opened")
 
     name = "tiger_terminal"

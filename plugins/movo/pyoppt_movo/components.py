@@ -243,6 +243,8 @@ class MovoReward(Reward):
 class MovoTerminal(Terminal):
     """Ends on a successful grasp (a success) or the object leaving the working area."""
 
+    success_means = "grasped"
+
     reads_state = STATE_NAMES
 
     name = "movo_terminal"
