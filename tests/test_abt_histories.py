@@ -105,7 +105,11 @@ def test_a_history_taken_out_and_put_back_leaves_the_tree_as_it_was(mode):
     after = statistics(s.root)
     assert after.keys() == before.keys()
     for k in before:
-        assert after[k] == pytest.approx(before[k], abs=1e-6)
+        numbers = [x for x in before[k] if not isinstance(x, list)]
+        assert [x for x in after[k] if not isinstance(x, list)] == pytest.approx(numbers, abs=1e-6)
+        assert [x for x in after[k] if isinstance(x, list)] == [
+            x for x in before[k] if isinstance(x, list)
+        ]
 
 
 @pytest.mark.parametrize("mode", ["mean", "max", "max_sampled"])

@@ -205,9 +205,10 @@ def check_parts(parts: Sequence[Part], relocate: Relocate | None = None) -> None
                 load_problem(part.file, list(part.sets) + grid)
             except ProblemFileError as err:
                 for p in err.problems:
-                    if p.where in from_grid:
+                    if relocate:  # an experiment file says where, by its own lines
+                        p = relocate(part, p)
+                    elif p.where in from_grid:
                         p = dataclasses.replace(p, where=from_grid[p.where])
-                    p = relocate(part, p) if relocate else p
                     if p not in problems:
                         problems.append(p)
     if problems:
