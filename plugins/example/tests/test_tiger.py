@@ -39,7 +39,7 @@ def _brute_force(
     return v(0.5, steps)
 
 
-@pytest.mark.parametrize("steps,repeating", itertools.product([1, 2, 5, 9], [False, True]))
+@pytest.mark.parametrize("steps,repeating", list(itertools.product([1, 2, 5, 9], [False, True])))
 def test_exact_value_matches_brute_force(steps, repeating):
     assert optimal_value(steps, repeating=repeating) == pytest.approx(
         _brute_force(steps, repeating=repeating), abs=1e-9
