@@ -110,3 +110,18 @@ def make_registry() -> Registry:
 @pytest.fixture
 def registry() -> Registry:
     return make_registry()
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    """A finished two-part experiment of five combinations: (its folder, the experiment file)."""
+    from sweep_helpers import ARCHIVE_PARTS
+    from test_sweep import _experiment
+
+    from pyoppt.lab.experiments import run_experiment
+
+    tmp = tmp_path_factory.mktemp("sweep")
+    exp = _experiment(tmp, ARCHIVE_PARTS)
+    out = tmp / "s"
+    assert run_experiment(exp, out, workers=2)["done"] == 5
+    return out, exp

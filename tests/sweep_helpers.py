@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 from pathlib import Path
@@ -45,3 +46,22 @@ def sigint_blocked(_: int) -> bool:
     import signal
 
     return signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, [])
+
+
+#: A two-part experiment of five combinations over the fast Tag problem, for the archive tests.
+ARCHIVE_PARTS = (
+    '[[part]]\nname = "ucb"\nfile = "../problems/fast_tag.toml"\nseeds = 2\n'
+    '[part.grid]\n"solver.options.ucb_c" = [5, 10]\n'
+    '[[part]]\nname = "depth"\nfile = "../problems/fast_tag.toml"\nseed = 3\n'
+    'set = ["problem.runs=1"]\n[part.grid]\nsolver.options.max_depth = [4]\n'
+)
+
+
+def tool(name: str):
+    """The module of ``tools/NAME.py``, imported from its file."""
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location(name, root / "tools" / f"{name}.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module

@@ -3,12 +3,12 @@ abt_root_values.py), on a short Tag run with saved particles recorded here."""
 
 from __future__ import annotations
 
-import importlib.util
 import re
 import sys
 from pathlib import Path
 
 import pytest
+from sweep_helpers import tool
 
 from pyoppt.problem.config import load_problem
 from pyoppt.running.recording import read_jsonl
@@ -17,11 +17,7 @@ from pyoppt.running.runner import run
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _tool(name: str):
-    spec = importlib.util.spec_from_file_location(name, ROOT / "tools" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+_tool = tool
 
 
 @pytest.fixture(scope="module")

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 import shutil
@@ -10,36 +9,14 @@ import subprocess
 from pathlib import Path
 
 import pytest
-from test_sweep import _experiment, rows
+from sweep_helpers import ARCHIVE_PARTS, tool
+from test_sweep import rows
 
 from pyoppt.running.recording import read_jsonl
 
 ROOT = Path(__file__).resolve().parents[1]
-PARTS = (
-    '[[part]]\nname = "ucb"\nfile = "../problems/fast_tag.toml"\nseeds = 2\n'
-    '[part.grid]\n"solver.options.ucb_c" = [5, 10]\n'
-    '[[part]]\nname = "depth"\nfile = "../problems/fast_tag.toml"\nseed = 3\n'
-    'set = ["problem.runs=1"]\n[part.grid]\nsolver.options.max_depth = [4]\n'
-)
-
-
-def _tool(name: str):
-    spec = importlib.util.spec_from_file_location(name, ROOT / "tools" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-@pytest.fixture(scope="module")
-def finished(tmp_path_factory):
-    """A finished two-part experiment: (its folder, the experiment file)."""
-    from pyoppt.lab.experiments import run_experiment
-
-    tmp = tmp_path_factory.mktemp("sweep")
-    exp = _experiment(tmp, PARTS)
-    out = tmp / "s"
-    assert run_experiment(exp, out, workers=2)["done"] == 5
-    return out, exp
+PARTS = ARCHIVE_PARTS
+_tool = tool
 
 
 def test_an_archive_keeps_each_combinations_small_files_and_git_keeps_them(finished, tmp_path):
