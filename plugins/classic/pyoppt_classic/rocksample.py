@@ -131,7 +131,6 @@ def _as_int_arrays(*arrays: np.ndarray) -> list[np.ndarray]:
 
 # Changes: obstacles that appear and disappear (TAPIR's RockSample changes) ------------------
 RockSampleChange = ObstacleChange
-_cells = rectangle_cells
 
 
 class _Obstacles:
@@ -155,11 +154,11 @@ class _Obstacles:
         buried = set(getattr(self, "_buried", frozenset()))
         rocks = self.tables.rocks
         for rect in change.add_obstacles:
-            cells = _cells(rect)
+            cells = rectangle_cells(rect)
             obstacles |= cells
             buried |= {i for i, pos in enumerate(rocks) if pos in cells}
         for rect in change.remove_obstacles:
-            obstacles -= _cells(rect)
+            obstacles -= rectangle_cells(rect)
         self._obstacles, self._buried = frozenset(obstacles), frozenset(buried)
         self._derive(self._map_tables())
 
@@ -181,9 +180,9 @@ class _Obstacles:
             return grid[xy[:, 0], xy[:, 1]]
 
         for rect in change.add_obstacles:
-            flags[inside(_cells(rect))] |= int(ChangeFlag.DELETED)
+            flags[inside(rectangle_cells(rect))] |= int(ChangeFlag.DELETED)
         for rect in change.remove_obstacles:
-            flags[inside(_cells(rect, grow=1))] |= int(ChangeFlag.TRANSITION)
+            flags[inside(rectangle_cells(rect, grow=1))] |= int(ChangeFlag.TRANSITION)
         return flags
 
 
