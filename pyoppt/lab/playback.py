@@ -11,6 +11,11 @@ A run folder (``pyoppt run ... --out DIR``) holds the resolved ``problem.toml`` 
 - above, the episode, step, action name (from the model's action space), reward, and the
   root actions the planner weighed most (``solver.action_values``: value and visits).
 
+A step at which the model changed (``[[changes]]``) carries ``changes`` in its record; a view
+whose ``scene`` or ``draw_belief`` takes a ``changes`` keyword receives, for each frame, the
+changes applied so far in the episode (the ``applied`` payloads of that step's record and the
+earlier ones, in order), so that it can show them.
+
 Nothing is planned or simulated again. The problem-specific drawing comes from the
 ``pyoppt_playback_view`` hook (:mod:`pyoppt.contracts.hookspecs`), which returns a
 :class:`PlaybackView`; :class:`GenericView` is used when no plugin answers.
@@ -48,7 +53,8 @@ class PlaybackView(Protocol):
     def scene(self, world: Any, state: Sequence[float]) -> None:
         """Put the world's bodies in the configuration of ``state`` (a recorded true state,
         a list of numbers). Playback renders the world afterwards. Called only when the
-        problem has a ``[world]``."""
+        problem has a ``[world]``. A view may take a keyword ``changes``: the model changes
+        applied so far in the episode, a list of payloads (the module docstring)."""
 
     def draw_belief(
         self, ax: Any, particles: np.ndarray, state: Sequence[float], record: dict
@@ -263,6 +269,15 @@ class Playback:
         view = hook.pyoppt_playback_view(problem=loaded)
         self.view: PlaybackView = view if view is not None else GenericView(model.state_space.names)
         self.camera = dict(getattr(self.view, "camera", None) or DEFAULT_CAMERA)
+        # the changes applied up to each step, from the records (a step's changes land before
+        # it is planned, so its own frame shows them)
+        self.changes: list[list[dict]] = []
+        applied: list[dict] = []
+        for s in self.steps:
+            applied = applied + list((s.get("changes") or {}).get("applied") or [])
+            self.changes.append(applied)
+        self._scene_changes = _takes_changes(self.view.scene)
+        self._belief_changes = _takes_changes(self.view.draw_belief)
 
     def __len__(self) -> int:
         return len(self.steps)
@@ -273,13 +288,20 @@ class Playback:
             return self.action_names[int(i)]
         return str(record.get("action"))
 
-    def scene_image(self, state: Sequence[float]) -> np.ndarray | None:
-        """The world posed by the view in ``state`` and rendered, or None without a world."""
+    def scene_image(
+        self, state: Sequence[float], changes: Sequence[dict] = ()
+    ) -> np.ndarray | None:
+        """The world posed by the view in ``state`` (with the model ``changes`` applied so far,
+        for a view that takes them) and rendered, or None without a world."""
         if self.world is None:
             return None
         saved = _pose_of(self.world)
         try:
-            self.view.scene(self.world, state)
+            if self._scene_changes:
+                view: Any = self.view  # a view that takes changes (beyond the protocol)
+                view.scene(self.world, state, changes=list(changes))
+            else:
+                self.view.scene(self.world, state)
             w, h = self.size
             return self.world.render(width=w, height=h, **self.camera)
         finally:  # the world is the process's shared one: leave it as it was
@@ -318,7 +340,7 @@ class Playback:
         body = h / fig_h
         scene_ax = fig.add_axes((0, 0, w / fig_w, body), gid="scene")
         scene_ax.set_axis_off()
-        image = self.scene_image(record["state"])
+        image = self.scene_image(record["state"], self.changes[index])
         if image is None:
             scene_ax.add_patch(_blank(scene_ax))
             scene_ax.text(
@@ -352,7 +374,13 @@ class Playback:
             if particles.ndim != 2:
                 particles = particles.reshape(len(particles), -1)
             bel_ax.set_title(f"belief: {len(particles)} particles", fontsize=fs)
-            self.view.draw_belief(bel_ax, particles, record["state"], record)
+            if self._belief_changes:
+                view: Any = self.view  # a view that takes changes (beyond the protocol)
+                view.draw_belief(
+                    bel_ax, particles, record["state"], record, changes=self.changes[index]
+                )
+            else:
+                self.view.draw_belief(bel_ax, particles, record["state"], record)
         else:
             bel_ax.set_title("belief", fontsize=fs)
             bel_ax.text(
@@ -413,6 +441,17 @@ class Playback:
             path, save_all=True, append_images=images[1:], duration=frame_ms, loop=0, disposal=1
         )
         return path
+
+
+def _takes_changes(method: Any) -> bool:
+    """Whether a view's method takes the keyword ``changes``."""
+    import inspect
+
+    try:
+        params = inspect.signature(method).parameters
+    except (TypeError, ValueError):
+        return False
+    return "changes" in params or any(p.kind is p.VAR_KEYWORD for p in params.values())
 
 
 def _pose_of(world: Any) -> list:

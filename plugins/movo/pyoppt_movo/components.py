@@ -22,6 +22,7 @@ from pyoppt.contracts.components import (
 from pyoppt.contracts.spaces import Dimension, Space
 
 from . import markov_chain
+from .box import BoxChange, PlacedBox, overlapping_batch
 from .robot.kinematics import EE, arm
 from .scene import (
     CLOSE,
@@ -100,6 +101,7 @@ class MovoSensors(Observation):
 
     name = "movo_sensors"
     Options = SensorOptions
+    Change = BoxChange
 
     def __init__(self, options: SensorOptions, context) -> None:
         super().__init__(options, context)
@@ -107,6 +109,12 @@ class MovoSensors(Observation):
         dims += [Dimension(f"encoder_{i}", group=False) for i in range(6)]
         dims += [Dimension(n, 0, 1, discrete=True) for n in ("wall", "gripper", "grasp")]
         self.observation_space = Space(tuple(dims))
+        self._boxes: list[PlacedBox] = []
+
+    def apply_change(self, change: BoxChange) -> None:
+        """Boxes on the table: the states it builds keep the arm and the object out of them
+        (what it observes does not change)."""
+        self._boxes = self._boxes + [PlacedBox(b) for b in change.add_boxes]
 
     def sample(self, next_state: tuple, action: int, rand: random.Random) -> tuple:
         a, e = self.options.object_noise, self.options.encoder_noise
@@ -147,6 +155,10 @@ class MovoSensors(Observation):
         s[:, 12:18] = WALL_CONFIG if o[8] else HOME
         if o[8]:  # nothing lies beyond a lowered wall
             s[:, OY] = np.minimum(s[:, OY], opt.wall_y_limit)
+        if self._boxes:  # nor inside a box on the table: keep such a row as it was given
+            bad = overlapping_batch(self._boxes, s, opt.object_radius, 0.001)
+            if bad.any():
+                s[bad] = np.asarray(states, float)[bad]
         return s
 
     def likelihood_batch(self, observation, next_states, actions):
@@ -206,7 +218,7 @@ class MovoReward(Reward):
         r = o.step
         if info.grasp_success:
             r += o.grasp
-        r += o.collision * (info.table_hit + info.left_arm_hit + info.pushed)
+        r += o.collision * (info.table_hit + info.left_arm_hit + info.pushed + info.box_hit)
         if next_state[GRIPPER] == 1 and not next_state[GRASP] and action != OPEN:
             r += o.closed_empty
         if action == OPEN and state[GRASP]:
@@ -279,10 +291,14 @@ class MovoTerminal(Terminal):
             "out_of_bounds": bool(last and last["info"].out_of_bounds),
             "collisions": int(
                 sum(
-                    t["info"].table_hit + t["info"].left_arm_hit + t["info"].pushed
+                    t["info"].table_hit
+                    + t["info"].left_arm_hit
+                    + t["info"].pushed
+                    + t["info"].box_hit
                     for t in trajectory
                 )
             ),
+            "box_collisions": int(sum(t["info"].box_hit for t in trajectory)),
             "object_start_xy": [trajectory[0]["state"][OX], trajectory[0]["state"][OY]]
             if trajectory
             else None,

@@ -8,6 +8,10 @@ edge threshold from the ``movo_reward`` options when the problem uses it.
 The top view is drawn as seen from above and behind the robot, looking forward: x (forward)
 points up the page, y (left) points to the left, so the horizontal axis is y, increasing to the
 left. The scene camera looks the same way, from above and behind the robot's torso.
+
+Boxes that appeared on the table (``[[changes]]`` ``add_boxes``, read from the records' step
+``changes``) are in the scene from the step they appear (blue), and their footprints in the
+top view.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ import numpy as np
 
 from pyoppt.contracts.hookspecs import hookimpl
 
+from .box import Box, sync_world
 from .robot.kinematics import ACTUATED_JOINT_NAMES, EE, approach, arm
 from .scene import GRASP, OROLL, OX, OY, OZ, QL, QR, WALL, SceneOptions
 
@@ -60,7 +65,8 @@ class MovoView:
         self._fk = arm("right").fk6
 
     # The scene ----------------------------------------------------------------------------
-    def scene(self, world: Any, state: Sequence[float]) -> None:
+    def scene(self, world: Any, state: Sequence[float], changes: Sequence[dict] = ()) -> None:
+        sync_world(world, boxes_of(changes))
         s = [float(v) for v in state]
         world.set_joints(self.robot, RIGHT_JOINTS, s[QR])
         world.set_joints(self.robot, LEFT_JOINTS, s[QL])
@@ -74,9 +80,14 @@ class MovoView:
         return frames[EE], approach(rot)
 
     def draw_belief(
-        self, ax: Any, particles: np.ndarray, state: Sequence[float], record: dict
+        self,
+        ax: Any,
+        particles: np.ndarray,
+        state: Sequence[float],
+        record: dict,
+        changes: Sequence[dict] = (),
     ) -> None:
-        from matplotlib.patches import Circle, Rectangle
+        from matplotlib.patches import Circle, Polygon, Rectangle
 
         o = self.options
         s = [float(v) for v in state]
@@ -139,6 +150,20 @@ class MovoView:
             gid="wall",
             label="wall (down)" if down else "wall (up)",
         )
+        for i, b in enumerate(boxes_of(changes)):
+            ax.add_patch(
+                Polygon(
+                    [(y, x) for x, y in b.corners_xy()],
+                    closed=True,
+                    facecolor="#3573d9",
+                    edgecolor="#1d4a91",
+                    alpha=0.8,
+                    lw=1.0,
+                    zorder=3,
+                    gid=f"box_{i}",
+                    label="box" if i == 0 else None,
+                )
+            )
         p = np.asarray(particles, float).reshape(len(particles), -1)
         if len(p):
             ax.scatter(
@@ -210,6 +235,11 @@ class MovoView:
             gid="caption",
         )
         ax.legend(loc="upper right", fontsize=0.65 * fs, framealpha=0.8)
+
+
+def boxes_of(changes: Sequence[dict]) -> list[Box]:
+    """The boxes that the recorded change payloads added, in order."""
+    return [Box.model_validate(b) for c in changes for b in (c.get("add_boxes") or [])]
 
 
 def _grid(lo: float, hi: float, cell: float) -> list[float]:

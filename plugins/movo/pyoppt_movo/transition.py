@@ -5,7 +5,9 @@ collisions at ``substeps`` intermediate configurations: a hit on the table or th
 the motion at the last free substep; a sweep into the object pushes it along with the contacting
 part of the arm. CLOSE attempts a grasp inside the grasp window (p, or p_support next to the
 lowered wall); a failed attempt pushes the object one cell. WALL-DOWN / WALL-UP set the left arm.
-Whenever the wall is down the object stays on the robot's side of it.
+Whenever the wall is down the object stays on the robot's side of it. Boxes that appear on the
+table during an episode (``[[changes]]`` ``add_boxes``, :mod:`.box`) stop the arm as the table
+does and stop the object where it touches them.
 
 The single-state ``step`` is plain Python (forward kinematics and capsule checks on tuples), as
 the tree search calls it; the batched ``step_batch`` runs arm actions vectorised in numpy (the
@@ -21,10 +23,20 @@ from typing import NamedTuple
 import numpy as np
 from pydantic import Field
 
-from pyoppt.contracts.components import Transition
+from pyoppt.contracts.components import ChangeFlag, Transition
 
 from . import collision as col
-from .robot.kinematics import EE, arm
+from .box import (
+    Box,
+    BoxChange,
+    PlacedBox,
+    clamp_motion,
+    clamp_motion_batch,
+    off_table,
+    overlapping_batch,
+    sync_world,
+)
+from .robot.kinematics import ACTUATED, EE, arm
 from .scene import (
     CLOSE,
     GRASP,
@@ -34,6 +46,7 @@ from .scene import (
     OPEN,
     OX,
     OY,
+    RIGHT_START,
     WALL,
     WALL_CONFIG,
     WALL_DOWN,
@@ -46,6 +59,9 @@ from .scene import (
     left_arm_capsules,
     state_space,
 )
+
+#: Any configuration serves the sweep bounds (they use link lengths only).
+RIGHT_ARM_REF = RIGHT_START
 
 
 class StepInfo(NamedTuple):
@@ -61,9 +77,12 @@ class StepInfo(NamedTuple):
     approach: tuple  # ee x axis
     closing: tuple  # ee y axis
     ee_down: float  # ee z axis, z component (-1 when level)
+    box_hit: bool = False  # the arm would have entered a box on the table (a collision)
 
 
 INFO_FIELDS = StepInfo._fields
+#: The flags of a step, each a (B,) bool array in step_batch's info.
+BOOL_FIELDS = INFO_FIELDS[:6] + ("box_hit",)
 
 
 class WallOptions(WindowOptions):
@@ -114,6 +133,7 @@ class MovoWall(Transition):
 
     name = "movo_wall"
     Options = WallOptions
+    Change = BoxChange
 
     def __init__(self, options: WallOptions, context) -> None:
         super().__init__(options, context)
@@ -156,6 +176,84 @@ class MovoWall(Transition):
             for wall in (0, 1)
             for grip in (0, 1)
         }
+        #: boxes on the table (changes), with their frames
+        self.boxes: list[Box] = []
+        self._boxes: list[PlacedBox] = []
+        self._reach = self._sweep_bounds()
+        self._object_reach = max(max(self._reach), 2.0 * o.cell)
+        if context.role == "execution":  # an episode starts from the table as written
+            sync_world(context.world, [])
+
+    # Changes: boxes on the table ------------------------------------------------------------
+    def _sweep_bounds(self) -> list[float]:
+        """For each arm capsule, a bound on how far any point of its axis moves in one arm
+        action: the sum over the joints before it of the largest joint step (delta plus the
+        control error) times the point's distance from the joint along the chain (link lengths,
+        which do not depend on the configuration). The capsule's gap to a box changes by no more
+        than that in one step."""
+        o = self.options
+        frames, rot = self._fk(RIGHT_ARM_REF)
+        caps = arm_capsules(frames, rot)
+        links = [math.dist(frames[i], frames[i + 1]) for i in range(len(frames) - 1)]
+        step = o.delta + o.control_noise
+        origins = [j + 1 for j in ACTUATED]  # joint j of the 7-chain turns at frame j + 1
+        # each capsule's end points: (frame they hang from, distance from that frame)
+        ends = [[(k, 0.0), (k + 1, 0.0)] for k in range(1, 7)]
+        ends += [[(7, math.dist(frames[7], p)) for p in (p0, p1)] for p0, p1, _ in caps[6:]]
+        bounds = []
+        for end in ends:
+            total = 0.0
+            for origin in origins:
+                far = max((sum(links[origin:a]) + off) if a >= origin else 0.0 for a, off in end)
+                total += step * far
+            bounds.append(total)
+        return bounds
+
+    def apply_change(self, change: BoxChange) -> None:
+        """The boxes appear: checked against this component's own table, then obstacles of
+        every later step. The execution component puts them into the pybullet world too."""
+        o = self.options
+        for b in change.add_boxes:
+            problem = off_table(b, o.table_top, o.table_x, o.table_y)
+            if problem:
+                raise ValueError(problem)
+        self.boxes = self.boxes + list(change.add_boxes)
+        self._boxes = [PlacedBox(b) for b in self.boxes]
+        if self.context.role == "execution":
+            sync_world(self.context.world, self.boxes)
+
+    def change_flags(self, change: BoxChange, states: np.ndarray) -> np.ndarray:
+        """DELETED where the right arm's capsules or the object overlap a new box (by more
+        than ``contact_tolerance``, the touch the transition allows); REWARD | TRANSITION where
+        one arm action could reach a new box (a capsule's gap is below its sweep bound) or could
+        move the object onto one (the object's gap below the farthest an arm sweep or a failed
+        grasp can carry it). Everything else is untouched: the box changes nothing else."""
+        s = np.asarray(states, dtype=float).reshape(len(states), -1)
+        flags = np.zeros(len(s), dtype=np.int64)
+        if not len(s):
+            return flags
+        o = self.options
+        tol = -o.contact_tolerance
+        frames, rot = self.right.fk6_batch(s[:, 6:12])
+        caps = arm_capsules_batch(frames, rot)
+        deleted = np.zeros(len(s), bool)
+        near = np.zeros(len(s), bool)
+        for b in (PlacedBox(b) for b in change.add_boxes):
+            for (p0, p1, r), reach in zip(caps, self._reach):
+                gap = b.capsule_gap_batch(p0, p1, r)
+                deleted |= gap < tol
+                near |= gap < reach
+            gap = b.circle_gap_batch(s[:, OX], s[:, OY], o.object_radius)
+            deleted |= gap < tol
+            near |= gap < self._object_reach
+        flags[near] |= int(ChangeFlag.REWARD | ChangeFlag.TRANSITION)
+        flags[deleted] = int(ChangeFlag.DELETED)
+        return flags
+
+    def impossible_batch(self, states: np.ndarray) -> np.ndarray:
+        """(B,) bool: the arm or the object overlaps a box on the table."""
+        o = self.options
+        return overlapping_batch(self._boxes, states, o.object_radius, o.contact_tolerance)
 
     def legal_actions(self, state: tuple) -> tuple[int, ...]:
         """No actions that cannot change anything: CLOSE with the hand closed, WALL-DOWN with
@@ -166,7 +264,8 @@ class MovoWall(Transition):
 
     # The arm ------------------------------------------------------------------------------
     def _hits(self, caps, wall: int) -> tuple[bool, bool]:
-        """Whether the right arm's capsules hit the table and/or the left arm."""
+        """Whether the right arm's capsules hit the table (or a box on it) and/or the left
+        arm."""
         tol = -self.options.contact_tolerance
         tmin, tmax = self._table_min, self._table_max
         left, boxes, whole = self._left[wall], self._left_boxes[wall], self._left_whole[wall]
@@ -192,6 +291,17 @@ class MovoWall(Transition):
             if table and leftarm:
                 break
         return table, leftarm
+
+    def _box_hit(self, caps) -> bool:
+        """Whether the right arm's capsules enter a box on the table."""
+        tol = -self.options.contact_tolerance
+        for b in self._boxes:
+            for p0, p1, r in caps:
+                if col.aabb_overlap(col.segment_aabb(p0, p1, r), b.aabb) and (
+                    b.capsule_gap(p0, p1, r) < tol
+                ):
+                    return True
+        return False
 
     def _push(self, caps_prev, q_prev, caps, ox: float, oy: float):
         """Object (x, y) after the arm moved from ``q_prev`` (capsules ``caps_prev``, built here
@@ -265,7 +375,8 @@ class MovoWall(Transition):
         ox, oy = s[OX], s[OY]
         wall = int(s[WALL])
         q = s[6:12]
-        table_hit = left_hit = pushed = attempt = success = False
+        table_hit = left_hit = pushed = attempt = success = box_hit = False
+        boxes = self._boxes
         if action < N_ARM_ACTIONS:
             d = self._deltas[action]
             noise = o.control_noise
@@ -285,11 +396,16 @@ class MovoWall(Transition):
                 fk_frames, fk_rot = self._fk(qk)
                 caps = arm_capsules(fk_frames, fk_rot)
                 t_hit, l_hit = self._hits(caps, wall)
-                if t_hit or l_hit:
+                b_hit = bool(boxes) and self._box_hit(caps)
+                if t_hit or l_hit or b_hit:
                     table_hit |= t_hit
                     left_hit |= l_hit
+                    box_hit |= b_hit
                     break  # stop at the last free substep
-                ox, oy, p, _ = self._push(prev_caps, prev_q, caps, ox, oy)
+                nx, ny, p, _ = self._push(prev_caps, prev_q, caps, ox, oy)
+                if p and boxes:  # the object slides until it touches a box
+                    nx, ny = clamp_motion(boxes, ox, oy, nx, ny, o.object_radius)
+                ox, oy = nx, ny
                 pushed |= p
                 prev_frames, prev_rot, prev_q, prev_caps = fk_frames, fk_rot, qk, caps
             if prev_frames is None:
@@ -329,6 +445,8 @@ class MovoWall(Transition):
             s[12:18] = HOME
             s[WALL] = 0.0
             wall = 0
+        if boxes and action >= N_ARM_ACTIONS:  # a failed grasp's push stops at a box
+            ox, oy = clamp_motion(boxes, state[OX], state[OY], ox, oy, o.object_radius)
         if wall and oy > o.wall_y_limit:
             oy = o.wall_y_limit  # the wall blocks: the object stays on the robot's side
         s[OX], s[OY] = ox, oy
@@ -336,7 +454,17 @@ class MovoWall(Transition):
         ax = (rot[0][0], rot[1][0], rot[2][0])
         cl = (rot[0][1], rot[1][1], rot[2][1])
         info = StepInfo(
-            table_hit, left_hit, pushed, attempt, success, out, frames[EE], ax, cl, rot[2][2]
+            table_hit,
+            left_hit,
+            pushed,
+            attempt,
+            success,
+            out,
+            frames[EE],
+            ax,
+            cl,
+            rot[2][2],
+            box_hit,
         )
         return tuple(s), info
 
@@ -348,7 +476,7 @@ class MovoWall(Transition):
         states = np.asarray(states, dtype=float)
         actions = np.asarray(actions)
         out = states.copy()
-        info = {f: np.zeros(len(states), bool) for f in INFO_FIELDS[:6]}
+        info = {f: np.zeros(len(states), bool) for f in BOOL_FIELDS}
         info.update(
             ee=np.zeros((len(states), 3)),
             approach=np.zeros((len(states), 3)),
@@ -390,14 +518,24 @@ class MovoWall(Transition):
         moving = np.ones(b, bool)  # rows not yet stopped by a collision
         table_hit = np.zeros(b, bool)
         left_hit = np.zeros(b, bool)
+        box_hit = np.zeros(b, bool)
         pushed = np.zeros(b, bool)
+        boxes = self._boxes
         for k in range(1, o.substeps + 1):
             qk = q + (k / o.substeps) * (target - q)
             fr, ro = fk(qk)
             caps = arm_capsules_batch(fr, ro)
             t_hit = np.zeros(b, bool)
             l_hit = np.zeros(b, bool)
+            b_hit = np.zeros(b, bool)
             for p0, p1, r in caps:
+                for bx in boxes:
+                    lo, hi = np.minimum(p0, p1) - r, np.maximum(p0, p1) + r
+                    rows = np.flatnonzero(
+                        np.all(lo <= bx.aabb[3:], axis=1) & np.all(hi >= bx.aabb[:3], axis=1)
+                    )
+                    if len(rows):
+                        b_hit[rows] |= bx.capsule_gap_batch(p0[rows], p1[rows], r) < tol
                 low = np.minimum(p0[:, 2], p1[:, 2]) - r < self._table_max[2]
                 if low.any():
                     t_hit[low] |= (
@@ -426,9 +564,10 @@ class MovoWall(Transition):
                         np.tile(lr, len(rows)),
                     )
                     l_hit[rows] |= (gap.reshape(len(rows), n_left) < tol).any(axis=1)
-            hit = moving & (t_hit | l_hit)
+            hit = moving & (t_hit | l_hit | b_hit)
             table_hit |= hit & t_hit
             left_hit |= hit & l_hit
+            box_hit |= hit & b_hit
             moving &= ~hit
             # Pushing, for rows still moving: the deepest contact moves the object with it.
             best_gap = np.full(b, np.inf)
@@ -462,7 +601,11 @@ class MovoWall(Transition):
                 dx = np.where(better, point[:, 0] - before[:, 0], dx)
                 dy = np.where(better, point[:, 1] - before[:, 1], dy)
             contact = np.isfinite(best_gap)
-            ox, oy = ox + dx, oy + dy
+            if boxes and contact.any():  # the object slides until it touches a box
+                nx, ny = clamp_motion_batch(boxes, ox, oy, ox + dx, oy + dy, o.object_radius)
+                ox, oy = np.where(contact, nx, ox), np.where(contact, ny, oy)
+            else:
+                ox, oy = ox + dx, oy + dy
             pushed |= contact
             keep = moving[:, None]
             prev_q = np.where(keep, qk, prev_q)
@@ -482,6 +625,7 @@ class MovoWall(Transition):
         return out, {
             "table_hit": table_hit,
             "left_arm_hit": left_hit,
+            "box_hit": box_hit,
             "pushed": pushed,
             "out_of_bounds": ~inside,
             "ee": prev_frames[:, EE],
@@ -493,5 +637,8 @@ class MovoWall(Transition):
 
 def single_info(info: dict[str, np.ndarray], i: int) -> StepInfo:
     return StepInfo(
-        *(tuple(v[i]) if np.ndim(v[i]) else v[i].item() for v in (info[f] for f in INFO_FIELDS))
+        *(
+            tuple(v[i]) if np.ndim(v[i]) else v[i].item()
+            for v in (info[f] for f in INFO_FIELDS if f in info)
+        )
     )

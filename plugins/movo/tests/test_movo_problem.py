@@ -56,6 +56,7 @@ def test_episode_metrics_number_steps_from_zero():
         "grasped",
         "out_of_bounds",
         "collisions",
+        "box_collisions",
         "object_start_xy",
     }
     empty = te.episode_metrics(
