@@ -347,3 +347,35 @@ def test_playback_shows_the_box_from_the_step_it_appears(box_run):
     assert blue[2] > blue[1] + 30 and blue[3] > blue[0] + 30
     # going back to an earlier frame takes the box away again
     assert np.array_equal(pb.scene_image(pb.steps[0]["state"], pb.changes[0]), imgs[0])
+
+
+def test_a_planner_that_adapts_keeps_clear_of_the_box_where_one_that_ignores_it_does_not(
+    tmp_path,
+):
+    # Three short episodes each (12 steps, 150 search episodes per step, 300 particles, seed
+    # 1): the same true world, the box in the hand's way from step 2. Measured: adapt 4 box
+    # collisions (all in one episode), ignore 18 (docs/results/changes.md has the full-length
+    # comparison). About 9 CPU seconds for both.
+    from pyoppt.cli import main
+    from pyoppt.running.recording import read_jsonl
+
+    hits = {}
+    for mode in ("adapt", "ignore"):
+        out = tmp_path / mode
+        settings = {
+            "problem.steps": "12",
+            "problem.runs": "3",
+            "solver.options.episodes": "150",
+            "solver.options.min_particles": "300",
+            "solver.options.on_change": mode,
+            "output.save_particles": "false",
+        }
+        args = ["run", str(BOX_PROBLEM), "--out", str(out), "--quiet", "--seed", "1"]
+        for k, v in settings.items():
+            args += ["--set", f"{k}={v}"]
+        assert main(args) == 0
+        episodes = read_jsonl(out / "episodes.jsonl")
+        assert len(episodes) == 3 and not any(e["invalidated_by_change"] for e in episodes)
+        hits[mode] = sum(e["box_collisions"] for e in episodes)
+    assert hits["ignore"] >= 10
+    assert hits["adapt"] <= hits["ignore"] // 2
