@@ -379,3 +379,57 @@ def test_a_planner_that_adapts_keeps_clear_of_the_box_where_one_that_ignores_it_
         hits[mode] = sum(e["box_collisions"] for e in episodes)
     assert hits["ignore"] >= 10
     assert hits["adapt"] <= hits["ignore"] // 2
+
+
+def test_the_box_decisions_agree_with_the_worlds_exact_queries():
+    # MOVO's capsules against the box, and the world's python-fcl distance between the right
+    # arm's URDF geometry and the box body: the same decisions, or a difference the capsule
+    # model's design allows (test_world_agrees: a capsule's round ends stick out up to the
+    # largest link radius, the URDF's palm rim up to PALM_RIM beyond MOVO's hand).
+    pytest.importorskip("fcl")
+    from pyoppt.problem.build import build
+    from pyoppt_movo.robot import geometry
+    from pyoppt_movo.robot.kinematics import ACTUATED_JOINT_NAMES
+    from pyoppt_movo.scene import PALM_RADIUS
+
+    loaded = load_problem(BOX_PROBLEM)
+    built = build(loaded)
+    world = built.execution.context.world
+    b = on_table(0.90, -0.20, 0.05, 0.03, 0.09, yaw=0.5)
+    built.execution.transition.apply_change(BoxChange(add_boxes=[b]))
+    links = [
+        f"right_{n}"
+        for n in (
+            "shoulder_link",
+            "arm_half_1_link",
+            "arm_half_2_link",
+            "forearm_link",
+            "wrist_spherical_1_link",
+            "wrist_spherical_2_link",
+            "gripper_base_link",
+            "gripper_finger1_link",
+            "gripper_finger2_link",
+        )
+    ]
+    rng = np.random.default_rng(11)
+    q0 = np.array(reach(np.array([0.90, -0.30, TOP + 0.12])))
+    agree = hits = 0
+    largest_end = max(geometry.LINK_RADIUS.values())
+    palm_rim = PALM_RADIUS * (math.sqrt(2.0) - 1.0)
+    try:
+        for _ in range(60):
+            q = q0 + rng.uniform(-0.3, 0.3, 6)
+            movo = arm_gap(b, q)
+            hits += movo < 0
+            joints = {"robot": {f"right_{n}": float(v) for n, v in zip(ACTUATED_JOINT_NAMES, q)}}
+            fcl = world.distance("robot", "box_0", links, joints=joints, max_distance=1.0)
+            if (movo < 0) == (fcl < 0):
+                agree += 1
+            elif movo < 0:
+                assert fcl <= largest_end + 1e-5, (movo, fcl)
+            else:
+                assert movo <= palm_rim + 1e-5, (movo, fcl)
+    finally:
+        boxes.sync_world(world, [])
+    print("box decisions agree in", agree, "of 60;", hits, "MOVO collisions")
+    assert agree >= 50 and 10 <= hits <= 50
