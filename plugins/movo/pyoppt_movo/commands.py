@@ -5,6 +5,11 @@ heuristic, ``gamma^t (P_S R_S - P_F R_F) - t c``, in the layout the spec asks fo
 the table, last column at the edge") so that it can be set beside the published tables for
 p = 0.8 and p = 0.5. ``--what`` prints P_S, P_F or t instead; ``--format json`` prints only a
 list of 5 rows of 5 numbers, for scripts.
+
+``--push-split A,B,C`` sets how a failed attempt pushes the object (towards the robot, straight,
+away; default 0.25,0.5,0.25, which prints the seed report's wall-up Tables 1 and 3; its text's
+1/3 each is ``--push-split 1/3,1/3,1/3``). ``--steps-from wall-up`` takes t from the wall-up
+chain, the reading that prints the seed's wall-down Tables 2 and 4 (docs/results/movo.md).
 """
 
 from __future__ import annotations
@@ -47,6 +52,30 @@ def _interval(name: str, lo: float, hi: float, lo_open: bool) -> Callable[[str],
     return parse
 
 
+def _number(text: str) -> float:
+    """A float, or a fraction such as ``1/3``."""
+    num, sep, den = text.strip().partition("/")
+    return float(num) / float(den) if sep else float(num)
+
+
+def parse_split(text: str) -> tuple[float, float, float]:
+    """``--push-split``: three comma-separated numbers (fractions allowed) that
+    :func:`.markov_chain.check_split` accepts."""
+    try:
+        values = [_number(v) for v in text.split(",")]
+    except (ValueError, ZeroDivisionError):
+        raise argparse.ArgumentTypeError(
+            f"push split must be three comma-separated numbers, such as 0.25,0.5,0.25; got {text!r}"
+        ) from None
+    try:
+        return mc.check_split(values)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+parse_split.__name__ = "push split"
+
+
 def _table(args: argparse.Namespace):
     wall = args.wall == "down"
     if args.what == "value":
@@ -58,8 +87,12 @@ def _table(args: argparse.Namespace):
             r_fail=args.r_fail,
             step_cost=args.step_cost,
             p_support=args.p_support,
+            split=args.push_split,
+            steps_from_wall_up=args.steps_from == "wall-up",
         )
-    res = mc.chain(args.p, wall, args.p_support)
+    res = mc.chain(args.p, wall, args.p_support, split=args.push_split)
+    if args.what == "steps" and args.steps_from == "wall-up":
+        return mc.chain(args.p, False, args.p_support, split=args.push_split).t
     return {"success": res.p_success, "fail": res.p_fail, "steps": res.t}[args.what]
 
 
@@ -71,7 +104,10 @@ def format_text(table: Any, args: argparse.Namespace) -> str:
     dx, dy = (x1 - x0) / n, (y1 - y0) / n
     lines = [
         f"MOVO Markov-chain heuristic: {title}",
-        f"p = {args.p:g}, wall {args.wall}, p_support = {args.p_support:g}"
+        f"p = {args.p:g}, wall {args.wall}, p_support = {args.p_support:g}, push split "
+        + "/".join(f"{v:.4g}" for v in args.push_split)
+        + (" (towards the robot/straight/away)")
+        + (", t from the wall-up chain" if args.steps_from == "wall-up" else "")
         + (
             f", gamma = {args.gamma:g}, R_S = {args.r_success:g}, R_F = {args.r_fail:g}, "
             f"c = {args.step_cost:g}"
@@ -150,6 +186,25 @@ def pyoppt_register_commands(subparsers: Any) -> None:
         type=_interval("p-support", 0.0, 1.0, lo_open=False),
         default=mc.P_SUPPORT,
         help=f"grasp-success probability against the wall (default {mc.P_SUPPORT})",
+    )
+    p.add_argument(
+        "--push-split",
+        type=parse_split,
+        default=mc.PUSH_SPLIT,
+        metavar="A,B,C",
+        help="how a failed attempt pushes the object: probabilities of diagonally towards the "
+        "robot, straight and diagonally away (along a lowered wall: towards the robot, stay, "
+        "away), non-negative, summing to 1; fractions such as 1/3 allowed (default "
+        + ",".join(f"{v:g}" for v in mc.PUSH_SPLIT)
+        + ", which reproduces the seed's tables; its text says 1/3,1/3,1/3)",
+    )
+    p.add_argument(
+        "--steps-from",
+        choices=("own", "wall-up"),
+        default="own",
+        help="own (default): t of the chain of the wall state; wall-up: t of the wall-up chain "
+        "with the wall state's P_S and P_F, the reading that reproduces the seed's wall-down "
+        "tables (it counts one attempt where the wall column needs 1/p_support)",
     )
     p.add_argument(
         "--r-success",

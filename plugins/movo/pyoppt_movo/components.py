@@ -183,7 +183,9 @@ class RewardOptions(Options):
         description="each collision of the right arm: table, left arm, object outside the fingers",
     )
     closed_empty: float = Field(
-        -700.0, description="gripper closed without a grasp, action not OPEN"
+        -700.0,
+        description="in a state with the gripper closed without a grasp, an action other than "
+        "OPEN (not the CLOSE that closed it)",
     )
     open_grasped: float = Field(-250.0, description="OPEN while an object is grasped")
     behind: float = Field(
@@ -219,7 +221,11 @@ class MovoReward(Reward):
         if info.grasp_success:
             r += o.grasp
         r += o.collision * (info.table_hit + info.left_arm_hit + info.pushed + info.box_hit)
-        if next_state[GRIPPER] == 1 and not next_state[GRASP] and action != OPEN:
+        # The seed: "the gripper is closed without a grasp, and the robot does not immediately
+        # execute the openGripper action". So the state before the action, not the failing
+        # CLOSE that made it (charged there until issue 16: every miss cost -800 even when OPEN
+        # followed at once; docs/movo.md, "Differences from the seed").
+        if state[GRIPPER] == 1 and not state[GRASP] and action != OPEN:
             r += o.closed_empty
         if action == OPEN and state[GRASP]:
             r += o.open_grasped
@@ -350,8 +356,16 @@ class ChainOptions(WindowOptions):
         0.0,
         ge=0,
         description="k: also charge each failed attempt of the chain, "
-        "- k (t - P_S); 0 is the spec's chain, 750 what the reward charges (empty closed gripper "
-        "700 plus the step to reopen)",
+        "- k (t - P_S); 0 is the spec's chain, 50 what the model charges (the step that reopens "
+        "the hand; the reward's -700 falls only on a step that does not reopen it)",
+    )
+    push_split: markov_chain.PushSplit = Field(
+        markov_chain.PUSH_SPLIT,
+        description="how a failed attempt of the chain pushes the object: probabilities of "
+        "(diagonally towards the robot, straight, diagonally away), and along a lowered wall "
+        "(towards the robot, stay, away); three non-negative numbers summing to 1. Share it "
+        "with the transition through [model]. (1/4, 1/2, 1/4) reproduces the seed's tables, "
+        "its text says 1/3 each (docs/movo.md)",
     )
     distance: Literal["window", "grasp_point"] = Field(
         "grasp_point",
@@ -399,6 +413,7 @@ class MovoMarkovChain(Heuristic):
             p_support=o.support_probability,
             area=area,
             failed_attempt_cost=o.failed_attempt_cost,
+            split=o.push_split,
         )
         self._fk = arm("right").fk6
         self._per_m = o.step_cost / o.step_length

@@ -4,7 +4,7 @@ rollout").
 The heuristic values a leaf state by assuming the robot keeps trying to grasp until the object
 is grasped (SUCCESS) or leaves the working area (FAIL). Each step of the chain is one grasp
 attempt; a failed attempt pushes the object one cell. This module solves that chain exactly,
-once per ``(p, wall, p_support)``, and turns it into the table
+once per ``(p, wall, p_support, split)``, and turns it into the table
 
     V = gamma^t * (P_S * R_S - P_F * R_F) - t * c
 
@@ -19,21 +19,30 @@ Grid convention (also the printing layout, "rows across the table, last column a
   y 0.02..0.10, the edge column, next to the wall. "Towards the edge" is ``col + 1``.
 - Arrays are indexed ``[row, col]``; printed as is, the last printed column is the edge.
 
-Chain (``q = (1 - p) / 3``, ``qs = (1 - p_support) / 3``):
+Chain, with the push split ``(a, b, c)`` (default ``(1/4, 1/2, 1/4)``, see :data:`PUSH_SPLIT`):
 
 - wall up, any cell: SUCCESS w.p. ``p``; else to ``(r - 1, c + 1)``, ``(r, c + 1)``,
-  ``(r + 1, c + 1)`` w.p. ``q`` each;
+  ``(r + 1, c + 1)`` (diagonally towards the robot, straight, diagonally away) w.p.
+  ``(1 - p) a``, ``(1 - p) b``, ``(1 - p) c``;
 - wall down, edge column: SUCCESS w.p. ``p_support``; else to ``(r - 1, c)``, ``(r, c)``,
-  ``(r + 1, c)`` (along the wall, or stay) w.p. ``qs`` each; other columns as wall up;
+  ``(r + 1, c)`` (along the wall towards the robot, stay, along it away) w.p.
+  ``(1 - p_support)`` times ``a``, ``b``, ``c``; other columns as wall up;
 - any target off the grid, on any side, is FAIL.
+
+The seed report's text gives the three pushes equal probability (:data:`THIRDS`); its published
+tables are reproduced with ``(1/4, 1/2, 1/4)`` (docs/movo.md, "Differences from the seed").
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Annotated
 
 import numpy as np
+from pydantic import BeforeValidator
 
 #: Cells per side of the grid.
 N = 5
@@ -45,6 +54,13 @@ R_SUCCESS = 2000.0
 R_FAIL = 250.0
 STEP_COST = 50.0
 P_SUPPORT = 0.95
+#: How a failed attempt pushes the object: probabilities of (diagonally towards the robot,
+#: straight, diagonally away), i.e. row ``r - 1``, ``r``, ``r + 1``; along the lowered wall
+#: (towards the robot, stay, away). (1/4, 1/2, 1/4) reproduces the seed's wall-up tables in all
+#: 25 cells to 0.005; the seed's text says 1/3 each (:data:`THIRDS`), 31 to 65 off.
+PUSH_SPLIT: tuple[float, float, float] = (0.25, 0.5, 0.25)
+#: The seed's text: each push equally likely.
+THIRDS: tuple[float, float, float] = (1 / 3, 1 / 3, 1 / 3)
 
 #: How the tables are laid out, for headers and docs (the spec's wording, plus which row is first).
 LAYOUT = "rows across the table (row 0 nearest the robot), last column at the edge"
@@ -57,9 +73,43 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     return a
 
 
+def check_split(split: Sequence[float]) -> tuple[float, float, float]:
+    """The push split as a tuple of three floats, or a ValueError that says what is wrong: it
+    must be three finite, non-negative numbers that sum to 1 (within 1e-6, so that 0.333333,
+    0.333334, 0.333333 will do; the result is rescaled to sum to 1)."""
+    what = (
+        "push_split must be three non-negative numbers summing to 1 "
+        "(towards the robot, straight, away)"
+    )
+    if isinstance(split, (str, bytes)) or not isinstance(split, Sequence):
+        raise ValueError(f"{what}, got {split!r}")
+    if any(isinstance(v, (bool, str, bytes)) for v in split):
+        raise ValueError(f"{what}, got {list(split)!r}")
+    try:
+        values = tuple(float(v) for v in split)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what}, got {list(split)!r}") from None
+    if len(values) != 3:
+        raise ValueError(f"{what}, got {len(values)} numbers: {list(values)}")
+    if not all(math.isfinite(v) and v >= 0.0 for v in values):
+        raise ValueError(f"{what}, got {list(values)}")
+    total = math.fsum(values)
+    if abs(total - 1.0) > 1e-6:
+        raise ValueError(f"{what}, got {list(values)} (sum {total:g})")
+    if total != 1.0:
+        values = tuple(v / total for v in values)
+    return values
+
+
+#: The option type of ``push_split`` (shared by the transition and the heuristic via ``[model]``);
+#: checked before the tuple type, so that two numbers or four get the same message.
+PushSplit = Annotated[tuple[float, float, float], BeforeValidator(check_split)]
+
+
 @dataclass(frozen=True)
 class ChainResult:
-    """The solved chain for one ``(p, wall, p_support)``; arrays are ``(n, n)`` by ``[row, col]``.
+    """The solved chain for one ``(p, wall, p_support, split)``; arrays are ``(n, n)`` by
+    ``[row, col]``.
 
     ``p_success`` and ``p_fail`` are the absorption probabilities into SUCCESS and FAIL from each
     start cell (they sum to 1), ``t`` the expected number of steps (grasp attempts) until
@@ -69,6 +119,7 @@ class ChainResult:
     p: float
     wall: bool
     p_support: float
+    split: tuple[float, float, float]
     p_success: np.ndarray
     p_fail: np.ndarray
     t: np.ndarray
@@ -81,8 +132,13 @@ def _check_prob(name: str, value: float) -> float:
     return value
 
 
-@lru_cache(maxsize=256)
-def chain(p: float, wall: bool, p_support: float = P_SUPPORT, n: int = N) -> ChainResult:
+def chain(
+    p: float,
+    wall: bool,
+    p_support: float = P_SUPPORT,
+    n: int = N,
+    split: Sequence[float] = PUSH_SPLIT,
+) -> ChainResult:
     """Solve the grasp-attempt chain exactly for grasp-success probability ``p`` and the wall state.
 
     With transient-to-transient matrix ``Q`` and transient-to-{SUCCESS, FAIL} matrix ``R``, the
@@ -92,15 +148,22 @@ def chain(p: float, wall: bool, p_support: float = P_SUPPORT, n: int = N) -> Cha
     every cell either moves one column towards the edge (so it leaves the grid within ``n``
     steps) or sits in the wall column, whose ends leak to FAIL.
 
-    Cached on its arguments: the chain depends only on ``(p, wall, p_support)``, so the heuristic
-    solves it once per object rather than per call.
+    ``split`` is the push split (:data:`PUSH_SPLIT`, checked by :func:`check_split`).
+
+    Cached on its arguments: the chain depends only on ``(p, wall, p_support, split)``, so the
+    heuristic solves it once per object rather than per call.
     """
     p = _check_prob("p", p)
     p_support = _check_prob("p_support", p_support)
-    wall = bool(wall)
     if int(n) != n or n < 1:
         raise ValueError(f"n must be a positive integer, got {n}")
-    n = int(n)
+    return _chain(p, bool(wall), p_support, int(n), check_split(split))
+
+
+@lru_cache(maxsize=256)
+def _chain(
+    p: float, wall: bool, p_support: float, n: int, split: tuple[float, float, float]
+) -> ChainResult:
     m = n * n
     Q = np.zeros((m, m))
     R = np.zeros((m, 2))  # columns: SUCCESS, FAIL
@@ -112,8 +175,8 @@ def chain(p: float, wall: bool, p_support: float = P_SUPPORT, n: int = N) -> Cha
             else:
                 ps, dc = p, 1  # one column towards the edge
             R[i, 0] = ps
-            q = (1.0 - ps) / 3.0
-            for dr in (-1, 0, 1):
+            for dr, share in zip((-1, 0, 1), split):
+                q = (1.0 - ps) * share
                 rr, cc = r + dr, c + dc
                 if 0 <= rr < n and 0 <= cc < n:
                     Q[i, rr * n + cc] += q
@@ -125,13 +188,13 @@ def chain(p: float, wall: bool, p_support: float = P_SUPPORT, n: int = N) -> Cha
         p=p,
         wall=wall,
         p_support=p_support,
+        split=split,
         p_success=_frozen(X[:, 0].reshape(shape)),
         p_fail=_frozen(X[:, 1].reshape(shape)),
         t=_frozen(X[:, 2].reshape(shape)),
     )
 
 
-@lru_cache(maxsize=256)
 def value_table(
     p: float,
     wall: bool,
@@ -142,6 +205,8 @@ def value_table(
     p_support: float = P_SUPPORT,
     n: int = N,
     failed_attempt_cost: float = 0.0,
+    split: Sequence[float] = PUSH_SPLIT,
+    steps_from_wall_up: bool = False,
 ) -> np.ndarray:
     """``gamma^t * (P_S * R_S - P_F * R_F) - t * c`` for each start cell, ``(n, n)`` by
     ``[row, col]``.
@@ -150,13 +215,50 @@ def value_table(
     table the project must print for comparison with the published ones. Read-only (cached).
 
     ``failed_attempt_cost`` k > 0 also charges each failed attempt, ``- k (t - P_S)`` (every
-    attempt but a successful last one fails): the spec's chain prices a failure at one step,
-    where the model charges the empty closed gripper and a step to reopen it.
+    attempt but a successful last one fails): the spec's chain prices a failure at one step (the
+    CLOSE), where the model also spends the step that reopens the hand (k = 50; the reward's -700
+    falls only on a step with the hand closed empty that does not reopen it).
+
+    ``steps_from_wall_up`` takes t (in both places it appears) from the wall-up chain while P_S
+    and P_F stay the wall state's own: the seed report's wall-down Tables 2 and 4 are reproduced
+    this way (every cell to 0.005), although it counts one attempt where the lowered wall's
+    column needs 1/p_support on average. For comparison only; the heuristic never uses it.
     """
-    res = chain(p, wall, p_support, n)
-    v = gamma**res.t * (res.p_success * r_success - res.p_fail * r_fail) - res.t * step_cost
+    split = check_split(split)
+    return _value_table(
+        float(p),
+        bool(wall),
+        float(gamma),
+        float(r_success),
+        float(r_fail),
+        float(step_cost),
+        float(p_support),
+        int(n),
+        float(failed_attempt_cost),
+        split,
+        bool(steps_from_wall_up),
+    )
+
+
+@lru_cache(maxsize=256)
+def _value_table(
+    p: float,
+    wall: bool,
+    gamma: float,
+    r_success: float,
+    r_fail: float,
+    step_cost: float,
+    p_support: float,
+    n: int,
+    failed_attempt_cost: float,
+    split: tuple[float, float, float],
+    steps_from_wall_up: bool,
+) -> np.ndarray:
+    res = chain(p, wall, p_support, n, split)
+    t = chain(p, False, p_support, n, split).t if steps_from_wall_up else res.t
+    v = gamma**t * (res.p_success * r_success - res.p_fail * r_fail) - t * step_cost
     if failed_attempt_cost:
-        v = v - failed_attempt_cost * (res.t - res.p_success)
+        v = v - failed_attempt_cost * (t - res.p_success)
     return _frozen(v)
 
 
@@ -217,7 +319,6 @@ class ValueLookup:
         return self.values[wall > 0.5][r][c]
 
 
-@lru_cache(maxsize=64)
 def value_lookup(
     p: float,
     gamma: float = GAMMA,
@@ -228,7 +329,35 @@ def value_lookup(
     area: tuple[float, float, float, float] = AREA,
     n: int = N,
     failed_attempt_cost: float = 0.0,
+    split: Sequence[float] = PUSH_SPLIT,
 ) -> ValueLookup:
     """The :class:`ValueLookup` of both wall states for one object, built once and cached."""
-    args = (gamma, r_success, r_fail, step_cost, p_support, n, failed_attempt_cost)
+    return _value_lookup(
+        p,
+        gamma,
+        r_success,
+        r_fail,
+        step_cost,
+        p_support,
+        tuple(area),
+        n,
+        failed_attempt_cost,
+        check_split(split),
+    )
+
+
+@lru_cache(maxsize=64)
+def _value_lookup(
+    p: float,
+    gamma: float,
+    r_success: float,
+    r_fail: float,
+    step_cost: float,
+    p_support: float,
+    area: tuple[float, float, float, float],
+    n: int,
+    failed_attempt_cost: float,
+    split: tuple[float, float, float],
+) -> ValueLookup:
+    args = (gamma, r_success, r_fail, step_cost, p_support, n, failed_attempt_cost, split)
     return ValueLookup(value_table(p, False, *args), value_table(p, True, *args), area)

@@ -26,6 +26,7 @@ from pydantic import Field
 from pyoppt.contracts.components import ChangeFlag, Transition
 
 from . import collision as col
+from .markov_chain import PUSH_SPLIT, PushSplit
 from .box import (
     Box,
     BoxChange,
@@ -116,6 +117,13 @@ class WallOptions(WindowOptions):
         "action set, where it is the one action that spends a step without "
         "moving an arm; false leaves it out, and a wall toggle then stands in "
         "for waiting",
+    )
+    push_split: PushSplit = Field(
+        PUSH_SPLIT,
+        description="how a failed grasp pushes the object one cell: probabilities of "
+        "(robot-wards, straight, away) along x, with one cell towards the edge, or by the "
+        "lowered wall (along it robot-wards, stay, away); three non-negative numbers summing to "
+        "1, shared with the heuristic's chain through [model] (docs/movo.md)",
     )
     contact_tolerance: float = Field(
         0.001,
@@ -427,12 +435,14 @@ class MovoWall(Transition):
                     success = True
                     s[GRASP] = 1.0
                 else:
+                    # push_split: robot-wards (-x), straight, away (+x); by the wall the
+                    # push runs along it (or leaves the object), elsewhere also one cell
+                    # towards the edge (+y)
                     u = rand.random()
-                    if near_wall:  # along the wall either way, or stay
-                        ox += o.cell if u < 1 / 3 else (-o.cell if u < 2 / 3 else 0.0)
-                    else:  # towards the edge: straight, robot-wards or away
+                    towards, _, away = o.push_split
+                    ox += -o.cell if u < towards else (o.cell if u >= 1.0 - away else 0.0)
+                    if not near_wall:
                         oy += o.cell
-                        ox += 0.0 if u < 1 / 3 else (-o.cell if u < 2 / 3 else o.cell)
             s[GRIPPER] = 1.0
         elif action == OPEN:
             s[GRIPPER] = 0.0

@@ -68,14 +68,51 @@ def test_grasp_succeeds_with_probability_p_inside_the_window():
     assert all(n[GRIPPER] == 1 and i.grasp_attempt for n, i in outs)
 
 
+PUSH_DRAWS = 4000  # each share's standard error is at most 0.008; the tolerance is 0.03
+
+
+def push_shares(tr, s, n=PUSH_DRAWS):
+    """Shares of the failed-grasp pushes robot-wards (-x), straight and away (+x) from ``s``,
+    and the set of y moves seen."""
+    x0, y0 = s[OX], s[OY]
+    outs = run(tr, s, CLOSE, n, seed=7)
+    assert not any(n_[GRASP] for n_, _ in outs)
+    dx = Counter(round(n_[OX] - x0, 4) for n_, _ in outs)
+    assert set(dx) <= {-0.08, 0.0, 0.08}
+    return (dx[-0.08] / n, dx[0.0] / n, dx[0.08] / n), {round(n_[OY] - y0, 4) for n_, _ in outs}
+
+
 def test_a_failed_grasp_pushes_the_object_one_cell_towards_the_edge():
+    # The default split, (1/4, 1/2, 1/4): the seed's tables. A tolerance of 0.03 on each share
+    # can not pass for the seed text's 1/3 each (0.083 and 0.167 away).
     tr = components(grasp_probability=0.0)["transition"]
-    x0, y0 = in_front(RIGHT_START, 0.01)
-    outs = run(tr, state(object_xy=(x0, y0)), CLOSE, 900)
-    moves = Counter((round(n[OX] - x0, 4), round(n[OY] - y0, 4)) for n, _ in outs)
-    assert set(moves) == {(0.0, 0.08), (-0.08, 0.08), (0.08, 0.08)}
-    assert all(abs(v - 300) < 60 for v in moves.values())
-    assert not any(n[GRASP] for n, _ in outs)
+    assert tr.options.push_split == (0.25, 0.5, 0.25)
+    shares, dy = push_shares(tr, state(object_xy=in_front(RIGHT_START, 0.01)))
+    assert dy == {0.08}  # always one cell towards the edge
+    assert shares == pytest.approx((0.25, 0.5, 0.25), abs=0.03)
+    assert all(abs(target - 1 / 3) > 0.03 for target in (0.25, 0.5, 0.25))
+
+
+@pytest.mark.parametrize("split", [(0.1, 0.2, 0.7), (1 / 3, 1 / 3, 1 / 3), (0.0, 1.0, 0.0)])
+def test_the_failed_grasp_push_follows_the_push_split(split):
+    tr = components(grasp_probability=0.0, push_split=split)["transition"]
+    shares, dy = push_shares(tr, state(object_xy=in_front(RIGHT_START, 0.01)))
+    assert dy == {0.08}
+    assert shares == pytest.approx(split, abs=0.03)
+    if split == (0.0, 1.0, 0.0):
+        assert shares == (0.0, 1.0, 0.0)  # a zero share is never drawn
+
+
+@pytest.mark.parametrize("bad", [(0.5, 0.5, 0.5), (0.5, 0.5), (-0.1, 0.6, 0.5), "even"])
+def test_a_bad_push_split_is_refused_with_what_it_must_be(bad):
+    from pydantic import ValidationError
+
+    from pyoppt_movo.components import MovoMarkovChain
+    from pyoppt_movo.transition import MovoWall
+
+    for options in (MovoWall.Options, MovoMarkovChain.Options):
+        with pytest.raises(ValidationError, match="three non-negative numbers summing to 1"):
+            options(push_split=bad)
 
 
 def test_close_outside_the_window_only_closes_the_hand(c):
@@ -112,6 +149,10 @@ def test_a_failed_grasp_by_the_wall_moves_along_it_or_stays(q_near_wall):
     outs = run(tr, state((x0, y0), q_near_wall, wall=1), CLOSE, 900)
     moves = Counter((round(n[OX] - x0, 4), round(n[OY] - y0, 4)) for n, _ in outs)
     assert set(moves) == {(0.0, 0.0), (-0.08, 0.0), (0.08, 0.0)}
+    # along the wall with the same split as the chain's wall column: stays half the time
+    shares, dy = push_shares(tr, state((x0, y0), q_near_wall, wall=1))
+    assert dy == {0.0}
+    assert shares == pytest.approx((0.25, 0.5, 0.25), abs=0.03)
 
 
 # The wall -------------------------------------------------------------------------------------
@@ -310,7 +351,8 @@ def blank_info(**kw) -> StepInfo:
         ("left", -50 - 250),
         ("push", -50 - 250),
         ("two_collisions", -50 - 500),
-        ("closed_empty", -50 - 700),
+        ("close_fails", -50),  # not on the failing CLOSE itself
+        ("closed_empty", -50 - 700),  # the next action, if it is not OPEN
         ("closed_then_open", -50),
         ("open_grasped", -50 - 250),
         ("behind", -50 - 200),
@@ -336,8 +378,12 @@ def test_every_reward_line_fires_in_its_case_and_only_then(c, case, expected):
         info = blank_info(pushed=True)
     elif case == "two_collisions":
         info = blank_info(table_hit=True, pushed=True)
-    elif case == "closed_empty":
+    elif case == "close_fails":
         n[GRIPPER], action = 1, CLOSE
+        info = blank_info(grasp_attempt=True)
+    elif case == "closed_empty":
+        s = state(object_xy=front, gripper=1)
+        n = list(s)
     elif case == "closed_then_open":
         s = state(object_xy=front, gripper=1)
         n, action = list(state(object_xy=front)), OPEN
@@ -357,6 +403,64 @@ def test_every_reward_line_fires_in_its_case_and_only_then(c, case, expected):
     elif case == "out":
         info = blank_info(out_of_bounds=True)
     assert rw.reward(s, action, tuple(n), info) == expected
+
+
+def test_the_closed_empty_penalty_falls_after_a_failed_close_unless_open_follows():
+    """The seed: -700 "for the case where the gripper is closed without a grasp, and the robot
+    does not immediately execute the openGripper action". A failing CLOSE costs a step; the step
+    after costs -700 more unless it is OPEN; the same for the batched reward."""
+    from pyoppt_movo.transition import single_info
+
+    parts = components(grasp_probability=0.0)
+    tr, rw = parts["transition"], parts["reward"]
+    ee, _, _ = ee_pose(RIGHT_START)
+    q = reach(np.array([0.88, -0.10, ee[2]]))  # the window inside the working area
+    xy = in_front(q, 0.01)
+    s = state(object_xy=xy, q=q)
+    closed, info = tr.step(s, CLOSE, random.Random(0))
+    assert not info.out_of_bounds
+    assert info.grasp_attempt and not info.grasp_success and closed[GRIPPER] == 1
+    assert rw.reward(s, CLOSE, closed, info) == -50.0  # the miss itself: a step
+    opened, info = tr.step(closed, OPEN, random.Random(0))
+    assert rw.reward(closed, OPEN, opened, info) == -50.0  # reopened at once
+    for a in (0, 17, WALL_DOWN):  # anything else: -700 on top of what the same step costs open
+        nxt, info = tr.step(closed, a, random.Random(1))
+        hand_open = closed[:GRIPPER] + (0.0,) + closed[GRIPPER + 1 :]  # the same, hand open
+        nxt_open, info_open = tr.step(hand_open, a, random.Random(1))
+        assert nxt_open[:GRIPPER] == nxt[:GRIPPER]
+        extra = rw.reward(closed, a, nxt, info) - rw.reward(hand_open, a, nxt_open, info_open)
+        assert extra == -700.0
+    nxt, info = tr.step(state(wall=1, gripper=1), WALL_UP, random.Random(0))
+    assert rw.reward(state(wall=1, gripper=1), WALL_UP, nxt, info) == -50.0 - 700.0
+    # a grasp is not empty: OPEN is charged for releasing it, nothing else for the closed hand
+    held = state(object_xy=xy, q=q, gripper=1, grasp=1)
+    nxt, info = tr.step(held, OPEN, random.Random(0))
+    assert rw.reward(held, OPEN, nxt, info) == -50.0 - 250.0
+
+    # The batched reward, row by row, on the same cases and random others.
+    rng = np.random.default_rng(3)
+    base = [s, closed, state(wall=1, gripper=1), held, state(object_xy=(0.9, 0.05))]
+    actions = [CLOSE, OPEN, 0, 17, WALL_DOWN, WALL_UP]
+    states = np.array(
+        [b for b in base for _ in actions] + [base[i] for i in rng.integers(5, size=40)]
+    )
+    acts = np.array(actions * len(base) + list(rng.choice(actions, size=40)))
+    nxt_b, info_b = tr.step_batch(states, acts, np.random.default_rng(0))
+    batch = rw.reward_batch(states, acts, nxt_b, info_b)
+    single = [
+        rw.reward(
+            tuple(states[i].tolist()),
+            int(acts[i]),
+            tuple(nxt_b[i].tolist()),
+            single_info(info_b, i),
+        )
+        for i in range(len(states))
+    ]
+    np.testing.assert_array_equal(batch, single)
+    closed_rows = (states[:, GRIPPER] == 1) & (states[:, GRASP] == 0) & (acts != OPEN)
+    assert closed_rows.sum() >= 10 and np.all(batch[closed_rows] <= -750.0)
+    fails = (states[:, GRIPPER] == 0) & (acts == CLOSE)
+    assert fails.any() and np.all(batch[fails] > -700.0)  # no CLOSE pays it
 
 
 # Heuristics -----------------------------------------------------------------------------------

@@ -89,6 +89,41 @@ def test_variants_hold_only_what_they_change():
         assert p.data["solver"] == base.data["solver"]
 
 
+def test_the_push_split_is_one_model_value_for_the_transition_and_the_chain():
+    from pyoppt_movo import markov_chain as mc
+
+    base = load_problem(MOVO)
+    assert base.data["model"]["push_split"] == [0.25, 0.5, 0.25]
+    for role in ("planning", "execution"):
+        assert base.options[role]["transition"].push_split == (0.25, 0.5, 0.25)
+    assert base.options["planning"]["heuristic"].push_split == (0.25, 0.5, 0.25)
+    other = load_problem(MOVO, ["model.push_split=[0.1, 0.2, 0.7]"])
+    assert other.options["planning"]["transition"].push_split == (0.1, 0.2, 0.7)
+    assert other.options["planning"]["heuristic"].push_split == (0.1, 0.2, 0.7)
+    assert mc.chain(0.8, False, split=(0.1, 0.2, 0.7)).split == (0.1, 0.2, 0.7)
+    # The heuristic's failed-attempt cost is what a failed attempt costs beyond its CLOSE: the
+    # step that reopens the hand (the reward's -700 falls only if OPEN does not follow).
+    heuristic = base.options["planning"]["heuristic"]
+    assert heuristic.failed_attempt_cost == -base.options["execution"]["reward"].step == 50
+
+
+@pytest.mark.parametrize(
+    "bad,says",
+    [
+        ("[0.5, 0.5, 0.5]", "(sum 1.5)"),
+        ("[0.5, 0.5]", "got 2 numbers"),
+        ("[-0.5, 1, 0.5]", "got [-0.5, 1.0, 0.5]"),
+    ],
+)
+def test_a_bad_push_split_in_the_problem_file_says_what_it_must_be(capsys, bad, says):
+    assert main(["check", str(MOVO), "--set", f"model.push_split={bad}"]) != 0
+    err = capsys.readouterr()
+    text = err.out + err.err
+    for where in ("planning.transition.options.push_split", "planning.heuristic.options"):
+        assert where in text
+    assert "push_split must be three non-negative numbers summing to 1" in text and says in text
+
+
 def test_object_xy_moves_the_prior_and_the_true_start(tmp_path):
     out = tmp_path / "edge"
     assert (
