@@ -26,7 +26,6 @@ from pydantic import Field
 from pyoppt.contracts.components import ChangeFlag, Transition
 
 from . import collision as col
-from .markov_chain import PUSH_SPLIT, PushSplit
 from .box import (
     Box,
     BoxChange,
@@ -37,6 +36,7 @@ from .box import (
     overlapping_batch,
     sync_world,
 )
+from .markov_chain import PUSH_SPLIT, PushSplit
 from .robot.kinematics import ACTUATED, EE, arm
 from .scene import (
     CLOSE,
