@@ -1,7 +1,9 @@
 """A changing world: ABT's on_change = adapt, rebuild and ignore, and the same problem without
-changes, side by side at one fixed budget.
+changes, side by side at one budget: a fixed number of search episodes per step, or CPU
+seconds per step.
 
     python tools/bench/changes.py [--problem rocksample|tag] --runs 25 --seed 7 --episodes 1000
+    python tools/bench/changes.py --problem tag --runs 25 --seed 7 --time 0.1
 
 Each configuration is a `pyoppt run` of ``problems/rocksample_7_8_changes.toml`` (TAPIR's
 changes-7-8) or ``problems/tag_changes.toml`` (TAPIR's tag-changes) with
@@ -10,6 +12,12 @@ time, one per core. The table gives the mean discounted return ± standard error
 every episode and over the episodes no change invalidated (TAPIR ends a run whose true state a
 change made impossible), how many were invalidated, the CPU seconds spent on changes per
 episode and the histories revised and deleted per episode.
+
+The change CPU alone flatters rebuild: it only filters the belief, and the histories it throws
+away are regrown by later searches, inside their planning budget. The second table sets, for
+each change, the CPU each mode spent at the change beside the CPU rebuild's dropped histories
+cost to grow again at the run's own search rate (histories dropped over episodes per planning
+CPU second), and the histories adapt kept untouched.
 """
 
 from __future__ import annotations
@@ -56,7 +64,14 @@ def summarise(folder: Path) -> dict:
     valid = [e["discounted_return"] for e in episodes if not e.get("invalidated_by_change")]
     changes = [s["changes"]["solver"] for s in steps if "changes" in s]
     n = max(len(episodes), 1)
+    cpu = sum(e.get("planning_cpu_s", 0.0) for e in episodes)
+    searched = sum(e.get("search_episodes", 0) for e in episodes)
     return {
+        "n_changes": len(changes),
+        "rate": searched / cpu if cpu > 0 else math.nan,
+        "untouched": sum(c.get("histories_untouched", 0) for c in changes),
+        "dropped": sum(c.get("histories_dropped", 0) for c in changes),
+        "change_cpu_total": sum(c.get("change_cpu_s", 0.0) for c in changes),
         "all": mean_se([e["discounted_return"] for e in episodes]),
         "valid": mean_se(valid),
         "invalidated": len(episodes) - len(valid),
@@ -71,7 +86,9 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=25)
     ap.add_argument("--seed", type=int, default=7)
-    ap.add_argument("--episodes", type=int, default=1000, help="search episodes per step")
+    budget = ap.add_mutually_exclusive_group()
+    budget.add_argument("--episodes", type=int, default=1000, help="search episodes per step")
+    budget.add_argument("--time", type=float, help="CPU seconds per step instead")
     ap.add_argument("--out", type=Path, help="keep the runs here")
     ap.add_argument("--problem", choices=sorted(PROBLEMS), default="rocksample")
     args = ap.parse_args()
@@ -96,7 +113,9 @@ def main() -> int:
                 "--out",
                 str(out / name.replace(" ", "_")),
                 "--set",
-                f"solver.options.episodes={args.episodes}",
+                f"solver.options.planning_time={args.time}"
+                if args.time
+                else f"solver.options.episodes={args.episodes}",
             ]
             cmd += [x for s in sets for x in ("--set", s)]
             procs.append(subprocess.Popen(cmd, stdout=subprocess.DEVNULL))
@@ -104,9 +123,10 @@ def main() -> int:
             if p.wait():
                 print("a run failed:", p.args, file=sys.stderr)
                 return 1
+    per_step = f"{args.time} CPU s" if args.time else f"{args.episodes} search episodes"
     print(
-        f"{args.problem}, TAPIR's {PROBLEMS[args.problem][2]}, {args.episodes} search "
-        f"episodes per step, {args.runs} episodes, seed {args.seed}"
+        f"{args.problem}, TAPIR's {PROBLEMS[args.problem][2]}, {per_step} per step, "
+        f"{args.runs} episodes, seed {args.seed}"
     )
     print(
         "| on_change | return ± s.e., every episode | episodes no change invalidated | "
@@ -119,6 +139,20 @@ def main() -> int:
             f"| {name} | {s['all'][0]:.2f} ± {s['all'][1]:.2f} | {s['valid'][0]:.2f} ± "
             f"{s['valid'][1]:.2f} | {s['invalidated']} of {s['episodes']} | "
             f"{s['change_cpu_s']:.3f} | {s['revised']:.0f} / {s['deleted']:.0f} |"
+        )
+    print()
+    print(
+        "| on_change | changes | CPU at the change, ms per change | histories untouched / "
+        "dropped per change | CPU to regrow the dropped, ms per change |"
+    )
+    print("|---|---|---|---|---|")
+    for name in ("adapt", "rebuild"):
+        s = summarise(out / name)
+        k = max(s["n_changes"], 1)
+        regrow = 1000 * s["dropped"] / k / s["rate"] if s["dropped"] else 0.0
+        print(
+            f"| {name} | {s['n_changes']} | {1000 * s['change_cpu_total'] / k:.2f} | "
+            f"{s['untouched'] / k:.0f} / {s['dropped'] / k:.0f} | {regrow:.2f} |"
         )
     print(f"runs in {out}")
     return 0

@@ -16,7 +16,7 @@ from pyoppt.problem.build import build_model
 from pyoppt.problem.config import load_problem
 from pyoppt.solvers.abt import ABT
 from pyoppt.solvers.abt.history import values_from_histories
-from pyoppt.solvers.abt.tree import child_nodes
+from pyoppt.solvers.abt.tree import child_nodes, count_nodes
 from pyoppt_classic import rocksample as rs
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -121,7 +121,9 @@ def test_adapt_revises_the_histories_a_change_touches_and_keeps_the_rest(model, 
     ]
     stats = solver.model_changes(changes, 90)
     assert stats["histories_revised"] > 0 and stats["histories_deleted"] == 0
+    assert stats["histories_untouched"] == 3000 - stats["histories_revised"]
     assert len(solver.histories) == 3000
+    assert solver._tree_size == count_nodes(solver.root)  # kept without a walk
     untouched = sum(id(h[1]) in before for h in solver.histories)
     assert 0 < untouched < 3000  # some histories never went near the obstacles
     _histories_follow_the_model(solver)
@@ -147,6 +149,7 @@ def test_adapt_deletes_the_histories_and_particles_a_new_obstacle_swallows(model
     changes = [(c, change(add=[cell])) for c in (model.transition, model.reward)]
     stats = solver.model_changes(changes, 90)
     assert stats["histories_deleted"] == 500 and stats["particles_deleted"] == 300
+    assert solver._tree_size == count_nodes(solver.root) == 1
     assert stats["belief_event"].startswith("every particle deleted")
 
 
@@ -160,6 +163,7 @@ def test_rebuild_keeps_the_possible_particles_and_starts_a_fresh_tree(model):
     stats = solver.model_changes([(model.transition, change(add=[(0, 6, 0, 6)]))], 90)
     assert solver.root is not old_root and not solver.root.entries and not solver.histories
     assert len(solver.root.particles) == 300 and stats["particles_deleted"] == 0
+    assert stats["histories_dropped"] == 500
 
 
 def test_ignore_plans_with_the_old_model(model):

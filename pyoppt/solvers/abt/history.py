@@ -174,7 +174,10 @@ class Removals:
         _node, _entry, counts = self._by_node.setdefault(id(child), (child, entry, {}))
         counts[state] = counts.get(state, 0) + 1
 
-    def apply(self) -> None:
+    def apply(self) -> int:
+        """Take the noted states out; returns how many nodes were left with none and
+        dropped."""
+        dropped = 0
         for child, entry, counts in self._by_node.values():
             kept = []
             for s in child.particles:
@@ -186,7 +189,9 @@ class Removals:
             child.particles = kept
             if not kept:
                 _drop_child(entry[CHILDREN], child)
+                dropped += 1
         self._by_node.clear()
+        return dropped
 
 
 def _drop_child(children: dict, child: Node) -> None:

@@ -508,6 +508,8 @@ class ABT(Solver[ABTOptions]):
         space = self.model.state_space
 
         def flags_of(states: list[tuple]) -> dict[tuple, int]:
+            """The affected states among ``states`` and their flags, as plain ints (an enum
+            operation costs a microsecond, and a revision makes one per history step)."""
             unique = list(dict.fromkeys(states))
             if not unique:
                 return {}
@@ -515,21 +517,26 @@ class ABT(Solver[ABTOptions]):
             total = np.zeros(len(unique), dtype=np.int64)
             for component, change in changes:
                 total |= np.asarray(component.change_flags(change, batch), dtype=np.int64)
-            return dict(zip(unique, total.tolist()))
+            hit = np.flatnonzero(total)
+            return {unique[i]: f for i, f in zip(hit.tolist(), total[hit].tolist())}
 
-        kept_particles = root.particles
+        deleted_flag = int(ChangeFlag.DELETED)
         if mode == "rebuild":
             flags = flags_of(root.particles)
-            kept_particles = [p for p in root.particles if not flags[p] & ChangeFlag.DELETED]
         else:
             states = list(root.particles)
             for start, steps, *_rest in self.histories:
                 states.append(start)
                 states.extend(st[4] for st in steps if st[4] is not None)
             flags = flags_of(states)
-            kept_particles = [p for p in root.particles if not flags[p] & ChangeFlag.DELETED]
-            revised, deleted = self._revise(flags, steps_left)
+        if any(f & deleted_flag for f in flags.values()):
+            kept_particles = [p for p in root.particles if not flags.get(p, 0) & deleted_flag]
+        else:
+            kept_particles = root.particles
+        if mode != "rebuild":
+            revised, deleted = self._revise(flags, steps_left) if flags else (0, 0)
             stats["histories_revised"], stats["histories_deleted"] = revised, deleted
+            stats["histories_untouched"] = len(self.histories) - revised
             self._refresh_nodes(flags, steps_left)
             if self.options.backup == "max":
                 refresh_values(root, self.model.discount)
@@ -538,6 +545,9 @@ class ABT(Solver[ABTOptions]):
             stats["belief_event"] = "every particle deleted by the change; the belief is kept"
             kept_particles = root.particles
         if mode == "rebuild":
+            # what the next searches must regrow: the price of rebuilding that the change's
+            # own CPU does not show (tools/bench/changes.py reports both)
+            stats["histories_dropped"] = len(self.histories)
             self.root = self._new_node(kept_particles[0])
             self.histories = []
             self._tree_size = 1
@@ -557,6 +567,7 @@ class ABT(Solver[ABTOptions]):
         )
         depth_limit = min(self.options.max_depth, steps_left)
         leaf = self._leaf_estimator()
+        heuristic_flag = int(ChangeFlag.HEURISTIC)
         stack: list[tuple[Node, int]] = [(self.root, 0)] if self.root is not None else []
         while stack:
             node, depth = stack.pop()
@@ -567,7 +578,7 @@ class ABT(Solver[ABTOptions]):
                     if acts is not None:
                         tried = {e[ACTION] for e in node.entries}
                         node.untried = [a for a in acts if a not in tried]
-                if flags.get(state, 0) & ChangeFlag.HEURISTIC and node is not self.root:
+                if flags.get(state, 0) & heuristic_flag and node is not self.root:
                     node.h = 0.0 if depth >= depth_limit == steps_left else leaf(state, depth)
             for e in node.entries:
                 stack.extend((child, depth + 1) for _k, child in child_nodes(e))
@@ -593,14 +604,16 @@ class ABT(Solver[ABTOptions]):
             else:
                 backup(history[1], history[2], discount, max_backup, sign=1)
 
-        moved_from = ChangeFlag.TRANSITION | ChangeFlag.REWARD
-        moved_into = ChangeFlag.DELETED | ChangeFlag.OBSERVATION
+        moved_from = int(ChangeFlag.TRANSITION | ChangeFlag.REWARD)
+        moved_into = int(ChangeFlag.DELETED | ChangeFlag.OBSERVATION)
+        deleted_flag, heuristic_flag = int(ChangeFlag.DELETED), int(ChangeFlag.HEURISTIC)
+        get = flags.get
         kept: list[History] = []
-        revised = deleted = 0
+        revised = deleted = created = 0
         later = Removals()
         for history in self.histories:
             start, steps, value = history[:3]
-            if flags.get(start, 0) & ChangeFlag.DELETED:
+            if get(start, 0) & deleted_flag:
                 take_out(history)
                 prune(steps, later)
                 deleted += 1
@@ -608,14 +621,12 @@ class ABT(Solver[ABTOptions]):
             first = None
             state = start
             for k, (_node, _entry, _r, _child, s2) in enumerate(steps):
-                if flags.get(state, 0) & moved_from or (
-                    s2 is not None and flags.get(s2, 0) & moved_into
-                ):
+                if get(state, 0) & moved_from or (s2 is not None and get(s2, 0) & moved_into):
                     first = k
                     break
                 state = s2
             else:
-                if steps and flags.get(state, 0) & ChangeFlag.HEURISTIC and steps[-1][3]:
+                if steps and get(state, 0) & heuristic_flag and steps[-1][3]:
                     first = len(steps) - 1  # the estimate it ended on: redo the last step
                     state = start if first == 0 else steps[first - 1][4]
             if first is None:
@@ -627,14 +638,17 @@ class ABT(Solver[ABTOptions]):
             path = steps[:first]
             node = steps[first][0]
             value, _depth = descend(node, state, first, path)
+            last = path[-1][3] if len(path) > first else None
+            # a node the revision created holds its one state (old states leave only later)
+            created += last is not None and len(last.particles) == 1
             revision = [start, path, value]
             put_in(revision)
             prune(steps[first:], later)
             kept.append(revision)
             revised += 1
-        later.apply()  # the max backup's sums are made whole again by refresh_values after
+        # the max backup's sums are made whole again by refresh_values after
+        self._tree_size += created - later.apply()
         self.histories = kept
-        self._tree_size = count_nodes(self.root)
         return revised, deleted
 
     # Belief update -------------------------------------------------------------------------
