@@ -356,7 +356,8 @@ class ChainOptions(WindowOptions):
         0.0,
         ge=0,
         description="k: also charge each failed attempt of the chain, "
-        "- k (t - P_S); 0 is the spec's chain, 50 what the model charges (the step that reopens "
+        "- k (t - P_S), and k off a state whose hand is closed on nothing (its reopening is still "
+        "to come); 0 is the spec's chain, 50 what the model charges (the step that reopens "
         "the hand; the reward's -700 falls only on a step that does not reopen it)",
     )
     push_split: markov_chain.PushSplit = Field(
@@ -423,6 +424,7 @@ class MovoMarkovChain(Heuristic):
         self._tilt = math.sin(math.radians(o.window_tilt_deg))
         self._cone, self._side = o.cone, o.window_side
         self._half = 0.5 * (o.window_ahead + o.window_behind)
+        self._reopen = o.failed_attempt_cost
 
     def window_offset(self, state: tuple) -> tuple[float, float]:
         """The object's offset from the grasp window's centre in the gripper frame, in metres:
@@ -469,9 +471,12 @@ class MovoMarkovChain(Heuristic):
     def value(self, state: tuple) -> float:
         if state[GRASP]:
             return 0.0
-        return self._look(state[OX], state[OY], state[WALL]) - self._per_m * self.approach_distance(
+        v = self._look(state[OX], state[OY], state[WALL]) - self._per_m * self.approach_distance(
             state
         )
+        if state[GRIPPER]:  # closed on nothing: the failed attempt's reopening is still to pay
+            v -= self._reopen
+        return v
 
     def value_batch(self, states) -> np.ndarray:
         return np.array([self.value(tuple(s)) for s in np.asarray(states, float).tolist()])

@@ -521,6 +521,21 @@ def test_failed_attempt_cost_charges_every_failed_attempt_of_the_chain():
     assert np.all(gain > value_table(0.5, True) - value_table(0.5, False) - 1e-9)
 
 
+def test_a_hand_closed_on_nothing_still_owes_the_failed_attempts_reopening(c):
+    from pyoppt_movo.components import MovoMarkovChain
+
+    k50 = MovoMarkovChain(MovoMarkovChain.Options(failed_attempt_cost=50.0), c["context"])
+    for xy, wall in (((0.9, -0.1), 0), ((0.9, 0.05), 1)):
+        hand_open, closed = state(xy, wall=wall), state(xy, wall=wall, gripper=1)
+        assert k50.value(closed) == pytest.approx(k50.value(hand_open) - 50.0)
+        assert c["heuristic"].value(closed) == c["heuristic"].value(hand_open)  # k = 0: the spec
+    assert k50.value(state(gripper=1, grasp=1)) == 0.0
+    batch = np.array([state(), state(gripper=1), state(wall=1, gripper=1)])
+    np.testing.assert_array_equal(
+        k50.value_batch(batch), [k50.value(tuple(s)) for s in batch.tolist()]
+    )
+
+
 def test_rejuvenation_keeps_a_resting_objects_belief_spread():
     from pyoppt.contracts.model import Model
     from pyoppt.solvers.abt.belief_update import particle_filter
