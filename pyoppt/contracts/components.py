@@ -328,6 +328,9 @@ class Solver(Component[OptionsT]):
 
         Statistics hold at least ``episodes``, ``planning_cpu_s``, ``tree_size``, ``depth``
         and ``action_values`` (the root's tried actions ranked by value, with visit counts).
+        A solver that searches in other processes counts their CPU in ``planning_cpu_s`` and
+        also reports it as ``workers_cpu_s``, which the runner adds to its own timer (that
+        sees only its own process).
         """
         raise NotImplementedError
 
@@ -356,6 +359,10 @@ class Solver(Component[OptionsT]):
         """Settings that will run but probably not as meant for this model (``pyoppt check``
         prints them). Optional."""
         return []
+
+    def close(self) -> None:
+        """Release what the solver holds beyond memory, such as worker processes. The runner
+        calls it once the solver is done, also after a failure or Ctrl-C. Optional."""
 
 
 #: The base class of each kind.

@@ -13,6 +13,7 @@ import random
 import traceback
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -296,6 +297,28 @@ def finite_or_raise(kind: str, name: str, what: str, values: np.ndarray) -> None
 #: The code of the composed step and the checked heuristic, each with the name of its local
 #: that holds a state a transition made: what :func:`state_fault` looks for in a traceback.
 _STATE_FRAMES: dict[Any, str] = {}
+
+
+def blame(exc: BaseException) -> PluginError:
+    """Any exception as a PluginError naming the innermost component in its traceback (a
+    PluginError as it is). The runner reports a failed run with it; a solver that plans in
+    worker processes makes the same error there, where the traceback is."""
+    if isinstance(exc, PluginError):
+        return exc
+    culprit = None
+    for frame, _ in traceback.walk_tb(exc.__traceback__):
+        owner = frame.f_locals.get("self")
+        if isinstance(owner, Component):
+            culprit = owner
+    last = traceback.extract_tb(exc.__traceback__)[-1] if exc.__traceback__ else None
+    at = f" at {Path(last.filename).name}:{last.lineno}" if last else ""
+    msg = f"raised {type(exc).__name__}: {exc}{at}"
+    if culprit is None:
+        error = PluginError("model", "(unknown component)", msg)
+    else:
+        error = PluginError(culprit.kind, culprit.name, msg)
+    # a crash on a NaN state the transition made in the search is the transition's fault
+    return state_fault(exc, f"{error.who()} {msg}") or error
 
 
 def state_fault(exc: BaseException, then: str) -> PluginError | None:

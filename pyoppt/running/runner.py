@@ -18,9 +18,9 @@ from typing import Any
 
 import numpy as np
 
-from pyoppt.contracts.components import ChangeFlag, Component, overrides
+from pyoppt.contracts.components import ChangeFlag, overrides
 from pyoppt.contracts.errors import HookError, PluginError, RecordsError
-from pyoppt.contracts.model import is_finite, state_fault
+from pyoppt.contracts.model import blame, is_finite
 from pyoppt.contracts.registry import plugin_origin
 from pyoppt.problem.build import Built, build
 from pyoppt.running.recording import RunRecorder, dumps
@@ -104,24 +104,8 @@ def episode_streams(
     return np.random.default_rng(start), np.random.default_rng(plan), random.Random(world_seed)
 
 
-def _blame(exc: BaseException) -> PluginError:
-    """Turn any exception into a PluginError naming the innermost component in its traceback."""
-    if isinstance(exc, PluginError):
-        return exc
-    culprit = None
-    for frame, _ in traceback.walk_tb(exc.__traceback__):
-        owner = frame.f_locals.get("self")
-        if isinstance(owner, Component):
-            culprit = owner
-    last = traceback.extract_tb(exc.__traceback__)[-1] if exc.__traceback__ else None
-    at = f" at {Path(last.filename).name}:{last.lineno}" if last else ""
-    msg = f"raised {type(exc).__name__}: {exc}{at}"
-    if culprit is None:
-        error = PluginError("model", "(unknown component)", msg)
-    else:
-        error = PluginError(culprit.kind, culprit.name, msg)
-    # a crash on a NaN state the transition made in the search is the transition's fault
-    return state_fault(exc, f"{error.who()} {msg}") or error
+#: Any exception as a PluginError naming its component (:func:`pyoppt.contracts.model.blame`).
+_blame = blame
 
 
 def _unrecordable(metrics: Any) -> str | None:
@@ -233,6 +217,8 @@ def run(
     except BaseException:
         recorder.close()  # Ctrl-C and the unforeseen: every line written so far is kept
         raise
+    finally:
+        built.solver.close()  # its worker processes, if it has any
     return summary
 
 
@@ -327,7 +313,8 @@ def _episode(ctx: RunContext, episode: int, recorder: RunRecorder, call: _Hooks,
             )
             t0 = time.process_time()
             action, stats = solver.plan(p.steps - step_i)
-            cpu += time.process_time() - t0
+            # a solver's worker processes (ABT's workers > 1) spend CPU this timer cannot see
+            cpu += time.process_time() - t0 + stats.get("workers_cpu_s", 0.0)
             searched += stats.get("episodes", 0)
             call(
                 "pyoppt_after_plan",
@@ -438,3 +425,6 @@ def _episode(ctx: RunContext, episode: int, recorder: RunRecorder, call: _Hooks,
         raise
     except Exception as exc:
         raise RunError(_blame(exc), ctx.run_id, episode, step_i) from exc
+    finally:
+        if solver is not ctx.built.solver:
+            solver.close()  # the solver built for this episode alone

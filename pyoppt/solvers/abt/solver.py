@@ -138,6 +138,16 @@ class ABTOptions(Options):
     action_values_reported: int = Field(
         10, ge=1, description="root actions listed in the step statistics"
     )
+    workers: int = Field(
+        1,
+        ge=1,
+        le=64,
+        description="processes that search each step (at most 64): 1 searches in this "
+        "process; more fork as many workers, each with its own tree, belief and random "
+        "stream, whose root statistics are merged to choose the action (root-parallel, "
+        "pyoppt.solvers.abt.parallel; Linux and macOS). `episodes` is split among them; "
+        "`planning_time` is each worker's own CPU",
+    )
 
 
 class ABT(Solver[ABTOptions]):
@@ -145,6 +155,15 @@ class ABT(Solver[ABTOptions]):
 
     name = "abt"
     Options = ABTOptions
+
+    def __new__(cls, *args: Any, **kwargs: Any) -> ABT:
+        # workers > 1: the root-parallel solver, which runs an ABT like this one in each worker
+        options = args[0] if args else kwargs.get("options")
+        if cls is ABT and getattr(options, "workers", 1) > 1:
+            from pyoppt.solvers.abt.parallel import ParallelABT
+
+            return super().__new__(ParallelABT)
+        return super().__new__(cls)
 
     def __init__(self, options: ABTOptions, context: Model) -> None:
         super().__init__(options, context)
