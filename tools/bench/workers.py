@@ -1,12 +1,13 @@
 """ABT's ``workers`` option: search episodes per wall-second, and the return at one wall budget.
 
-    flock /tmp/bench.lock python tools/bench/workers.py [--problems rocksample_7_8,tag,movo_2arm]
+    python tools/bench/workers.py [--problems rocksample_7_8,tag,movo_2arm]
         [--workers 1,2] [--episodes rocksample_7_8=20000,tag=10000,movo_2arm=2000]
         [--throughput-runs 2] [--time 0.1] [--runs 10] [--seed 1] [--out DIR]
 
 Two measurements for each problem and each worker count, in one command so that the ratios
 against ``workers = 1`` are taken under the same load (run it on an otherwise idle machine:
-``workers = 2`` needs both cores of a 2-core machine):
+``workers = 2`` needs both cores of a 2-core machine; where several benchmarks share one
+machine, hold their common lock file for the whole run: ``flock LOCKFILE python ...``):
 
 1. **Throughput at a fixed episode budget**: ``--throughput-runs`` seeded episodes of the
    problem at ``solver.options.episodes = E`` per step (split among the workers). Every
