@@ -297,3 +297,18 @@ def test_worker_streams_differ_and_the_parent_keeps_its_own():
         solver.close()
         solver.close()  # twice is harmless
     assert len(belief) == 600 and no_workers_left()
+
+
+def test_a_daemonic_process_is_refused_workers_clearly(monkeypatch):
+    """multiprocessing forbids a daemonic process children: said plainly, before any fork."""
+    monkeypatch.setitem(multiprocessing.current_process()._config, "daemon", True)
+    solver = tiger_solver(2)
+    with pytest.raises(Exception, match="daemonic process.*set solver.options.workers = 1"):
+        solver.reset(np.random.default_rng(1))
+    assert no_workers_left()
+
+
+def test_without_fork_workers_are_refused_when_built(monkeypatch):
+    monkeypatch.setattr(multiprocessing, "get_all_start_methods", lambda: ["spawn"])
+    with pytest.raises(ValueError, match="needs processes started by fork"):
+        tiger_solver(2)
