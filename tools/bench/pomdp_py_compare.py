@@ -8,27 +8,50 @@ pomdp-py==1.3.5.1)::
     python tools/bench/pomdp_py_compare.py --sims 1000          # fixed simulations per step
     python tools/bench/pomdp_py_compare.py --quick              # smoke run: 2 episodes, 0.05 s/step
     python tools/bench/pomdp_py_compare.py --problems tag --runs 50 --seed 3 --out runs/cmp
+    python tools/bench/pomdp_py_compare.py --sims 300 --runs 2 --verify-counts   # check counts
 
-Each problem is run first by pyoppt (a ``python -m pyoppt.cli run`` subprocess on
-``problems/<problem>.toml``), then by pomdp_py (in this process). The two never run at the same
-time. For each planner the script prints the mean discounted return (γ = 0.95) ± standard
-error, the mean number of steps, simulations per step, planning CPU seconds per step, and
-simulations per CPU second. It also prints the ratio pyoppt/pomdp_py of simulations per CPU
-second. ``--out DIR`` saves ``DIR/pomdp_py_compare.json`` with every episode's raw results, and
-pyoppt's run folders go in ``DIR/pyoppt_<problem>/``.
+The two planners run side by side, one per core: pyoppt in a worker subprocess (this file with
+``--pyoppt-worker``, which runs ``pyoppt run problems/<problem>.toml ...`` for each problem in
+turn), pomdp_py in this process at the same time, so whatever else loads the machine loads both.
+``--sequential`` runs pyoppt first and pomdp_py after it instead. Each result records the share
+of its wall time during which the other planner was running (``overlap``). For each planner the
+script prints the mean discounted return (γ = 0.95) ± standard error, the mean number of steps,
+simulations per step, planning CPU seconds per step, simulations per CPU second, model steps per
+simulation and model steps per CPU second, then the pyoppt/pomdp_py ratios of both rates.
+``--out DIR`` saves ``DIR/pomdp_py_compare.json`` with every episode's raw results (per-step
+simulations and model steps too), and pyoppt's run folders go in ``DIR/pyoppt_<problem>/``.
 
-What a "simulation" is
-----------------------
-The ratio compares different amounts of work, so read it with care:
+What a "simulation" is, and what a model step is
+------------------------------------------------
+A **model step** is one call of the generative model, (s, a) -> (s', o, r), wherever the search
+makes it: in the tree or in a rollout. It is the same unit on both sides, as far as the two
+problems' models are the same (below). A **simulation** is not:
 
 - A pomdp_py POMCP simulation descends the tree, expands one node, then runs a random rollout
-  until the depth reaches ``max_depth``, counted from the root.
-- A pyoppt ABT search episode descends the tree and adds one node. With
-  ``leaf_estimate = "heuristic"`` (the setting in the problem files) the new leaf is valued by a
-  heuristic, not a rollout.
+  until the depth reaches ``max_depth``, counted from the root. It never checks for a terminal
+  state, so every simulation is ``max_depth`` model steps (30 on RockSample, 15 on Tag), or
+  ``max_depth`` + 1 when the tree is already that deep.
+- A pyoppt ABT search episode descends the tree and ends where it adds a node, reaches a
+  terminal state, or reaches the depth limit. With ``leaf_estimate = "heuristic"`` (the setting
+  in the problem files) the new leaf is valued by one heuristic call, which is not a model step
+  and is counted apart (``leaf_estimates``). An episode is a few model steps.
 
-The ratio therefore mixes implementation speed with algorithm design. It is not a measure of
-how fast either library is on identical work.
+So the ratio of simulations per CPU second mixes implementation speed with algorithm design,
+and the ratio of model steps per CPU second is the nearer measure of speed on like work; the
+work per model step still differs (ABT's UCB descent and backup against pomdp_py's rollout
+policy and history tuples, and the two libraries' own models).
+
+How the counts are taken, without slowing the timed search: for pyoppt, each ABT history is
+the list of one episode's model steps, so the worker counts the histories a ``plan()`` added
+(and which of them ended on a heuristic estimate), after ``plan()`` has returned and its CPU
+time has been taken; the counts go in ``steps.jsonl`` as ``model_steps``, ``leaf_estimates``
+and ``terminal_ends``. For pomdp_py, every tree step adds one visit to one QNode, so the tree's
+visit counts, read before and after ``plan()`` outside the timer, give the tree steps; model
+steps are ``max_depth`` per simulation plus the simulations that stepped past ``max_depth``
+(see ``pomcp_step_counts``), and rollout steps are the rest. ``--verify-counts`` also counts
+every call with wrappers (``model.simulate`` for ABT; the transition model's ``sample`` and the
+rollout policy's ``rollout`` for pomdp_py) and reports the steps where the two differ; the
+wrappers slow pomdp_py by 7-15 %, which is why the timed figures do not use them.
 
 How pomdp_py is run, and the patches applied at run time
 --------------------------------------------------------
@@ -219,7 +242,8 @@ def mean_se(xs: list[float]) -> tuple[float, float]:
 
 
 def summarise(episodes: list[dict]) -> dict:
-    """The table's figures. Rates are ratios of sums: total simulations / total planning CPU."""
+    """The table's figures. Rates are ratios of sums: total simulations (or model steps) / total
+    planning CPU. Model-step figures appear when every episode carries ``model_steps``."""
     n = len(episodes)
     if n == 0:
         return {"n_episodes": 0}
@@ -236,6 +260,16 @@ def summarise(episodes: list[dict]) -> dict:
         "cpu_s_per_step": cpu / steps if steps else float("nan"),
         "sims_per_cpu_s": sims / cpu if cpu > 0 else float("nan"),
     }
+    if all(e.get("model_steps") is not None for e in episodes):
+        model = sum(e["model_steps"] for e in episodes)
+        out["model_steps_per_step"] = model / steps if steps else float("nan")
+        out["model_steps_per_sim"] = model / sims if sims else float("nan")
+        out["model_steps_per_cpu_s"] = model / cpu if cpu > 0 else float("nan")
+        # the parts of a simulation: POMCP's tree steps and rollout steps; ABT's leaf estimates
+        # (heuristic calls, not model steps) and the episodes that ended in a terminal state
+        for key in ("tree_steps", "rollout_steps", "leaf_estimates", "terminal_ends"):
+            if all(e.get(key) is not None for e in episodes):
+                out[f"{key}_per_sim"] = sum(e[key] for e in episodes) / sims if sims else 0.0
     if all("planning_wall_s" in e for e in episodes):
         out["wall_s_per_step"] = (
             sum(e["planning_wall_s"] for e in episodes) / steps if steps else float("nan")
@@ -244,6 +278,97 @@ def summarise(episodes: list[dict]) -> dict:
         if all(key in e for e in episodes):
             out[key] = sum(e[key] for e in episodes)
     return out
+
+
+def ratios(a: dict, b: dict) -> dict[str, float]:
+    """pyoppt/pomdp_py ratios of the rates two summaries share (absent or NaN rates are left
+    out): ``sims_per_cpu_s`` (an ABT episode against a POMCP simulation) and
+    ``model_steps_per_cpu_s`` (one generative step against one)."""
+    out = {}
+    for key in ("sims_per_cpu_s", "model_steps_per_cpu_s"):
+        x, y = a.get(key), b.get(key)
+        if x is None or y is None or math.isnan(x) or math.isnan(y) or y == 0:
+            continue
+        out[key] = x / y
+    return out
+
+
+def overlap_fraction(interval: tuple[float, float], others: list[tuple[float, float]]) -> float:
+    """The share of ``interval`` (wall start, end) during which one of ``others`` ran: how much
+    of a planner's run had the other planner running on the second core."""
+    start, end = interval
+    if end <= start:
+        return 0.0
+    cut = sorted((max(a, start), min(b, end)) for a, b in others if min(b, end) > max(a, start))
+    covered, reach = 0.0, start
+    for a, b in cut:
+        if b > reach:
+            covered += b - max(a, reach)
+            reach = b
+    return covered / (end - start)
+
+
+# ----------------------------------------------------------------------------------------------
+# counting model steps without slowing the timed search
+#
+# A model step is one call of the generative model, (s, a) -> (s', o, r): in the tree and in
+# rollouts alike. Neither planner is slowed to count: both counts are read off what the search
+# leaves behind, after its timer has stopped. ``--verify-counts`` also counts every call with
+# wrappers (which cost pomdp_py 7-15 % of its rate) and checks the two agree.
+def abt_step_counts(paths: list[list], depth_limit: int, horizon_cut: bool) -> dict[str, int]:
+    """Model steps and leaf estimates of one ABT planning step, from the histories it added.
+
+    Each element of a history's ``path`` is one call of ``model.simulate`` (a step that ended
+    in a terminal state has ``None`` as its child), so a history of k steps is k model steps.
+    A non-terminal episode ends on the leaf estimate of its last state (with the shipped
+    ``leaf_estimate = "heuristic"``, one heuristic call, which is not a model step), except at
+    the depth limit when that limit is the horizon (``horizon_cut``), where the value is 0."""
+    model = leaf = term = 0
+    for path in paths:
+        k = len(path)
+        model += k
+        if k and path[-1][3] is None:
+            term += 1
+        elif k < depth_limit or not horizon_cut:
+            leaf += 1
+    return {"model_steps": model, "leaf_estimates": leaf, "terminal_ends": term}
+
+
+def pomcp_tree_visits(root: Any, max_depth: int, num_visits_init: int) -> tuple[int, int]:
+    """(tree steps, tree steps from depth ``max_depth``) recorded under a POMCP root.
+
+    Every tree step of a pomdp_py simulation adds 1 to one QNode's ``num_visits``, which starts
+    at ``num_visits_init``. A VNode's ``children`` maps actions to QNodes, a QNode's maps
+    observations to VNodes. The root is depth 0."""
+    if root is None:
+        return 0, 0
+    total = deep = 0
+    stack = [(root, 0)]
+    while stack:
+        vnode, depth = stack.pop()
+        for q in vnode.children.values():
+            n = q.num_visits - num_visits_init
+            total += n
+            if depth >= max_depth:
+                deep += n
+            stack.extend((child, depth + 1) for child in q.children.values())
+    return total, deep
+
+
+def pomcp_step_counts(
+    sims: int, max_depth: int, before: tuple[int, int], after: tuple[int, int]
+) -> dict[str, int]:
+    """Model steps of one POMCP planning step from ``pomcp_tree_visits`` before and after it.
+
+    pomdp_py 1.3.5.1's ``_simulate`` takes tree steps until it creates a node at depth d, then
+    ``_rollout`` steps from d while the depth is below ``max_depth``: max_depth steps in all,
+    whatever the states (it never checks for a terminal state). A simulation that finds the
+    tree already ``max_depth`` deep takes one more tree step, to depth max_depth + 1, and stops
+    there without a rollout: those are the tree steps from depth ``max_depth``."""
+    tree = after[0] - before[0]
+    overflow = after[1] - before[1]
+    model = sims * max_depth + overflow
+    return {"model_steps": model, "tree_steps": tree, "rollout_steps": model - tree}
 
 
 # ----------------------------------------------------------------------------------------------
@@ -351,6 +476,34 @@ def patch_tag() -> None:
     TagTransitionModel.sample = absorbing_T
     TagRewardModel.sample = absorbing_R
     _PATCHED.add("tag")
+
+
+#: Calls counted by ``--verify-counts``: the transition model's ``sample`` (one per model step:
+#: pomdp_py's ``sample_explict_models`` calls it once per generative step) and the rollout
+#: policy's ``rollout`` (one per rollout step).
+CALLS = {"transition": 0, "rollout": 0}
+
+
+def install_call_counters(agent) -> None:
+    """For ``--verify-counts`` only: count calls with wrappers on the agent's model classes.
+
+    The wrappers cost pomdp_py 7-15 % of its simulation rate, which is why the timed figures
+    come from :func:`pomdp_tree_visits` instead. Installed once per class."""
+    for cls, name, key in (
+        (type(agent.transition_model), "sample", "transition"),
+        (type(agent.policy_model), "rollout", "rollout"),
+    ):
+        tag = f"count:{cls.__qualname__}.{name}"
+        if tag in _PATCHED:
+            continue
+        orig = getattr(cls, name)
+
+        def counted(self, *a, _orig=orig, _key=key, **k):
+            CALLS[_key] += 1
+            return _orig(self, *a, **k)
+
+        setattr(cls, name, counted)
+        _PATCHED.add(tag)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -461,7 +614,8 @@ def rebuild_belief(inst: Instance, planner, action, obs, n: int) -> None:
 
     agent = inst.agent
     old = agent.belief
-    kept, propagated = [], []
+    kept: list = []
+    propagated: list = []
     for _ in range(10 * n):
         s2 = agent.transition_model.sample(old.random(), action)
         if len(propagated) < n:
@@ -487,12 +641,17 @@ def rebuild_belief(inst: Instance, planner, action, obs, n: int) -> None:
     agent.tree = root
 
 
-def run_pomdp_py_episode(problem: str, episode: int, seed: int, budget: dict, cfg: dict) -> dict:
+def run_pomdp_py_episode(
+    problem: str, episode: int, seed: int, budget: dict, cfg: dict, verify: bool = False
+) -> dict:
     import pomdp_py
 
     s = seed_everything(seed, episode)
     inst = MAKERS[problem](cfg)  # the true start state is the first thing drawn
     agent, env = inst.agent, inst.env
+    if verify:
+        install_call_counters(agent)
+    max_depth, visits_init = int(cfg["max_depth"]), int(cfg["num_visits_init"])
     planner = pomdp_py.POMCP(
         max_depth=int(cfg["max_depth"]),
         discount_factor=GAMMA,
@@ -504,16 +663,34 @@ def run_pomdp_py_episode(problem: str, episode: int, seed: int, budget: dict, cf
     n_particles = int(cfg["particles"])
     G, g, R = 0.0, 1.0, 0.0
     step_sims, step_cpu, step_wall = [], [], []
+    step_model, step_tree, step_rollout = [], [], []
+    mismatches: list[dict] = []
     deprivations = reinvigorations = 0
     update_cpu = 0.0
     steps = 0
     for _ in range(MAX_STEPS):
+        # the tree's visit counts before and after the search, read outside the timer
+        before = pomcp_tree_visits(getattr(agent, "tree", None), max_depth, visits_init)
+        calls0 = dict(CALLS)
         c0, w0 = time.process_time(), time.perf_counter()
         action = planner.plan(agent)
         c1, w1 = time.process_time(), time.perf_counter()
         step_cpu.append(c1 - c0)
         step_wall.append(w1 - w0)
-        step_sims.append(int(planner.last_num_sims))
+        n_sims = int(planner.last_num_sims)
+        step_sims.append(n_sims)
+        after = pomcp_tree_visits(agent.tree, max_depth, visits_init)
+        counts = pomcp_step_counts(n_sims, max_depth, before, after)
+        step_model.append(counts["model_steps"])
+        step_tree.append(counts["tree_steps"])
+        step_rollout.append(counts["rollout_steps"])
+        if verify:
+            called = {k: CALLS[k] - calls0[k] for k in CALLS}
+            if (called["transition"], called["rollout"]) != (
+                counts["model_steps"],
+                counts["rollout_steps"],
+            ):
+                mismatches.append({"step": steps, "counted": counts, "called": called})
         reward = env.state_transition(action, execute=True)
         obs = env.provide_observation(agent.observation_model, action)
         G += g * reward
@@ -545,11 +722,17 @@ def run_pomdp_py_episode(problem: str, episode: int, seed: int, budget: dict, cf
         "planning_cpu_s": float(sum(step_cpu)),
         "planning_wall_s": float(sum(step_wall)),
         "search_episodes": int(sum(step_sims)),
+        "model_steps": int(sum(step_model)),
+        "tree_steps": int(sum(step_tree)),
+        "rollout_steps": int(sum(step_rollout)),
         "update_cpu_s": update_cpu,
         "deprivations": deprivations,
         "reinvigorations": reinvigorations,
         "step_sims": step_sims,
+        "step_model_steps": step_model,
+        "step_tree_steps": step_tree,
         "step_cpu_s": [round(x, 6) for x in step_cpu],
+        **({"count_mismatches": mismatches} if verify else {}),
     }
 
 
@@ -557,32 +740,118 @@ def run_pomdp_py(problem: str, args, cfg: dict, log) -> dict:
     budget = {"num_sims": args.sims} if args.sims else {"planning_time": args.time}
     episodes = []
     r0 = resource.getrusage(resource.RUSAGE_SELF)
+    wall0 = time.time()
     for ep in range(args.runs):
-        e = run_pomdp_py_episode(problem, ep, args.seed, budget, cfg)
+        e = run_pomdp_py_episode(problem, ep, args.seed, budget, cfg, args.verify_counts)
         episodes.append(e)
         log(
             f"  pomdp_py {problem} episode {ep + 1}/{args.runs}: "
             f"return {e['discounted_return']:.2f}, "
-            f"{e['steps']} steps, {e['search_episodes'] / max(e['steps'], 1):.0f} sims/step"
+            f"{e['steps']} steps, {e['search_episodes'] / max(e['steps'], 1):.0f} sims/step, "
+            f"{e['model_steps'] / max(e['search_episodes'], 1):.2f} model steps/sim"
+            + (f", {len(e['count_mismatches'])} count mismatches" if args.verify_counts else "")
         )
     r1 = resource.getrusage(resource.RUSAGE_SELF)
-    return {
+    out = {
         "summary": summarise(episodes),
+        "wall_interval": [wall0, time.time()],
         "episodes": episodes,
         "settings": cfg,
         "budget": budget,
         "budget_clock": "wall" if args.pomcp_wall_clock else "cpu",
         "process_cpu_s": (r1.ru_utime + r1.ru_stime) - (r0.ru_utime + r0.ru_stime),
     }
+    if args.verify_counts:
+        out["count_mismatches"] = sum(len(e["count_mismatches"]) for e in episodes)
+    return out
 
 
 # ----------------------------------------------------------------------------------------------
-# pyoppt: a subprocess of the pyoppt command line
-def run_pyoppt(problem: str, args, outdir: Path, log) -> dict:
-    cmd = [
-        sys.executable,
-        "-m",
-        "pyoppt.cli",
+# pyoppt: the pyoppt command line, in a worker subprocess that counts model steps
+def install_abt_counter(verify: bool) -> None:
+    """In the worker: ABT's solver statistics gain ``model_steps``, ``leaf_estimates`` and
+    ``terminal_ends`` (:func:`abt_step_counts`), so they land in ``steps.jsonl``.
+
+    Inside ``plan()`` the only addition is noting how many histories there were before it; the
+    new histories are counted in ``tree()``, which the runner calls right after ``plan()`` has
+    returned and its CPU time has been taken. With ``verify``, ``model.simulate`` is also
+    wrapped during the search (slowing it) and its calls are recorded as ``model_steps_called``."""
+    from pyoppt.solvers.abt.solver import ABT
+
+    orig_plan, orig_tree = ABT.plan, ABT.tree
+    pending: list = []
+
+    def flush() -> None:
+        for solver, n0, steps_left, stats in pending:
+            opts = solver.options
+            depth_limit = min(opts.max_depth, steps_left)
+            paths = [h[1] for h in solver.histories[n0:]]
+            stats.update(abt_step_counts(paths, depth_limit, depth_limit == steps_left))
+            if opts.leaf_estimate == "rollout":  # a rollout's steps are in no history
+                stats["model_steps_exclude_rollouts"] = True
+        pending.clear()
+
+    def plan(self, steps_left):
+        flush()
+        n0 = len(self.histories)
+        if verify:
+            model, calls = self.model, [0]
+            step = model.simulate
+
+            def counted(s, a, rand):
+                calls[0] += 1
+                return step(s, a, rand)
+
+            model.simulate = counted
+            try:
+                action, stats = orig_plan(self, steps_left)
+            finally:
+                model.simulate = step
+            stats["model_steps_called"] = calls[0]
+        else:
+            action, stats = orig_plan(self, steps_left)
+        pending.append((self, n0, steps_left, stats))
+        return action, stats
+
+    def tree(self):
+        flush()
+        return orig_tree(self)
+
+    ABT.plan, ABT.tree = plan, tree  # type: ignore[method-assign]
+
+
+def pyoppt_worker(spec_file: str) -> int:
+    """``--pyoppt-worker SPEC``: run each job of SPEC (JSON: ``verify`` and ``jobs``, each with
+    ``problem`` and ``argv`` for ``pyoppt``) in this process, one after the other, and write
+    each job's return code and wall interval to ``SPEC``'s ``status`` file."""
+    spec = json.loads(Path(spec_file).read_text(encoding="utf-8"))
+    install_abt_counter(bool(spec.get("verify")))
+    from pyoppt.cli import main as pyoppt_main
+
+    status = []
+    for job in spec["jobs"]:
+        w0, c0 = time.time(), time.process_time()
+        try:
+            rc = int(pyoppt_main(job["argv"]) or 0)
+        except SystemExit as e:
+            rc = e.code if isinstance(e.code, int) else 1
+        except Exception as e:  # noqa: BLE001 - reported to the parent, which says what failed
+            print(f"pyoppt on {job['problem']} raised {e!r}", file=sys.stderr)
+            rc = 1
+        status.append(
+            {
+                "problem": job["problem"],
+                "returncode": rc,
+                "wall_interval": [w0, time.time()],
+                "cpu_s": time.process_time() - c0,
+            }
+        )
+        Path(spec["status"]).write_text(json.dumps(status, indent=1) + "\n", encoding="utf-8")
+    return 0
+
+
+def pyoppt_argv(problem: str, args, outdir: Path) -> list[str]:
+    argv = [
         "run",
         str(REPO / PROBLEM_FILES[problem]),
         "--runs",
@@ -591,65 +860,124 @@ def run_pyoppt(problem: str, args, outdir: Path, log) -> dict:
         str(args.seed),
         "--out",
         str(outdir),
+        "--overwrite",
         "--quiet",
     ]
     if args.sims:
-        cmd += ["--set", f"solver.options.episodes={args.sims}"]
+        argv += ["--set", f"solver.options.episodes={args.sims}"]
     else:
-        cmd += ["--set", f"solver.options.planning_time={args.time}"]
-    env = dict(os.environ)
+        argv += ["--set", f"solver.options.planning_time={args.time}"]
+    return argv
+
+
+def start_pyoppt(args, root: Path, log) -> dict:
+    """Start the worker subprocess on every problem in turn; it runs while pomdp_py does."""
+    jobs = [
+        {"problem": p, "argv": pyoppt_argv(p, args, root / f"pyoppt_{p}")} for p in args.problems
+    ]
+    spec = {"jobs": jobs, "verify": args.verify_counts, "status": str(root / "pyoppt_status.json")}
+    spec_file = root / "pyoppt_worker.json"
+    spec_file.write_text(json.dumps(spec, indent=1) + "\n", encoding="utf-8")
+    env = dict(os.environ, PYTHONHASHSEED="0")
     extra_path = []
-    # From a checkout that is not pip-installed, `python -m pyoppt.cli` finds pyoppt in the
-    # working directory, but not the bundled plugins, which live in plugins/classic. Put both
-    # on the subprocess's path in that case. An installed pyoppt is used as it is.
+    # From a checkout that is not pip-installed, pyoppt is found in the working directory but
+    # the bundled plugins, in plugins/classic, are not. Put both on the worker's path in that
+    # case. An installed pyoppt is used as it is.
     if (
         importlib.util.find_spec("pyoppt_classic") is None
         and (REPO / "plugins" / "classic").is_dir()
     ):
         extra_path = [str(REPO), str(REPO / "plugins" / "classic")]
         env["PYTHONPATH"] = os.pathsep.join(extra_path + [p for p in [env.get("PYTHONPATH")] if p])
-    log(
-        "  " + (f"PYTHONPATH+={os.pathsep.join(extra_path)} " if extra_path else "") + " ".join(cmd)
-    )
+    cmd = [sys.executable, str(Path(__file__).resolve()), "--pyoppt-worker", str(spec_file)]
+    for job in jobs:
+        log("  pyoppt " + " ".join(job["argv"]))
+    logf = open(root / "pyoppt_worker.log", "w", encoding="utf-8")  # noqa: SIM115 - closed in finish
+    proc = subprocess.Popen(cmd, cwd=REPO, env=env, stdout=logf, stderr=subprocess.STDOUT)
+    return {"proc": proc, "log": logf, "jobs": jobs, "root": root, "extra_path": extra_path}
+
+
+def finish_pyoppt(handle: dict) -> dict[str, dict]:
+    """Wait for the worker; read each problem's records (steps.jsonl gives the counts)."""
+    proc, root = handle["proc"], handle["root"]
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    proc = subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True)
+    proc.wait()
     r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    result: dict[str, Any] = {
-        "command": cmd,
-        "pythonpath_added": extra_path,
-        "returncode": proc.returncode,
-        "process_cpu_s": (r1.ru_utime + r1.ru_stime) - (r0.ru_utime + r0.ru_stime),
-    }
-    if proc.returncode != 0:
-        tail = (proc.stderr or proc.stdout).strip().splitlines()[-15:]
-        result["error"] = "\n".join(tail)
-        return result
+    handle["log"].close()
+    log_tail = (root / "pyoppt_worker.log").read_text(encoding="utf-8").strip().splitlines()[-15:]
+    try:
+        status = {s["problem"]: s for s in json.loads((root / "pyoppt_status.json").read_text())}
+    except (OSError, ValueError):
+        status = {}
+    out: dict[str, dict] = {}
+    for job in handle["jobs"]:
+        problem = job["problem"]
+        st = status.get(problem)
+        result: dict[str, Any] = {
+            "command": ["pyoppt", *job["argv"]],
+            "pythonpath_added": handle["extra_path"],
+            "worker_process_cpu_s": (r1.ru_utime + r1.ru_stime) - (r0.ru_utime + r0.ru_stime),
+        }
+        if st is None or st["returncode"] != 0:
+            result["error"] = "\n".join(log_tail) or f"worker exit code {proc.returncode}"
+            out[problem] = result
+            continue
+        result["wall_interval"] = st["wall_interval"]
+        result["process_cpu_s"] = st["cpu_s"]
+        out[problem] = read_pyoppt_records(root / f"pyoppt_{problem}", result)
+    return out
+
+
+def read_pyoppt_records(outdir: Path, result: dict) -> dict:
     try:
         result["pyoppt_summary"] = json.loads((outdir / "summary.json").read_text())
-        episodes = []
-        with open(outdir / "episodes.jsonl", encoding="utf-8") as f:
-            for line in f:
-                if line.endswith("\n"):  # skip a last line cut short by a kill
-                    episodes.append(json.loads(line))
-    except (OSError, ValueError) as e:
-        result["error"] = f"could not read pyoppt's records in {outdir}: {e}"
+        episodes = read_jsonl_complete(outdir / "episodes.jsonl")
+        steps = read_jsonl_complete(outdir / "steps.jsonl")
+    except (OSError, ValueError) as err:
+        result["error"] = f"could not read pyoppt's records in {outdir}: {err}"
         return result
+    per_episode = episode_counts(steps)
+    for e in episodes:
+        e.update(per_episode.get(e["episode"], {}))
     result["episodes"] = episodes
-    try:
-        result["summary"] = summarise(episodes)
-    except KeyError as e:  # fall back to pyoppt's own summary
-        s = result["pyoppt_summary"]
-        result["summary"] = {
-            "n_episodes": s.get("n_episodes"),
-            "mean_discounted_return": s.get("mean_discounted_return"),
-            "stderr_discounted_return": s.get("stderr_discounted_return"),
-            "mean_steps": s.get("mean_steps"),
-            "sims_per_step": s.get("mean_episodes_per_step", float("nan")),
-            "cpu_s_per_step": float("nan"),
-            "sims_per_cpu_s": s.get("episodes_per_cpu_s") or float("nan"),
-        }
-        result["summary_note"] = f"episodes.jsonl lacks {e}; figures from summary.json"
+    result["summary"] = summarise(episodes)
+    if any("model_steps_called" in st.get("solver", {}) for st in steps):
+        result["count_mismatches"] = sum(
+            1
+            for st in steps
+            if st.get("solver", {}).get("model_steps_called") != st["solver"].get("model_steps")
+        )
     return result
+
+
+def read_jsonl_complete(path: Path) -> list[dict]:
+    out = []
+    with open(path, encoding="utf-8") as f:
+        for line in f:
+            if line.endswith("\n"):  # skip a last line cut short by a kill
+                out.append(json.loads(line))
+    return out
+
+
+COUNT_KEYS = ("model_steps", "leaf_estimates", "terminal_ends")
+
+
+def episode_counts(steps: list[dict]) -> dict[int, dict]:
+    """Per episode, the sums of the ABT counts over its steps' solver statistics, and the
+    per-step model steps. A key missing from any step of an episode is left out for it."""
+    out: dict[int, dict] = {}
+    for st in steps:
+        solver = st.get("solver")
+        if solver is None:  # a step that ended the run on a change carries no search
+            continue
+        e = out.setdefault(st["episode"], {k: 0 for k in COUNT_KEYS} | {"step_model_steps": []})
+        for k in COUNT_KEYS:
+            if e.get(k) is not None and solver.get(k) is not None:
+                e[k] += solver[k]
+            else:
+                e[k] = None
+        e["step_model_steps"].append(solver.get("model_steps"))
+    return out
 
 
 # ----------------------------------------------------------------------------------------------
@@ -669,11 +997,12 @@ def table(problem: str, res: dict, args) -> str:
         budget = f"{args.time:g} CPU s/step"
     lines = [
         f"{TITLES[problem]}: {budget}, {args.runs} episode(s), seed {args.seed}, γ={GAMMA}, "
-        f"max {MAX_STEPS} steps"
+        f"max {MAX_STEPS} steps, {'one after the other' if args.sequential else 'side by side'}"
     ]
     head = (
-        f"  {'planner':<16}{'disc. return':>18}{'steps':>8}{'sims/step':>11}"
-        f"{'CPU s/step':>12}{'sims/CPU s':>12}"
+        f"  {'planner':<16}{'disc. return':>16}{'steps':>7}{'sims/step':>10}"
+        f"{'CPU s/step':>11}{'sims/CPU s':>11}{'model st./sim':>14}{'model st./CPU s':>16}"
+        f"{'overlap':>8}"
     )
     lines += [head, "  " + "-" * (len(head) - 2)]
     names = {"pyoppt": "pyoppt ABT", "pomdp_py": "pomdp_py POMCP"}
@@ -690,26 +1019,50 @@ def table(problem: str, res: dict, args) -> str:
             f"{fmt(s['stderr_discounted_return'], '.2f')}"
         )
         lines.append(
-            f"  {names[key]:<16}{ret:>18}{fmt(s['mean_steps'], '.1f'):>8}"
-            f"{fmt(s['sims_per_step'], '.0f'):>11}{fmt(s['cpu_s_per_step'], '.3f'):>12}"
-            f"{fmt(s['sims_per_cpu_s'], '.0f'):>12}"
+            f"  {names[key]:<16}{ret:>16}{fmt(s['mean_steps'], '.1f'):>7}"
+            f"{fmt(s['sims_per_step'], '.0f'):>10}{fmt(s['cpu_s_per_step'], '.3f'):>11}"
+            f"{fmt(s['sims_per_cpu_s'], '.0f'):>11}{fmt(s.get('model_steps_per_sim'), '.2f'):>14}"
+            f"{fmt(s.get('model_steps_per_cpu_s'), '.0f'):>16}"
+            f"{fmt(r.get('overlap'), '.0%'):>8}"
         )
-    ratio = res.get("ratio_sims_per_cpu_s")
-    if ratio is not None:
-        lines.append(f"  ratio pyoppt/pomdp_py, simulations per CPU second: {ratio:.2f}")
+    rat = res.get("ratios", {})
+    if rat:
+        lines.append(
+            "  pyoppt/pomdp_py: per simulation (an ABT episode against a POMCP simulation) "
+            f"{fmt(rat.get('sims_per_cpu_s'), '.2f')}; per model step "
+            f"{fmt(rat.get('model_steps_per_cpu_s'), '.2f')}"
+        )
+    q = res.get("pyoppt", {}).get("summary")
+    if q and q.get("model_steps_per_sim") is not None:
+        lines.append(
+            f"  pyoppt: per episode {fmt(q['model_steps_per_sim'], '.2f')} model steps, "
+            f"{fmt(q.get('leaf_estimates_per_sim'), '.3f')} heuristic leaf estimates (not model "
+            f"steps), {fmt(q.get('terminal_ends_per_sim'), '.3f')} ended in a terminal state"
+        )
     p = res.get("pomdp_py", {}).get("summary")
     if p:
+        if p.get("model_steps_per_sim") is not None:
+            lines.append(
+                f"  pomdp_py: per simulation {fmt(p.get('tree_steps_per_sim'), '.2f')} tree "
+                f"steps + {fmt(p.get('rollout_steps_per_sim'), '.2f')} rollout steps"
+            )
         lines.append(
             f"  pomdp_py: wall s/step {fmt(p.get('wall_s_per_step'), '.3f')} "
             f"(budget clock: {res['pomdp_py']['budget_clock']}), belief-update CPU "
             f"{fmt(p['update_cpu_s'], '.1f')} s in all, deprivation fallbacks "
             f"{p['deprivations']}, reinvigorations {p['reinvigorations']}"
         )
+    if args.verify_counts:
+        lines.append(
+            "  --verify-counts (rates slowed by the wrappers): steps whose count differs from "
+            f"the calls: pyoppt {res.get('pyoppt', {}).get('count_mismatches', '-')}, "
+            f"pomdp_py {res.get('pomdp_py', {}).get('count_mismatches', '-')}"
+        )
     return "\n".join(lines)
 
 
 def environment_info() -> dict:
-    info = {
+    info: dict[str, Any] = {
         "python": sys.version,
         "platform": platform.platform(),
         "cpu_count": os.cpu_count(),
@@ -791,6 +1144,17 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         action="store_true",
         help="keep pomdp_py's wall-clock planning_time budget (default: patched to CPU time)",
     )
+    ap.add_argument(
+        "--sequential",
+        action="store_true",
+        help="run pyoppt first and pomdp_py after it, not side by side on the two cores",
+    )
+    ap.add_argument(
+        "--verify-counts",
+        action="store_true",
+        help="also count every model call with wrappers and check the counts against them "
+        "(the wrappers slow both planners: use with --sims, not for rates)",
+    )
     ap.add_argument("--verbose", "-v", action="store_true", help="print progress per episode")
     args = ap.parse_args(argv)
     if args.runs is None:
@@ -841,35 +1205,67 @@ def main(argv: list[str] | None = None) -> int:
             "max_steps": MAX_STEPS,
             "problems": args.problems,
             "planners": args.planners,
+            "side_by_side": not args.sequential,
+            "verify_counts": args.verify_counts,
             "pomcp": {p: args.pomcp_cfg[p] for p in args.problems},
             "pomcp_budget_clock": "wall" if args.pomcp_wall_clock else "cpu",
         },
         "environment": environment_info(),
-        "results": {},
+        "results": {p: {} for p in args.problems},
     }
+
+    def save() -> None:  # rewritten as results come in, so a killed run keeps what finished
+        if out is not None:
+            (out / "pomdp_py_compare.json").write_text(
+                json.dumps(record, indent=1, allow_nan=True) + "\n", encoding="utf-8"
+            )
+
+    handle = None
     try:
-        for problem in args.problems:
-            res: dict[str, Any] = {}
-            if "pyoppt" in args.planners:
-                log(f"{problem}: pyoppt")
-                res["pyoppt"] = run_pyoppt(problem, args, pyoppt_root / f"pyoppt_{problem}", log)
-                if "error" in res["pyoppt"]:
-                    print(f"pyoppt failed on {problem}:\n{res['pyoppt']['error']}", file=sys.stderr)
-            if "pomdp_py" in args.planners:
+        if "pyoppt" in args.planners:
+            # pyoppt runs every problem in its own process, on the other core, while pomdp_py
+            # runs here; with --sequential it finishes before pomdp_py starts
+            handle = start_pyoppt(args, pyoppt_root, log)
+            if args.sequential:
+                handle["proc"].wait()
+        if "pomdp_py" in args.planners:
+            for problem in args.problems:
                 log(f"{problem}: pomdp_py")
-                res["pomdp_py"] = run_pomdp_py(problem, args, args.pomcp_cfg[problem], log)
-            a = res.get("pyoppt", {}).get("summary", {}).get("sims_per_cpu_s")
-            b = res.get("pomdp_py", {}).get("summary", {}).get("sims_per_cpu_s")
-            if a is not None and b and not math.isnan(a) and not math.isnan(b):
-                res["ratio_sims_per_cpu_s"] = a / b
-            record["results"][problem] = res
+                record["results"][problem]["pomdp_py"] = run_pomdp_py(
+                    problem, args, args.pomcp_cfg[problem], log
+                )
+                save()
+        if handle is not None:
+            log("waiting for pyoppt")
+            for problem, res in finish_pyoppt(handle).items():
+                record["results"][problem]["pyoppt"] = res
+                if "error" in res:
+                    print(f"pyoppt failed on {problem}:\n{res['error']}", file=sys.stderr)
+        intervals = {
+            side: [
+                tuple(r[side]["wall_interval"])
+                for r in record["results"].values()
+                if "wall_interval" in r.get(side, {})
+            ]
+            for side in ("pyoppt", "pomdp_py")
+        }
+        for problem in args.problems:
+            res = record["results"][problem]
+            for side, other in (("pyoppt", "pomdp_py"), ("pomdp_py", "pyoppt")):
+                if "wall_interval" in res.get(side, {}) and intervals[other]:
+                    res[side]["overlap"] = overlap_fraction(
+                        tuple(res[side]["wall_interval"]), intervals[other]
+                    )
+            a = res.get("pyoppt", {}).get("summary", {})
+            b = res.get("pomdp_py", {}).get("summary", {})
+            res["ratios"] = ratios(a, b)
             print(table(problem, res, args))
             print()
-            if out is not None:  # rewrite after each problem, so a killed run keeps what finished
-                (out / "pomdp_py_compare.json").write_text(
-                    json.dumps(record, indent=1, allow_nan=True) + "\n", encoding="utf-8"
-                )
+        save()
     finally:
+        if handle is not None and handle["proc"].poll() is None:  # pomdp_py failed: stop pyoppt
+            handle["proc"].terminate()
+            handle["proc"].wait()
         if tmp is not None:
             tmp.cleanup()
     if out is not None:
@@ -885,4 +1281,6 @@ if __name__ == "__main__":
     if os.environ.get("PYTHONHASHSEED") != "0":
         env = dict(os.environ, PYTHONHASHSEED="0")
         os.execve(sys.executable, [sys.executable, *sys.orig_argv[1:]], env)
+    if sys.argv[1:2] == ["--pyoppt-worker"]:
+        sys.exit(pyoppt_worker(sys.argv[2]))
     sys.exit(main())
