@@ -209,7 +209,9 @@ class ABT(Solver[ABTOptions]):
             untried = list(acts) if acts is not None else all_actions[:]
             if not untried:  # an empty legal set: nothing could ever be tried here
                 raise no_legal_actions(self.model.transition.name, state)
-            return Node(untried)
+            node = Node(untried)
+            node.legal = acts
+            return node
 
         return new_node
 
@@ -529,7 +531,9 @@ class ABT(Solver[ABTOptions]):
         def flags_of(states: list[tuple]) -> dict[tuple, int]:
             """The affected states among ``states`` and their flags, as plain ints (an enum
             operation costs a microsecond, and a revision makes one per history step)."""
-            unique = list(dict.fromkeys(states))
+            seen: dict[Any, None] = dict.fromkeys(states)
+            seen.pop(None, None)  # a terminal step's missing next state
+            unique = list(seen)
             if not unique:
                 return {}
             batch = space.to_batch(unique)
@@ -544,9 +548,9 @@ class ABT(Solver[ABTOptions]):
             flags = flags_of(root.particles)
         else:
             states = list(root.particles)
-            for start, steps, *_rest in self.histories:
-                states.append(start)
-                states.extend(st[4] for st in steps if st[4] is not None)
+            for history in self.histories:
+                states.append(history[0])
+                states.extend([st[4] for st in history[1]])
             flags = flags_of(states)
         if any(f & deleted_flag for f in flags.values()):
             kept_particles = [p for p in root.particles if not flags.get(p, 0) & deleted_flag]
@@ -587,6 +591,8 @@ class ABT(Solver[ABTOptions]):
         depth_limit = min(self.options.max_depth, steps_left)
         leaf = self._leaf_estimator()
         heuristic_flag = int(ChangeFlag.HEURISTIC)
+        get = flags.get
+        exact = not self.grouping.continuous
         stack: list[tuple[Node, int]] = [(self.root, 0)] if self.root is not None else []
         while stack:
             node, depth = stack.pop()
@@ -594,13 +600,19 @@ class ABT(Solver[ABTOptions]):
                 state = node.particles[0]
                 if legal is not None:
                     acts = legal(state)
-                    if acts is not None:
+                    # the legal set the node's untried actions were drawn from, unless it moved
+                    if acts is not None and acts != node.legal:
                         tried = {e[ACTION] for e in node.entries}
                         node.untried = [a for a in acts if a not in tried]
-                if flags.get(state, 0) & heuristic_flag and node is not self.root:
+                        node.legal = acts
+                if get(state, 0) & heuristic_flag and node is not self.root:
                     node.h = 0.0 if depth >= depth_limit == steps_left else leaf(state, depth)
+            below = depth + 1
             for e in node.entries:
-                stack.extend((child, depth + 1) for _k, child in child_nodes(e))
+                if exact:
+                    stack.extend([(child, below) for child in e[CHILDREN].values()])
+                else:
+                    stack.extend([(child, below) for _k, child in child_nodes(e)])
 
     def _revise(self, flags: dict[tuple, int], steps_left: int) -> tuple[int, int]:
         """Revise every history the changed states affect: delete those that start from a
@@ -630,8 +642,12 @@ class ABT(Solver[ABTOptions]):
         kept: list[History] = []
         revised = deleted = created = 0
         later = Removals()
+        affected = flags.keys()
         for history in self.histories:
             start, steps, value = history[:3]
+            if start not in flags and affected.isdisjoint([st[4] for st in steps]):
+                kept.append(history)  # most histories: one C-level test, not a step loop
+                continue
             if get(start, 0) & deleted_flag:
                 take_out(history)
                 prune(steps, later)

@@ -20,7 +20,7 @@ Q, N, ACTION, CHILDREN, REWARD, SUM = 0, 1, 2, 3, 4, 5
 class Node:
     """One belief node."""
 
-    __slots__ = ("particles", "n", "entries", "untried", "v", "h")
+    __slots__ = ("particles", "n", "entries", "untried", "v", "h", "legal")
 
     def __init__(self, untried: list[int]) -> None:
         self.particles: list[tuple] = []
@@ -32,6 +32,9 @@ class Node:
         # h is also the value a history that ended here carries (history.py).
         self.v = 0.0
         self.h = 0.0
+        # The legal actions ``untried`` was drawn from, where the transition has them: a
+        # model change re-derives ``untried`` only where they moved.
+        self.legal: tuple[int, ...] | list[int] | None = None
 
     def entry(self, action: int) -> list | None:
         for e in self.entries:
