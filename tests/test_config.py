@@ -384,19 +384,18 @@ def test_changes_are_checked_against_the_plugins_that_apply_them(tmp_path):
     ) in text
 
 
-def test_a_problem_whose_plugins_cannot_change_says_so(tmp_path):
-    root = Path(__file__).resolve().parents[1] / "problems"
-    f = tmp_path / "movo_changes.toml"
-    f.write_text(
-        f'extends = "{(root / "movo_2arm.toml").as_posix()}"\n\n[[changes]]\nstep = 2\n'
-        "box = [0.9, -0.1]\n"
-    )
+def test_a_problem_whose_plugins_cannot_change_says_so(base, tmp_path, registry):
+    # the test plugins (conftest) declare no Change; the real ABT takes changes
+    from pyoppt.solvers.abt import ABT
+
+    registry.components["solver"]["abt"] = ABT
+    f = child(tmp_path, "\n[[changes]]\nstep = 2\nbox = [0.9, -0.1]\n")
     with pytest.raises(
         ProblemFileError,
-        match=r"movo_changes.toml:3: changes\[0\]: the model "
+        match=r"child.toml:3: changes\[0\]: the model "
         r"changes at step 2, but none of its plugins supports changes",
     ):
-        load_problem(f)
+        load_problem(f, registry=registry)
 
 
 def test_the_changes_of_a_problem_file_are_resolved_in_step_order():
