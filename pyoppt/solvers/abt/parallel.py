@@ -53,6 +53,7 @@ import multiprocessing
 import os
 import random
 import signal
+import sys
 import time
 import weakref
 from collections.abc import Callable
@@ -162,6 +163,10 @@ def _serve(conn: Connection, abt: ABT, inherited: list[Connection]) -> None:
     """A worker's loop: answer each request with ``("ok", result, cpu)`` or ``("error",
     (kind, name, message, where), cpu)`` until told to close or the parent goes."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+    # The process's own streams, not what the parent had in their place (the run's progress
+    # display redirects them through its console, whose lock a thread may have held at fork)
+    sys.stdout = sys.__stdout__ or sys.stdout
+    sys.stderr = sys.__stderr__ or sys.stderr
     for other in inherited:  # the parent's ends of the earlier workers' pipes
         other.close()
     while True:
