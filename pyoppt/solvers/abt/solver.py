@@ -615,13 +615,22 @@ class ABT(Solver[ABTOptions]):
                     stack.extend([(child, below) for _k, child in child_nodes(e)])
 
     def _revise(self, flags: dict[tuple, int], steps_left: int) -> tuple[int, int]:
-        """Revise every history the changed states affect: delete those that start from a
-        deleted state, re-simulate the others from their first affected step. Returns how many
-        were revised and deleted."""
+        """Revise every history the changed states affect, as TAPIR corrects its sequences:
+        delete those that start from a deleted state; at each affected step ask the new model
+        what the recorded action does. Where it answers as recorded (same next state, reward
+        and belief child), the step stands and the scan goes on; at the first step where it
+        answers otherwise, that answer replaces the step and a new episode goes on from it. A
+        history whose end state's heuristic value moved takes the new estimate. The sample that
+        decides whether a step stands is the one a revised step uses, so every revised next
+        state is a draw of the new model. Returns how many were revised and deleted."""
         depth_limit = min(self.options.max_depth, steps_left)
-        descend = self._descender(depth_limit, depth_limit == steps_left)
+        horizon_cut = depth_limit == steps_left
+        descend = self._descender(depth_limit, horizon_cut)
         discount, max_backup = self.model.discount, self.options.backup == "max"
         sampled = self.options.backup == "max_sampled"
+        simulate, rand = self.model.simulate, self.rand
+        find, add, new_node = self.grouping.find_child, self.grouping.add_child, self._new_node
+        leaf = self._leaf_estimator()
 
         def take_out(history: list) -> None:
             if sampled:
@@ -634,6 +643,9 @@ class ABT(Solver[ABTOptions]):
                 backup_sampled(history, discount)
             else:
                 backup(history[1], history[2], discount, max_backup, sign=1)
+
+        def estimate(state: tuple, depth: int) -> float:
+            return 0.0 if horizon_cut and depth >= depth_limit else leaf(state, depth)
 
         moved_from = int(ChangeFlag.TRANSITION | ChangeFlag.REWARD)
         moved_into = int(ChangeFlag.DELETED | ChangeFlag.OBSERVATION)
@@ -653,32 +665,56 @@ class ABT(Solver[ABTOptions]):
                 prune(steps, later)
                 deleted += 1
                 continue
-            first = None
-            state = start
-            for k, (_node, _entry, _r, _child, s2) in enumerate(steps):
+            state, diverged = start, None
+            for k, (node, entry, r, child, s2) in enumerate(steps):
                 if get(state, 0) & moved_from or (s2 is not None and get(s2, 0) & moved_into):
-                    first = k
-                    break
+                    s2n, o, rn, term, _info = simulate(state, entry[ACTION], rand)
+                    if term:
+                        same = child is None and rn == r
+                    else:
+                        same = s2n == s2 and rn == r and find(entry[CHILDREN], o) is child
+                    if not same:
+                        diverged = k, node, entry, s2n, o, rn, term
+                        break
                 state = s2
-            else:
-                if steps and get(state, 0) & heuristic_flag and steps[-1][3]:
-                    first = len(steps) - 1  # the estimate it ended on: redo the last step
-                    state = start if first == 0 else steps[first - 1][4]
-            if first is None:
+            if diverged is None:
+                if steps and steps[-1][3] is not None and get(state, 0) & heuristic_flag:
+                    new_value = estimate(state, len(steps))
+                    if new_value != value:  # only the estimate it ended on moved
+                        take_out(history)
+                        history[2] = new_value
+                        put_in(history)
+                        revised += 1
                 kept.append(history)
                 continue
-            # Out with the whole history, in with its unaffected part and a new episode on
-            # from there (the model's new answers), then forget what no history reaches.
+            # Out with the whole history; in with its part before step k, the new model's
+            # answer at k and a new episode on from there; then forget what no history reaches.
+            k, node, entry, s2n, o, rn, term = diverged
             take_out(history)
-            path = steps[:first]
-            node = steps[first][0]
-            value, _depth = descend(node, state, first, path)
-            last = path[-1][3] if len(path) > first else None
-            # a node the revision created holds its one state (old states leave only later)
-            created += last is not None and len(last.particles) == 1
+            path = steps[:k]
+            if term:
+                path.append((node, entry, rn, None, None))
+                value = 0.0
+            else:
+                children = entry[CHILDREN]
+                c = find(children, o)
+                fresh = c is None
+                if fresh:
+                    c = new_node(s2n)
+                    add(children, o, c)
+                c.particles.append(s2n)
+                path.append((node, entry, rn, c, s2n))
+                if fresh:
+                    value = c.v = c.h = estimate(s2n, k + 1)
+                    created += 1
+                else:
+                    value, _depth = descend(c, s2n, k + 1, path)
+                    last = path[-1][3] if len(path) > k + 1 else None
+                    # a node the episode created holds its one state (old ones leave later)
+                    created += last is not None and len(last.particles) == 1
             revision = [start, path, value]
             put_in(revision)
-            prune(steps[first:], later)
+            prune(steps[k:], later)
             kept.append(revision)
             revised += 1
         # the max backup's sums are made whole again by refresh_values after
