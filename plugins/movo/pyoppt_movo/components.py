@@ -391,6 +391,18 @@ class ChainOptions(WindowOptions):
     )
 
 
+def reference_pose(q: tuple) -> tuple:
+    """:func:`.compiled.pose` in plain Python (the generated forward kinematics): the grasp
+    point, the approach and closing axes and ee z's z component of the right-arm joints ``q``."""
+    frames, rot = arm("right").fk6(q)
+    return (
+        frames[EE],
+        (rot[0][0], rot[1][0], rot[2][0]),
+        (rot[0][1], rot[1][1], rot[2][1]),
+        rot[2][2],
+    )
+
+
 class MovoMarkovChain(Heuristic):
     """V(s) = gamma^t (P_S R_S - P_F R_F) - t c - c d / step_length, from the absorbing chain of
     grasp attempts on the 5 x 5 grid (wall up or down); d the distance still to travel to a
@@ -417,6 +429,11 @@ class MovoMarkovChain(Heuristic):
             split=o.push_split,
         )
         self._fk = arm("right").fk6
+        #: grasp point, approach and closing axes of the right arm's joints: compiled (the same
+        #: numbers as reference_pose, bit for bit; tests/test_compiled.py)
+        from . import compiled  # numba, with the first heuristic (not the plugin's import)
+
+        self._pose = compiled.pose
         self._per_m = o.step_cost / o.step_length
         self._window = o.distance == "window"
         self._centre = 0.5 * (o.window_ahead - o.window_behind)
@@ -432,10 +449,8 @@ class MovoMarkovChain(Heuristic):
         return self._window_frame(state)[:2]
 
     def _window_frame(self, state: tuple):
-        frames, rot = self._fk(state[6:12])
-        ee = frames[EE]
+        ee, ax, cl, _ = self._pose(state[6:12])
         dx, dy = state[OX] - ee[0], state[OY] - ee[1]
-        ax, cl = (rot[0][0], rot[1][0], rot[2][0]), (rot[0][1], rot[1][1], rot[2][1])
         na = math.hypot(ax[0], ax[1]) or 1.0
         nc = math.hypot(cl[0], cl[1]) or 1.0
         return (
@@ -449,7 +464,7 @@ class MovoMarkovChain(Heuristic):
     def approach_distance(self, state: tuple) -> float:
         """d of the approach term, in metres (``distance`` option)."""
         if not self._window:
-            ee = self._fk(state[6:12])[0][EE]
+            ee = self._pose(state[6:12])[0]
             return math.hypot(state[OX] - ee[0], state[OY] - ee[1])
         # The spec's d pulls the grasp point onto the object from any side, but a grasp needs
         # the object ahead of the fingers, centred between them, with the hand level at grasp

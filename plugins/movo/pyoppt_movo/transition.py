@@ -37,9 +37,12 @@ from .box import (
     sync_world,
 )
 from .markov_chain import PUSH_SPLIT, PushSplit
+from .robot import geometry
 from .robot.kinematics import ACTUATED, EE, arm
 from .scene import (
     CLOSE,
+    FINGER_RADIUS,
+    FINGER_X,
     GRASP,
     GRIPPER,
     HOME,
@@ -47,6 +50,7 @@ from .scene import (
     OPEN,
     OX,
     OY,
+    PALM_RADIUS,
     RIGHT_START,
     WALL,
     WALL_CONFIG,
@@ -188,6 +192,12 @@ class MovoWall(Transition):
         self.boxes: list[Box] = []
         self._boxes: list[PlacedBox] = []
         self._reach = self._sweep_bounds()
+        # numba's import and the kernels' load (cached after the first compile) come with the
+        # first MOVO transition, not with the plugin's registration
+        from . import compiled
+
+        self._arm_move = compiled.arm_move
+        self._compiled = self._compiled_scene(compiled)
         self._object_reach = max(max(self._reach), 2.0 * o.cell)
         if context.role == "execution":  # an episode starts from the table as written
             sync_world(context.world, [])
@@ -377,7 +387,71 @@ class MovoWall(Transition):
         return o.area_x[0] <= x <= o.area_x[1] and o.area_y[0] <= y <= y_max + 1e-9
 
     # The step ------------------------------------------------------------------------------
+    def _compiled_scene(self, compiled):
+        """The numbers :func:`.compiled.arm_move` reads: the params array, the joint limits and
+        increments, and the left arm's capsules and boxes for each wall state."""
+        o = self.options
+        prm = np.zeros(compiled.N_PARAMS)
+        prm[compiled.P_TOL] = -o.contact_tolerance
+        prm[compiled.P_Z0], prm[compiled.P_Z1] = self._obj_z
+        prm[compiled.P_RAD] = o.object_radius
+        prm[compiled.P_TMINX : compiled.P_TMINZ + 1] = self._table_min
+        prm[compiled.P_TMAXX : compiled.P_TMAXZ + 1] = self._table_max
+        prm[compiled.P_NOISE] = o.control_noise
+        prm[compiled.P_PALM_REACH] = geometry.PALM_LENGTH - PALM_RADIUS
+        prm[compiled.P_PALM_R] = PALM_RADIUS
+        prm[compiled.P_FINGER_OFF] = geometry.FINGER_OFFSET_Y
+        prm[compiled.P_FX0], prm[compiled.P_FX1] = FINGER_X
+        prm[compiled.P_FINGER_R] = FINGER_RADIUS
+        prm[compiled.P_WALL_Y] = o.wall_y_limit
+        prm[compiled.P_AX0], prm[compiled.P_AX1] = o.area_x
+        prm[compiled.P_AY0] = o.area_y[0]
+        # as _inside computes them
+        prm[compiled.P_YMAX_UP] = o.area_y[1] + 1e-9
+        prm[compiled.P_YMAX_DOWN] = max(o.area_y[1], o.wall_y_limit) + 1e-9
+        prm[compiled.P_R1 : compiled.P_R1 + 6] = [
+            r for _, _, r in arm_capsules(*self._fk(HOME))[:6]
+        ]
+        left = np.array(
+            [[(*p0, *p1, r) for p0, p1, r in self._left[w]] for w in (0, 1)], dtype=float
+        )
+        left_boxes = np.array([self._left_boxes[w] for w in (0, 1)], dtype=float)
+        left_whole = np.array([self._left_whole[w] for w in (0, 1)], dtype=float)
+        return prm, self._lo, self._hi, o.substeps, left, left_boxes, left_whole
+
     def step(self, state: tuple, action: int, rand: random.Random) -> tuple[tuple, StepInfo]:
+        """:meth:`step_reference`, with arm actions compiled (:func:`.compiled.arm_move`, the
+        same arithmetic; ``tests/test_compiled.py``). With boxes on the table, and for the
+        other actions, the reference itself."""
+        if action >= N_ARM_ACTIONS or self._boxes:
+            return self.step_reference(state, action, rand)
+        r = rand.random
+        prm, lo, hi, n, left, left_boxes, left_whole = self._compiled
+        wall = int(state[WALL])
+        q, ox, oy, t_hit, l_hit, pushed, out, ee, ax, cl, ez = self._arm_move(
+            state[6:12],
+            state[OX],
+            state[OY],
+            wall,
+            self._deltas[action],
+            (r(), r(), r(), r(), r(), r()),
+            lo,
+            hi,
+            n,
+            prm,
+            left,
+            left_boxes,
+            left_whole,
+        )
+        return (ox, oy) + state[2:6] + q + state[12:], StepInfo(
+            t_hit, l_hit, pushed, False, False, out, ee, ax, cl, ez, False
+        )
+
+    def step_reference(
+        self, state: tuple, action: int, rand: random.Random
+    ) -> tuple[tuple, StepInfo]:
+        """The step in plain Python: the reference of the compiled arm move (and the step with
+        boxes on the table, and of the actions that do not move the right arm)."""
         o = self.options
         s = list(state)
         ox, oy = s[OX], s[OY]

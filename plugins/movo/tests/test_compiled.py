@@ -1,0 +1,130 @@
+"""The compiled single-state path (pyoppt_movo.compiled) against the plain-Python reference it
+replaces in the tree search: the same numbers, bit for bit, on random states and every action.
+
+The reference is the code as it was: ``MovoWall.step_reference`` (plain-Python forward
+kinematics, capsule checks and push), and the heuristic with ``reference_pose`` (the generated
+Python forward kinematics) in place of the compiled pose. Equality is ``==`` on tuples of
+floats: no tolerance.
+"""
+
+from __future__ import annotations
+
+import random
+from collections import Counter
+
+import pytest
+from movo_helpers import components, reach, state
+
+from pyoppt_movo import compiled
+from pyoppt_movo.components import MovoMarkovChain, reference_pose
+from pyoppt_movo.robot import make_fk_compiled
+from pyoppt_movo.robot.kinematics import arm
+from pyoppt_movo.scene import HOME, N_ARM_ACTIONS, RIGHT_START, WALL_CONFIG
+from pyoppt_movo.transition import INFO_FIELDS
+
+
+def random_states(n: int, seed: int) -> list[tuple]:
+    """States around the start, around a hand low over the table and around the lowered wall,
+    with the object anywhere near the working area: every collision path runs."""
+    rs = random.Random(seed)
+    q_table = reach((0.85, -0.3, 0.74 + 0.065))
+    q_wall = reach((0.95, 0.095, 0.80))
+    out = []
+    for i in range(n):
+        base = (RIGHT_START, q_table, q_wall)[i % 3]
+        spread = rs.choice((0.05, 0.3, 1.0))
+        q = tuple(v + rs.uniform(-spread, spread) for v in base)
+        wall = int(i % 3 == 2 or rs.random() < 0.3)
+        s = list(state(object_xy=(rs.uniform(0.6, 1.2), rs.uniform(-0.45, 0.2)), q=q, wall=wall))
+        s[19] = float(rs.random() < 0.2)  # gripper
+        out.append(tuple(s))
+    return out
+
+
+@pytest.mark.parametrize("options", [{}, {"control_noise": 0.0, "substeps": 5}])
+def test_compiled_arm_move_is_the_reference_step(options):
+    c = components(**options)
+    tr, rw, term = c["transition"], c["reward"], c["terminal"]
+    flags: Counter = Counter()
+    seeds = random.Random(7)
+    for s in random_states(150, seed=3):
+        for a in range(tr.action_space.n):
+            seed = seeds.getrandbits(64)
+            r_new, r_ref = random.Random(seed), random.Random(seed)
+            n_new, i_new = tr.step(s, a, r_new)
+            n_ref, i_ref = tr.step_reference(s, a, r_ref)
+            assert n_new == n_ref, (s, a)
+            assert tuple(i_new) == tuple(i_ref), (s, a)
+            assert type(i_new) is type(i_ref)
+            assert r_new.random() == r_ref.random()  # the same numbers drawn
+            assert rw.reward(s, a, n_new, i_new) == rw.reward(s, a, n_ref, i_ref)
+            assert term.is_terminal(n_new, i_new) == term.is_terminal(n_ref, i_ref)
+            if a < N_ARM_ACTIONS:
+                for f in ("table_hit", "left_arm_hit", "pushed", "out_of_bounds"):
+                    flags[f] += bool(getattr(i_ref, f))
+    # every path of the arm move ran, many times
+    assert flags["table_hit"] > 100 and flags["left_arm_hit"] > 20 and flags["pushed"] > 100
+    assert flags["out_of_bounds"] > 100
+
+
+def test_with_boxes_on_the_table_the_step_is_the_reference():
+    from pyoppt_movo.box import Box, BoxChange
+
+    tr = components()["transition"]
+    box = Box(centre=(0.95, -0.2, 0.74 + 0.05), half_extents=(0.05, 0.05, 0.05))
+    tr.apply_change(BoxChange(add_boxes=[box]))
+    for s in random_states(6, seed=5):
+        for a in range(0, N_ARM_ACTIONS, 7):
+            n1, i1 = tr.step(s, a, random.Random(1))
+            n2, i2 = tr.step_reference(s, a, random.Random(1))
+            assert (n1, tuple(i1)) == (n2, tuple(i2))
+
+
+def test_compiled_pose_is_the_python_forward_kinematics():
+    rs = random.Random(11)
+    lo, hi = arm("right").lower6, arm("right").upper6
+    for _ in range(3000):
+        q = tuple(rs.uniform(a, b) for a, b in zip(lo, hi))
+        assert compiled.pose(q) == reference_pose(q)
+    for q in (RIGHT_START, HOME, WALL_CONFIG):
+        assert compiled.pose(tuple(q)) == reference_pose(tuple(q))
+
+
+@pytest.mark.parametrize(
+    "options",
+    [
+        {},
+        {"distance": "window", "cone": 1.0, "failed_attempt_cost": 50.0},
+        {"distance": "window", "grasp_probability": 0.5},
+    ],
+)
+def test_heuristic_values_are_the_reference(options):
+    ctx = components()["context"]
+    fast = MovoMarkovChain(MovoMarkovChain.Options(**options), ctx)
+    ref = MovoMarkovChain(MovoMarkovChain.Options(**options), ctx)
+    ref._pose = reference_pose
+    for s in random_states(600, seed=13):
+        assert fast.value(s) == ref.value(s), s
+        assert fast.approach_distance(s) == ref.approach_distance(s)
+
+
+def test_info_fields_are_unchanged():
+    # the compiled step fills StepInfo positionally
+    assert INFO_FIELDS == (
+        "table_hit",
+        "left_arm_hit",
+        "pushed",
+        "grasp_attempt",
+        "grasp_success",
+        "out_of_bounds",
+        "ee",
+        "approach",
+        "closing",
+        "ee_down",
+        "box_hit",
+    )
+
+
+def test_generated_forward_kinematics_module_is_up_to_date():
+    # after a URDF change: python -m pyoppt_movo.robot.make_fk_compiled
+    assert make_fk_compiled.FK_MODULE.read_text() == make_fk_compiled.fk_module_source()
