@@ -120,10 +120,20 @@ class MovoSensors(Observation):
         a, e = self.options.object_noise, self.options.encoder_noise
         r = rand.random
         s = next_state
+        # one tuple display, evaluated left to right: the numbers are drawn in the order of
+        # the generator expression this replaced, and the sums are the same
         return (
-            (s[OX] + (2 * r() - 1) * a, s[OY] + (2 * r() - 1) * a)
-            + tuple(s[6 + j] + (2 * r() - 1) * e for j in range(6))
-            + (s[WALL], s[GRIPPER], s[GRASP])
+            s[OX] + (2 * r() - 1) * a,
+            s[OY] + (2 * r() - 1) * a,
+            s[6] + (2 * r() - 1) * e,
+            s[7] + (2 * r() - 1) * e,
+            s[8] + (2 * r() - 1) * e,
+            s[9] + (2 * r() - 1) * e,
+            s[10] + (2 * r() - 1) * e,
+            s[11] + (2 * r() - 1) * e,
+            s[WALL],
+            s[GRIPPER],
+            s[GRASP],
         )
 
     def sample_batch(self, next_states, actions, rng):

@@ -128,3 +128,22 @@ def test_info_fields_are_unchanged():
 def test_generated_forward_kinematics_module_is_up_to_date():
     # after a URDF change: python -m pyoppt_movo.robot.make_fk_compiled
     assert make_fk_compiled.FK_MODULE.read_text() == make_fk_compiled.fk_module_source()
+
+
+def _sample_reference(ob, s, rand):
+    """movo_sensors.sample as it was (a generator expression for the encoders)."""
+    a, e = ob.options.object_noise, ob.options.encoder_noise
+    r = rand.random
+    return (
+        (s[0] + (2 * r() - 1) * a, s[1] + (2 * r() - 1) * a)
+        + tuple(s[6 + j] + (2 * r() - 1) * e for j in range(6))
+        + (s[18], s[19], s[20])
+    )
+
+
+def test_observation_sample_is_the_reference():
+    ob = components()["observation"]
+    for i, s in enumerate(random_states(300, seed=17)):
+        r1, r2 = random.Random(i), random.Random(i)
+        assert ob.sample(s, 0, r1) == _sample_reference(ob, s, r2)
+        assert r1.random() == r2.random()
