@@ -557,7 +557,14 @@ class ABT(Solver[ABTOptions]):
         else:
             kept_particles = root.particles
         if mode != "rebuild":
-            revised, deleted = self._revise(flags, steps_left) if flags else (0, 0)
+            gc_was = gc.isenabled()
+            gc.disable()  # as in plan(): revisions allocate as a search does
+            try:
+                revised, deleted = self._revise(flags, steps_left) if flags else (0, 0)
+            finally:
+                gc.freeze()
+                if gc_was:
+                    gc.enable()
             stats["histories_revised"], stats["histories_deleted"] = revised, deleted
             stats["histories_untouched"] = len(self.histories) - revised
             self._refresh_nodes(flags, steps_left)
