@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import random
 from collections import Counter
+from pathlib import Path
 
 import pytest
 from movo_helpers import components, reach, state
@@ -147,3 +148,42 @@ def test_observation_sample_is_the_reference():
         r1, r2 = random.Random(i), random.Random(i)
         assert ob.sample(s, 0, r1) == _sample_reference(ob, s, r2)
         assert r1.random() == r2.random()
+
+
+def test_a_planned_episode_is_the_one_the_reference_plans(tmp_path, monkeypatch):
+    # End to end: ABT at a fixed budget, once on the compiled path and once on the reference
+    # (MovoWall.step_reference for every step, the Python pose in the heuristic): the same
+    # actions, states, observations, rewards and root action values with their visit counts.
+    from pyoppt.cli import main
+    from pyoppt.running.recording import read_jsonl
+    from pyoppt_movo.transition import MovoWall
+
+    problem = Path(__file__).resolve().parents[3] / "problems" / "movo_2arm.toml"
+
+    def run(out):
+        args = ["run", str(problem), "--runs", "1", "--out", str(out), "--quiet"]
+        for s in ("problem.steps=3", "solver.options.episodes=300"):
+            args += ["--set", s]
+        assert main(args) == 0
+        keys = ("action", "state", "next_state", "observation", "reward")
+        return [
+            ({k: r[k] for k in keys}, r["solver"]["action_values"])
+            for r in read_jsonl(out / "steps.jsonl")
+        ]
+
+    fast = run(tmp_path / "compiled")
+    calls = Counter()
+
+    def step(self, *args):
+        calls["step"] += 1
+        return MovoWall.step_reference(self, *args)
+
+    def pose(q):
+        calls["pose"] += 1
+        return reference_pose(q)
+
+    monkeypatch.setattr(MovoWall, "step", step)
+    monkeypatch.setattr(compiled, "pose", pose)
+    ref = run(tmp_path / "reference")
+    assert calls["step"] > 900 and calls["pose"] > 300  # the reference planned it
+    assert len(fast) == 3 and fast == ref
