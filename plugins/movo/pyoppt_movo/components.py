@@ -444,6 +444,7 @@ class MovoMarkovChain(Heuristic):
         from . import compiled  # numba, with the first heuristic (not the plugin's import)
 
         self._pose = compiled.pose
+        self._pose(RIGHT_START)  # loaded now, not in the first planning step
         self._per_m = o.step_cost / o.step_length
         self._window = o.distance == "window"
         self._centre = 0.5 * (o.window_ahead - o.window_behind)

@@ -198,6 +198,24 @@ class MovoWall(Transition):
 
         self._arm_move = compiled.arm_move
         self._compiled = self._compiled_scene(compiled)
+        # Load the kernels now (from numba's cache, or compiled on a first run), not inside the
+        # first planning step's timer
+        prm, lo, hi, n, left, left_boxes, left_whole = self._compiled
+        self._arm_move(
+            RIGHT_START,
+            0.9,
+            -0.1,
+            0,
+            self._deltas[0],
+            (0.5,) * 6,
+            lo,
+            hi,
+            n,
+            prm,
+            left,
+            left_boxes,
+            left_whole,
+        )
         self._object_reach = max(max(self._reach), 2.0 * o.cell)
         if context.role == "execution":  # an episode starts from the table as written
             sync_world(context.world, [])
