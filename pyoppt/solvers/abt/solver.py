@@ -283,10 +283,12 @@ class ABT(Solver[ABTOptions]):
         return action, stats
 
     def _descender(self, depth_limit: int, horizon_cut: bool):
-        """``descend(node, s, depth, path) -> (value, depth)``: one search episode on from
-        ``node`` in state ``s`` at ``depth``, appending its steps to ``path`` (a history's
-        steps) until it creates a node, ends or reaches the depth limit; ``value`` is the
-        estimate it ends on. The search and the revision of histories share it."""
+        """``descend(node, s, depth, path, given=None) -> (value, depth)``: one search
+        episode on from ``node`` in state ``s`` at ``depth``, appending its steps to ``path``
+        (a history's steps) until it creates a node, ends or reaches the depth limit;
+        ``value`` is the estimate it ends on. ``given = (entry, s', o, r, terminal)`` makes
+        the first step that one instead of a new choice and draw. The search loop in
+        :meth:`_search` is this, inlined; the revision of histories calls it."""
         step = self.model.simulate
         rand = self.rand
         uniform = rand.random
@@ -299,17 +301,24 @@ class ABT(Solver[ABTOptions]):
         exact = not self.grouping.continuous
         new_node = self._new_node
 
-        def descend(node: Node, s: tuple, depth: int, path: list) -> tuple[float, int]:
+        def descend(
+            node: Node, s: tuple, depth: int, path: list, given: tuple | None = None
+        ) -> tuple[float, int]:
             while True:
                 if depth >= depth_limit:
                     return (0.0 if horizon_cut else leaf(s, depth)), depth
                 untried = node.untried
-                if untried:
+                a: int | None = None
+                entry: list
+                if given is not None:
+                    entry, s2, o, r, term = given
+                    given = None
+                elif untried:
                     i = int(uniform() * len(untried))
                     a = untried[i]
                     untried[i] = untried[-1]
                     untried.pop()
-                    entry: list = [0.0, 0, a, {}, 0.0, 0.0]
+                    entry = [0.0, 0, a, {}, 0.0, 0.0]
                     node.entries.append(entry)
                 else:
                     # UCB over the tried actions; one a revision just took its only history
@@ -325,7 +334,8 @@ class ABT(Solver[ABTOptions]):
                             best_v = v
                             entry = e
                     a = entry[2]
-                s2, o, r, term, _info = step(s, a, rand)
+                if a is not None:
+                    s2, o, r, term, _info = step(s, a, rand)
                 depth += 1
                 if term:
                     path.append((node, entry, r, None, None))
@@ -636,7 +646,7 @@ class ABT(Solver[ABTOptions]):
         discount, max_backup = self.model.discount, self.options.backup == "max"
         sampled = self.options.backup == "max_sampled"
         simulate, rand = self.model.simulate, self.rand
-        find, add, new_node = self.grouping.find_child, self.grouping.add_child, self._new_node
+        find = self.grouping.find_child
         leaf = self._leaf_estimator()
 
         def take_out(history: list) -> None:
@@ -699,26 +709,10 @@ class ABT(Solver[ABTOptions]):
             k, node, entry, s2n, o, rn, term = diverged
             take_out(history)
             path = steps[:k]
-            if term:
-                path.append((node, entry, rn, None, None))
-                value = 0.0
-            else:
-                children = entry[CHILDREN]
-                c = find(children, o)
-                fresh = c is None
-                if fresh:
-                    c = new_node(s2n)
-                    add(children, o, c)
-                c.particles.append(s2n)
-                path.append((node, entry, rn, c, s2n))
-                if fresh:
-                    value = c.v = c.h = estimate(s2n, k + 1)
-                    created += 1
-                else:
-                    value, _depth = descend(c, s2n, k + 1, path)
-                    last = path[-1][3] if len(path) > k + 1 else None
-                    # a node the episode created holds its one state (old ones leave later)
-                    created += last is not None and len(last.particles) == 1
+            value, _depth = descend(node, state, k, path, (entry, s2n, o, rn, term))
+            last = path[-1][3] if len(path) > k else None
+            # a node the revision created holds its one state (old states leave only later)
+            created += last is not None and len(last.particles) == 1
             revision = [start, path, value]
             put_in(revision)
             prune(steps[k:], later)
