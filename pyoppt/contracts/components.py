@@ -152,7 +152,12 @@ class Component(Generic[OptionsT]):
 
     def change_flags(self, change: BaseModel, states: np.ndarray) -> np.ndarray:
         """After :meth:`apply_change`: how ``change`` affects each of ``states (B, d)``, as
-        ``(B,)`` int :class:`ChangeFlag` values. The default says nothing is affected."""
+        ``(B,)`` int :class:`ChangeFlag` values, or ``(B, n_actions)`` ones that say it per
+        action. Per action is worth it where most steps from a flagged state are unchanged (a
+        wall beside the robot changes one of its moves): a history whose steps keep their
+        model is kept as it is, and the solver revises only the steps whose (state, action)
+        is flagged. DELETED, OBSERVATION and HEURISTIC are read per state (any action). The
+        default says nothing is affected."""
         return np.zeros(len(states), dtype=np.int64)
 
     def episode_metrics(self, trajectory: list[dict]) -> dict[str, Any]:

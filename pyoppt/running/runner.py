@@ -250,7 +250,8 @@ def _apply_changes(changes: list, planning: Any, world: Any, solver: Any, steps_
 def _true_state_flags(parts: list, state: tuple, space: Any) -> int:
     total = 0
     for component, value in parts:
-        total |= int(np.asarray(component.change_flags(value, space.to_batch([state])))[0])
+        flags = np.asarray(component.change_flags(value, space.to_batch([state])))
+        total |= int(np.bitwise_or.reduce(flags[0]) if flags.ndim == 2 else flags[0])
     return total
 
 

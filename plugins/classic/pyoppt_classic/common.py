@@ -54,3 +54,26 @@ def rectangle_cells(rect: Rectangle, grow: int = 0) -> set[tuple[int, int]]:
         for y in range(min(r0, r1) - grow, max(r0, r1) + grow + 1)
         for x in range(min(c0, c1) - grow, max(c0, c1) + grow + 1)
     }
+
+
+class BeforeChanges:
+    """What a component was before the changes of one step, for its ``change_flags``.
+
+    The core applies every change of a step, then asks for the flags of each. With two
+    changes at one step, the flags of the first must still compare against the model before
+    both: so ``remember`` keeps a value only at the first change after the last flags.
+    """
+
+    def __init__(self) -> None:
+        self._values: dict[str, Any] = {}
+        self._open = False
+
+    def remember(self, **values: Any) -> None:
+        """Call in ``apply_change`` before changing: the values as they are now."""
+        if not self._open:
+            self._values, self._open = dict(values), True
+
+    def get(self, name: str) -> Any:
+        """Call in ``change_flags``: the value as it was before this step's changes."""
+        self._open = False
+        return self._values[name]

@@ -35,7 +35,7 @@ from pyoppt.contracts.components import (
 )
 from pyoppt.contracts.spaces import ActionSpace, Dimension, Space
 
-from .common import ObstacleChange, component_option, frozen, rectangle_cells
+from .common import BeforeChanges, ObstacleChange, component_option, frozen, rectangle_cells
 from .maps import rocksample_map
 
 MapName = Literal["7_8", "11_11"]
@@ -571,7 +571,9 @@ class RockSampleMDP(_Obstacles, Heuristic):
         )
 
     def apply_change(self, change: RockSampleChange) -> None:
-        self._before = self.table
+        if not hasattr(self, "_before"):
+            self._before = BeforeChanges()
+        self._before.remember(table=self.table)
         super().apply_change(change)
 
     def change_flags(self, change: RockSampleChange, states: np.ndarray) -> np.ndarray:
@@ -583,7 +585,8 @@ class RockSampleMDP(_Obstacles, Heuristic):
         x, y, r = states[:, 0], states[:, 1], states[:, 2]
         inside = x < self._n
         xc = np.where(inside, x, 0)
-        moved = inside & (np.abs(self.table[r, y, xc] - self._before[r, y, xc]) > 1e-5)
+        before = self._before.get("table")
+        moved = inside & (np.abs(self.table[r, y, xc] - before[r, y, xc]) > 1e-5)
         flags[moved] |= int(ChangeFlag.HEURISTIC)
         return flags
 

@@ -38,7 +38,7 @@ from pyoppt.contracts.components import (
 )
 from pyoppt.contracts.spaces import ActionSpace, Dimension, Space
 
-from .common import ObstacleChange, component_option, frozen, rectangle_cells
+from .common import BeforeChanges, ObstacleChange, component_option, frozen, rectangle_cells
 from .maps import tag_map
 
 NORTH, SOUTH, EAST, WEST, TAG = 0, 1, 2, 3, 4
@@ -146,6 +146,7 @@ class _Walls:
     grid: Grid
 
     def apply_change(self, change: ObstacleChange) -> None:
+        self._keep_before()
         walls = set(self.grid.walls)
         for rect in change.add_obstacles:
             walls |= rectangle_cells(rect)
@@ -156,6 +157,11 @@ class _Walls:
 
     def _derive(self, g: Grid) -> None:
         raise NotImplementedError
+
+    def _keep_before(self) -> None:
+        if not hasattr(self, "_before"):
+            self._before = BeforeChanges()
+        self._before.remember(grid=self.grid)
 
     def change_flags(self, change: ObstacleChange, states: np.ndarray) -> np.ndarray:
         from pyoppt.contracts.components import ChangeFlag
@@ -238,6 +244,28 @@ class TagTransition(_Walls, Transition):
         if u < stay:
             return outcomes[0], None
         return outcomes[1 + int((u - stay) * self._scale)], None
+
+    def change_flags(self, change: ObstacleChange, states: np.ndarray) -> np.ndarray:
+        """Per action: DELETED as TAPIR's, and TRANSITION only for the steps whose outcomes
+        moved, the robot's move into or out of a changed cell, or the opponent's flight
+        through one. TAPIR flags every step from a state with either next to a changed cell;
+        most of those steps are the same as before, and a history revised there needlessly
+        is a new random draw, so it usually ends up regrown."""
+        from pyoppt.contracts.components import ChangeFlag
+
+        transition = int(ChangeFlag.TRANSITION)
+        base = super().change_flags(change, states) & ~transition
+        s = np.asarray(states, dtype=np.int64)
+        r, o, t = s[:, 0], s[:, 1], s[:, 2]
+        old, new = self._before.get("grid"), self.grid
+        # the opponent's flight is one of its candidate cells with equal weights: a set
+        flees = np.any(
+            np.sort(old.candidates_arr, axis=2) != np.sort(new.candidates_arr, axis=2), axis=2
+        )
+        moved = (old.move_arr != new.move_arr)[:, r].T | flees[r, o][:, None]  # (B, actions)
+        moved &= (t == 0)[:, None]  # a tagged state stays tagged
+        moved[:, TAG] &= r != o  # a tag on the opponent's cell ends the chase
+        return base[:, None] | np.where(moved, transition, 0)
 
     def step_batch(
         self, states: np.ndarray, actions: np.ndarray, rng: np.random.Generator
@@ -399,6 +427,31 @@ def tapir_value(
     return move_cost * moving + final * tag_reward
 
 
+@lru_cache(maxsize=16)
+def distance_values(
+    walls: frozenset, discount: float, stay: float, tag_reward: float, move_cost: float
+) -> tuple[np.ndarray, dict[tuple, float]]:
+    """TAPIR's heuristic value of every (robot, opponent) pair on the grid with ``walls``, as
+    a table and as a dict for one lookup per call (tagged states are worth 0). Cached: every
+    episode of a changing run goes through the same layouts."""
+    g = grid(walls)
+    n = g.n_cells
+    table = frozen(
+        np.array(
+            [
+                [
+                    tapir_value(g.distance[r][o], discount, stay, tag_reward, move_cost)
+                    for o in range(n)
+                ]
+                for r in range(n)
+            ]
+        )
+    )
+    values = {(r, o, 0): float(table[r, o]) for r in range(n) for o in range(n)}
+    values.update({(r, o, 1): 0.0 for r in range(n) for o in range(n)})
+    return table, values
+
+
 class TagDistance(_Walls, Heuristic):
     """TAPIR's default Tag heuristic from the robot-opponent shortest-path distance."""
 
@@ -430,34 +483,26 @@ class TagDistance(_Walls, Heuristic):
 
     def _derive(self, g: Grid) -> None:
         self.grid = g
-        stay, tag_reward, move_cost = self._stay, self._tag_reward, self._move_cost
         discount = float(self.context.discount if self.context.discount is not None else 0.95)
-        n = g.n_cells
-        self._table = np.array(
-            [
-                [
-                    tapir_value(g.distance[r][o], discount, stay, tag_reward, move_cost)
-                    for o in range(n)
-                ]
-                for r in range(n)
-            ]
+        self._table, self._values = distance_values(
+            g.walls, discount, self._stay, self._tag_reward, self._move_cost
         )
-        # One dict lookup per call; tagged states are worth 0.
-        self._values = {(r, o, 0): float(self._table[r, o]) for r in range(n) for o in range(n)}
-        self._values.update({(r, o, 1): 0.0 for r in range(n) for o in range(n)})
 
-    def apply_change(self, change: ObstacleChange) -> None:
-        self._before = self._table
-        super().apply_change(change)
+    def _keep_before(self) -> None:
+        if not hasattr(self, "_before"):
+            self._before = BeforeChanges()
+        self._before.remember(grid=self.grid, table=self._table)
 
     def change_flags(self, change: ObstacleChange, states: np.ndarray) -> np.ndarray:
-        """TAPIR's flags, and HEURISTIC where a state's value moved by more than 1e-5."""
+        """The deleted states, and HEURISTIC where a state's value moved by more than 1e-5
+        (what the transition does is the transition's to say)."""
         from pyoppt.contracts.components import ChangeFlag
 
-        flags = super().change_flags(change, states)
+        flags = super().change_flags(change, states) & ~int(ChangeFlag.TRANSITION)
         s = np.asarray(states, dtype=np.int64)
+        before = self._before.get("table")
         moved = (s[:, 2] == 0) & (
-            np.abs(self._table[s[:, 0], s[:, 1]] - self._before[s[:, 0], s[:, 1]]) > 1e-5
+            np.abs(self._table[s[:, 0], s[:, 1]] - before[s[:, 0], s[:, 1]]) > 1e-5
         )
         flags[moved] |= int(ChangeFlag.HEURISTIC)
         return flags

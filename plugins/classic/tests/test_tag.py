@@ -284,8 +284,13 @@ def test_a_new_wall_blocks_and_a_removed_one_opens_tapirs_way() -> None:
         c.apply_change(add)
     assert tr.step((east_of, 0, 0), 2, random.Random(0))[0][0] == east_of  # blocked
     flags = tr.change_flags(add, np.array([(wall, 0, 0), (0, wall, 0), (east_of, 0, 0), (0, 1, 0)]))
-    deleted_and_moved = ChangeFlag.DELETED | ChangeFlag.TRANSITION
-    assert flags.tolist() == [deleted_and_moved, deleted_and_moved, ChangeFlag.TRANSITION, 0]
+    assert flags.shape == (4, 5)  # per action
+    assert np.all(flags[:2] & ChangeFlag.DELETED) and not np.any(flags[2:] & ChangeFlag.DELETED)
+    # beside the wall only the move into it changed; far away nothing did
+    assert flags[2].tolist() == [0, 0, ChangeFlag.TRANSITION, 0, 0]
+    assert flags[3].tolist() == [0] * 5
+    # the heuristic says nothing about transitions
+    assert not np.any(h.change_flags(add, np.array([(east_of, 0, 0)])) & ChangeFlag.TRANSITION)
     # a wall removed: (0, 0) becomes a cell one can reach from below, and the heuristic knows
     corner, below = index[(0, 0)], index[(0, 3)]
     assert tr.step((below, 0, 0), 0, random.Random(0))[0][0] == below
@@ -295,3 +300,124 @@ def test_a_new_wall_blocks_and_a_removed_one_opens_tapirs_way() -> None:
     assert tr.step((below, 0, 0), 0, random.Random(0))[0][0] == index[(0, 2)]
     assert h.value((corner, below, 0)) == pytest.approx(tg.tapir_value(3, GAMMA, 0.2))
     assert h.change_flags(remove, np.array([(corner, below, 0)]))[0] & ChangeFlag.HEURISTIC
+
+
+def _outcomes(walls: frozenset, state: tuple, action: int, stay: float) -> Counter:
+    """The distribution of the next state, from the outcome table (not the grid's arrays)."""
+    out = tg.outcome_table(walls)[state][action]
+    dist: Counter = Counter()
+    dist[out[0]] += stay
+    for s2 in out[1:5]:
+        dist[s2] += (1.0 - stay) / 4
+    return Counter({k: round(v, 12) for k, v in dist.items()})
+
+
+def test_per_action_flags_are_exactly_the_steps_whose_outcomes_moved() -> None:
+    """Every state and action, over TAPIR's whole tag-changes sequence: TRANSITION is flagged
+    exactly where the next state's distribution differs before and after, and DELETED where the
+    robot or the opponent is inside a new wall."""
+    from pyoppt.contracts.components import ChangeFlag
+    from pyoppt_classic.common import ObstacleChange, rectangle_cells
+
+    tr = Parts().tr
+    n = tr.grid.n_cells
+    states = np.array([(r, o, t) for r in range(n) for o in range(n) for t in (0, 1)])
+    sequence = [
+        ObstacleChange(add_obstacles=[(3, 6, 4, 6)]),
+        ObstacleChange(remove_obstacles=[(0, 0, 2, 0)]),
+        ObstacleChange(remove_obstacles=[(0, 0, 0, 4)]),
+        ObstacleChange(remove_obstacles=[(0, 8, 0, 9), (0, 9, 2, 9)]),
+    ]
+    flagged_total = 0
+    for change in sequence:
+        before = tr.grid.walls
+        tr.apply_change(change)
+        flags = tr.change_flags(change, states)
+        after = tr.grid.walls
+        new_walls = {IDX[c] for r in change.add_obstacles for c in rectangle_cells(r) if c in IDX}
+        for i, s in enumerate(map(tuple, states.tolist())):
+            gone = s[0] in new_walls or s[1] in new_walls
+            for a in range(5):
+                f = int(flags[i, a])
+                assert bool(f & ChangeFlag.DELETED) == gone
+                if gone:
+                    continue
+                moved = _outcomes(before, s, a, 0.2) != _outcomes(after, s, a, 0.2)
+                assert bool(f & ChangeFlag.TRANSITION) == moved, (change, s, a)
+                flagged_total += moved
+    assert flagged_total > 0
+
+
+def test_two_changes_at_one_step_flag_against_the_model_before_both() -> None:
+    from pyoppt.contracts.components import ChangeFlag
+    from pyoppt_classic.common import ObstacleChange
+
+    tr = Parts().tr
+    east_of = IDX[(5, 3)]
+    first = ObstacleChange(add_obstacles=[(3, 6, 4, 6)])  # east of east_of
+    second = ObstacleChange(add_obstacles=[(0, 0, 0, 0)])  # far away
+    tr.apply_change(first)
+    tr.apply_change(second)
+    state = np.array([(east_of, 0, 0)])
+    for change in (first, second):  # the core asks after applying both
+        assert tr.change_flags(change, state)[0, tg.EAST] & ChangeFlag.TRANSITION
+
+
+def test_adapt_with_per_action_flags_keeps_histories_the_model_still_allows() -> None:
+    """ABT on Tag across the first change: every step left in a history is still possible
+    under the new walls, the node statistics are the histories' own, and more histories stand
+    untouched than TAPIR's per-state flags would leave."""
+    from pathlib import Path
+
+    from pyoppt.contracts.components import ChangeFlag
+    from pyoppt.problem.build import build_model
+    from pyoppt.problem.config import load_problem
+    from pyoppt.solvers.abt import ABT
+    from pyoppt.solvers.abt.history import values_from_histories
+    from pyoppt.solvers.abt.tree import child_nodes
+    from pyoppt_classic.common import ObstacleChange
+
+    root = Path(__file__).resolve().parents[3]
+    change = ObstacleChange(add_obstacles=[(3, 6, 4, 6)])
+
+    def adapted(per_state: bool):
+        model = build_model(load_problem(root / "problems" / "tag.toml"), "planning")
+        if per_state:  # TAPIR's flags: every step from beside a changed cell
+            tr = model.transition
+            tr.change_flags = lambda ch, st: tg._Walls.change_flags(tr, ch, st)  # type: ignore
+        solver = ABT(ABT.Options(episodes=2000, ucb_c=10.0, min_particles=500), model)
+        solver.reset(np.random.default_rng(3))
+        solver.plan(90)
+        parts = [(c, change) for c in (model.transition, model.heuristic)]
+        return model, solver, solver.model_changes(parts, 90)
+
+    model, solver, stats = adapted(per_state=False)
+    _, _, tapir = adapted(per_state=True)
+    assert stats["histories_revised"] > 0
+    assert stats["histories_revised"] < tapir["histories_revised"]
+    assert stats["histories_untouched"] > tapir["histories_untouched"]
+    walls = model.transition.grid.walls
+    for start, steps, _value in solver.histories:
+        state = start
+        for _node, entry, _r, _child, s2 in steps:
+            assert state[0] not in walls and state[1] not in walls
+            if s2 is not None:
+                possible = _outcomes(walls, state, entry[2], 0.2)
+                assert s2 in possible and possible[s2] > 0
+                state = s2
+    expected = values_from_histories(solver.root, solver.histories, model.discount, False)
+    heuristic_flag = int(ChangeFlag.HEURISTIC)
+    re_estimated = 0
+    stack = [solver.root]
+    while stack:
+        node = stack.pop()
+        for e in node.entries:
+            assert e[0] == pytest.approx(expected[id(e)], abs=1e-9)
+            stack.extend(c for _k, c in child_nodes(e))
+        if node is not solver.root and node.particles:
+            # a node whose state's heuristic value moved has the new leaf estimate
+            state = node.particles[0]
+            if model.heuristic.change_flags(change, np.array([state]))[0] & heuristic_flag:
+                assert node.h == model.heuristic.value(state)
+                re_estimated += 1
+    assert re_estimated > 0

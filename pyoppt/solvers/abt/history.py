@@ -73,6 +73,16 @@ def backup(
         entry[Q] = (entry[Q] * n_old + sign * g) / n if n else 0.0
 
 
+def shift_value(steps: list[Step], delta: float, discount: float) -> None:
+    """The mean backup of a history whose end value moved by ``delta`` (its leaf estimate
+    changed): each mean it passes through moves by its share, in one pass instead of taking
+    the history out and putting it back."""
+    g = delta
+    for _node, entry, _r, _child, _s2 in reversed(steps):
+        g *= discount
+        entry[Q] += g / entry[N]
+
+
 def _backup_max(steps: list[Step], discount: float, sign: int) -> None:
     below_before = None  # V of the node below as it was before this history changed it
     for node, entry, r, child, _s2 in reversed(steps):

@@ -38,6 +38,7 @@ from pyoppt.solvers.abt.history import (
     prune,
     refresh_values,
     reroot,
+    shift_value,
 )
 from pyoppt.solvers.abt.tree import ACTION, CHILDREN, N, Node, Q, TreeView, child_nodes, count_nodes
 
@@ -538,9 +539,12 @@ class ABT(Solver[ABTOptions]):
         assert root is not None
         space = self.model.state_space
 
+        per_action: dict[tuple, tuple[int, ...]] = {}
+
         def flags_of(states: list[tuple]) -> dict[tuple, int]:
             """The affected states among ``states`` and their flags, as plain ints (an enum
-            operation costs a microsecond, and a revision makes one per history step)."""
+            operation costs a microsecond, and a revision makes one per history step). Where a
+            component flags per action, ``per_action`` gets the state's row too."""
             seen: dict[Any, None] = dict.fromkeys(states)
             seen.pop(None, None)  # a terminal step's missing next state
             unique = list(seen)
@@ -548,9 +552,21 @@ class ABT(Solver[ABTOptions]):
                 return {}
             batch = space.to_batch(unique)
             total = np.zeros(len(unique), dtype=np.int64)
+            rows: np.ndarray | None = None
             for component, change in changes:
-                total |= np.asarray(component.change_flags(change, batch), dtype=np.int64)
+                f = np.asarray(component.change_flags(change, batch), dtype=np.int64)
+                if f.ndim == 2:
+                    rows = f if rows is None else rows | f
+                else:
+                    total |= f
+            if rows is not None:
+                rows = rows | total[:, None]  # a per-state flag holds for every action
+                total = np.bitwise_or.reduce(rows, axis=1)
             hit = np.flatnonzero(total)
+            if rows is not None:
+                per_action.update(
+                    zip([unique[i] for i in hit.tolist()], map(tuple, rows[hit].tolist()))
+                )
             return {unique[i]: f for i, f in zip(hit.tolist(), total[hit].tolist())}
 
         deleted_flag = int(ChangeFlag.DELETED)
@@ -570,14 +586,16 @@ class ABT(Solver[ABTOptions]):
             gc_was = gc.isenabled()
             gc.disable()  # as in plan(): revisions allocate as a search does
             try:
-                revised, deleted = self._revise(flags, steps_left) if flags else (0, 0)
+                revised, deleted, touched = (
+                    self._revise(flags, per_action, steps_left) if flags else (0, 0, [])
+                )
             finally:
                 gc.freeze()
                 if gc_was:
                     gc.enable()
             stats["histories_revised"], stats["histories_deleted"] = revised, deleted
             stats["histories_untouched"] = len(self.histories) - revised
-            self._refresh_nodes(flags, steps_left)
+            self._refresh_nodes(flags, steps_left, touched)
             if self.options.backup == "max":
                 refresh_values(root, self.model.discount)
         stats["particles_deleted"] = len(root.particles) - len(kept_particles)
@@ -595,7 +613,9 @@ class ABT(Solver[ABTOptions]):
         stats["change_cpu_s"] = round(time.process_time() - cpu0, 6)
         return stats
 
-    def _refresh_nodes(self, flags: dict[tuple, int], steps_left: int) -> None:
+    def _refresh_nodes(
+        self, flags: dict[tuple, int], steps_left: int, touched: list[History]
+    ) -> None:
         """What a changed model changes in the nodes themselves. Legality (a move into a new
         obstacle): each node's untried actions become the legal ones of its state not tried
         yet, as TAPIR updates its legal-action pools; tried actions keep their histories. The
@@ -609,6 +629,24 @@ class ABT(Solver[ABTOptions]):
         leaf = self._leaf_estimator()
         heuristic_flag = int(ChangeFlag.HEURISTIC)
         get = flags.get
+        if legal is None:
+            # Only leaf estimates can move. A node's first particle is a state of one of its
+            # histories, so a flagged one is on a history that meets a flagged state: those
+            # few are walked instead of the tree.
+            if not any(f & heuristic_flag for f in flags.values()):
+                return
+            seen: set[int] = set()
+            cut = depth_limit == steps_left
+            for history in touched:
+                for depth, step in enumerate(history[1], 1):
+                    node = step[3]
+                    if node is None or id(node) in seen or not node.particles:
+                        continue
+                    seen.add(id(node))
+                    state = node.particles[0]
+                    if get(state, 0) & heuristic_flag:
+                        node.h = 0.0 if cut and depth >= depth_limit else leaf(state, depth)
+            return
         exact = not self.grouping.continuous
         stack: list[tuple[Node, int]] = [(self.root, 0)] if self.root is not None else []
         while stack:
@@ -631,15 +669,20 @@ class ABT(Solver[ABTOptions]):
                 else:
                     stack.extend([(child, below) for _k, child in child_nodes(e)])
 
-    def _revise(self, flags: dict[tuple, int], steps_left: int) -> tuple[int, int]:
+    def _revise(
+        self, flags: dict[tuple, int], per_action: dict[tuple, tuple[int, ...]], steps_left: int
+    ) -> tuple[int, int, list[History]]:
         """Revise every history the changed states affect, as TAPIR corrects its sequences:
-        delete those that start from a deleted state; at each affected step ask the new model
-        what the recorded action does. Where it answers as recorded (same next state, reward
+        delete those that start from a deleted state; at each affected step (from a state
+        flagged TRANSITION or REWARD, for the recorded action where the component flags per
+        action, or into one flagged DELETED or OBSERVATION) ask the new model what the
+        recorded action does. Where it answers as recorded (same next state, reward
         and belief child), the step stands and the scan goes on; at the first step where it
         answers otherwise, that answer replaces the step and a new episode goes on from it. A
         history whose end state's heuristic value moved takes the new estimate. The sample that
         decides whether a step stands is the one a revised step uses, so every revised next
-        state is a draw of the new model. Returns how many were revised and deleted."""
+        state is a draw of the new model. Returns how many were revised and deleted, and the
+        kept histories that meet a flagged state."""
         depth_limit = min(self.options.max_depth, steps_left)
         horizon_cut = depth_limit == steps_left
         descend = self._descender(depth_limit, horizon_cut)
@@ -669,6 +712,7 @@ class ABT(Solver[ABTOptions]):
         deleted_flag, heuristic_flag = int(ChangeFlag.DELETED), int(ChangeFlag.HEURISTIC)
         get = flags.get
         kept: list[History] = []
+        touched: list[History] = []  # the kept histories that meet a flagged state
         revised = deleted = created = 0
         later = Removals()
         affected = flags.keys()
@@ -684,7 +728,10 @@ class ABT(Solver[ABTOptions]):
                 continue
             state, diverged = start, None
             for k, (node, entry, r, child, s2) in enumerate(steps):
-                if get(state, 0) & moved_from or (s2 is not None and get(s2, 0) & moved_into):
+                f = get(state, 0) & moved_from
+                if f and state in per_action:  # the component said which actions it touches
+                    f = per_action[state][entry[ACTION]] & moved_from
+                if f or (s2 is not None and get(s2, 0) & moved_into):
                     s2n, o, rn, term, _info = simulate(state, entry[ACTION], rand)
                     if term:
                         same = child is None and rn == r
@@ -698,11 +745,17 @@ class ABT(Solver[ABTOptions]):
                 if steps and steps[-1][3] is not None and get(state, 0) & heuristic_flag:
                     new_value = estimate(state, len(steps))
                     if new_value != value:  # only the estimate it ended on moved
-                        take_out(history)
-                        history[2] = new_value
-                        put_in(history)
+                        if sampled:
+                            take_out(history)
+                            history[2] = new_value
+                            put_in(history)
+                        else:  # max: refresh_values recomputes from the counts after
+                            if not max_backup:
+                                shift_value(steps, new_value - value, discount)
+                            history[2] = new_value
                         revised += 1
                 kept.append(history)
+                touched.append(history)
                 continue
             # Out with the whole history; in with its part before step k, the new model's
             # answer at k and a new episode on from there; then forget what no history reaches.
@@ -717,11 +770,12 @@ class ABT(Solver[ABTOptions]):
             put_in(revision)
             prune(steps[k:], later)
             kept.append(revision)
+            touched.append(revision)
             revised += 1
         # the max backup's sums are made whole again by refresh_values after
         self._tree_size += created - later.apply()
         self.histories = kept
-        return revised, deleted
+        return revised, deleted, touched
 
     # Belief update -------------------------------------------------------------------------
     def update(self, action: int, observation: tuple) -> dict[str, Any]:
