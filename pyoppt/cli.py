@@ -237,10 +237,18 @@ def print_summary(console, title: str, s: dict) -> None:
         means = s.get("success_means", "success")
         t.add_row(
             f"{means} (success rate)" if means != "success" else "success rate",
-            f"{s['success_rate']:.1%}",
+            f"{s['success_rate']:.1%} ({round(s['success_rate'] * s['n_episodes'])} of "
+            f"{s['n_episodes']})",
         )
+        counts = s.get("counts") or {}
         for key, value in (s.get("metrics") or {}).items():
-            t.add_row(f"{key.replace('_', ' ')} (mean per episode)", f"{value:.3g}")
+            name, count = key.replace("_", " "), counts.get(key)
+            if count is not None and "yes" in count:  # a yes/no one: in how many episodes
+                t.add_row(f"{name} (episodes)", f"{count['yes']} of {count['episodes']}")
+            elif count is not None:  # a count: in all, and per episode
+                t.add_row(f"{name} (in all)", f"{count['total']} ({value:.3g} per episode)")
+            else:
+                t.add_row(f"{name} (mean per episode)", f"{value:.3g}")
         t.add_row("mean steps", f"{s['mean_steps']:.2f}")
         t.add_row("planning episodes per step", f"{s['mean_episodes_per_step']:.1f}")
         if s.get("episodes_per_cpu_s"):

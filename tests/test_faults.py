@@ -619,6 +619,22 @@ def test_the_summary_says_what_success_means_and_the_problems_own_counts():
     ]
     s = summarise(eps)
     assert s["metrics"] == {"collisions": 1.0, "grasped": 0.5, "wall_down_step": 4.0}
+    # and as counts where they are: grasped in 1 of 2, 2 collisions in all; a step has none
+    assert s["counts"] == {
+        "collisions": {"episodes": 2, "total": 2},
+        "grasped": {"episodes": 2, "yes": 1},
+    }
+    from rich.console import Console
+
+    from pyoppt.cli import print_summary
+
+    console = Console(width=100, record=True)
+    print_summary(console, "movo", {**s, "success_means": "grasped"})
+    table = console.export_text()
+    assert "grasped (success rate)" in table and "50.0% (1 of 2)" in table
+    assert "grasped (episodes)" in table and "1 of 2" in table
+    assert "collisions (in all)" in table and "2 (1 per episode)" in table
+    assert "wall down step (mean per episode)" in table
 
 
 def test_a_run_summary_names_success_in_the_problems_words(tmp_path):

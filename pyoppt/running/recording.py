@@ -197,6 +197,7 @@ def summarise(episodes: Iterable[dict]) -> dict:
         "episodes_per_cpu_s": float(sum(n_search) / total_cpu) if total_cpu > 0 else None,
         "planning_cpu_s": total_cpu,
         "metrics": _metric_means(eps),
+        "counts": _metric_counts(eps),
     }
 
 
@@ -228,6 +229,23 @@ def _metric_means(eps: list[dict]) -> dict[str, float]:
         numbers = [float(v) for v in values if isinstance(v, (bool, int, float)) and v == v]
         if numbers and all(v is None or isinstance(v, (bool, int, float)) for v in values):
             out[key] = sum(numbers) / len(numbers)
+    return out
+
+
+def _metric_counts(eps: list[dict]) -> dict[str, dict[str, float]]:
+    """The same numbers as counts, for the summary to say what a run did in the problem's own
+    terms ("grasped in 5 of 6 episodes, 3 collisions in all"): for a yes/no metric, the
+    episodes where it held (``yes``); for a whole-number one, its ``total``; each with the
+    ``episodes`` it applies to. Metrics with fractions (a step index's mean, say) have none."""
+    out: dict[str, dict[str, float]] = {}
+    means = _metric_means(eps)
+    for key in means:
+        values = [e.get(key) for e in eps]
+        present = [v for v in values if v is not None and v == v]
+        if all(isinstance(v, bool) for v in present):
+            out[key] = {"episodes": len(present), "yes": sum(bool(v) for v in present)}
+        elif all(isinstance(v, int) for v in present) and not key.endswith("_step"):
+            out[key] = {"episodes": len(present), "total": sum(present)}
     return out
 
 
