@@ -25,12 +25,13 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from benchlib import folder, mean_se, run_settings  # noqa: E402
+
 PROBLEMS = {  # name: (with changes, without), and TAPIR's change file
     "rocksample": ("rocksample_7_8_changes.toml", "rocksample_7_8.toml", "changes-7-8"),
     "tag": ("tag_changes.toml", "tag.toml", "tag-changes"),
@@ -45,17 +46,6 @@ def configs(problem: str) -> dict[str, tuple[str, list[str]]]:
         "ignore": (changing, ["solver.options.on_change=ignore"]),
         "without changes": (static, []),
     }
-
-
-def mean_se(values: list[float]) -> tuple[float, float]:
-    n = len(values)
-    if n == 0:
-        return math.nan, math.nan
-    m = sum(values) / n
-    if n == 1:
-        return m, math.nan
-    var = sum((v - m) ** 2 for v in values) / (n - 1)
-    return m, math.sqrt(var / n)
 
 
 def summarise(folder: Path) -> dict:
@@ -95,34 +85,16 @@ def main() -> int:
     out = args.out or Path(tempfile.mkdtemp(prefix="pyoppt-changes-"))
     CONFIGS = configs(args.problem)
     names = list(CONFIGS)
-    for pair in (names[:2], names[2:]):
-        procs = []
-        for name in pair:
-            problem, sets = CONFIGS[name]
-            cmd = [
-                sys.executable,
-                "-m",
-                "pyoppt.cli",
-                "run",
-                str(ROOT / "problems" / problem),
-                "--runs",
-                str(args.runs),
-                "--seed",
-                str(args.seed),
-                "--quiet",
-                "--out",
-                str(out / name.replace(" ", "_")),
-                "--set",
-                f"solver.options.planning_time={args.time}"
-                if args.time
-                else f"solver.options.episodes={args.episodes}",
-            ]
-            cmd += [x for s in sets for x in ("--set", s)]
-            procs.append(subprocess.Popen(cmd, stdout=subprocess.DEVNULL))
-        for p in procs:
-            if p.wait():
-                print("a run failed:", p.args, file=sys.stderr)
-                return 1
+    budget = [
+        "--set",
+        f"solver.options.planning_time={args.time}"
+        if args.time
+        else f"solver.options.episodes={args.episodes}",
+    ]
+    if run_settings(
+        CONFIGS, names, out, ["--runs", str(args.runs), "--seed", str(args.seed), *budget]
+    ):
+        return 1
     per_step = f"{args.time} CPU s" if args.time else f"{args.episodes} search episodes"
     print(
         f"{args.problem}, TAPIR's {PROBLEMS[args.problem][2]}, {per_step} per step, "
@@ -134,7 +106,7 @@ def main() -> int:
     )
     print("|---|---|---|---|---|---|")
     for name in names:
-        s = summarise(out / name.replace(" ", "_"))
+        s = summarise(folder(out, name))
         print(
             f"| {name} | {s['all'][0]:.2f} ± {s['all'][1]:.2f} | {s['valid'][0]:.2f} ± "
             f"{s['valid'][1]:.2f} | {s['invalidated']} of {s['episodes']} | "

@@ -16,29 +16,19 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from benchlib import folder, mean_se, run_settings  # noqa: E402
+
 CONFIGS = {  # name: (problem file, extra --set values)
     "adapt": ("movo_2arm_box.toml", ["solver.options.on_change=adapt"]),
     "rebuild": ("movo_2arm_box.toml", ["solver.options.on_change=rebuild"]),
     "ignore": ("movo_2arm_box.toml", ["solver.options.on_change=ignore"]),
     "without the box": ("movo_2arm.toml", ["solver.options.reuse_tree=true"]),
 }
-
-
-def mean_se(values: list[float]) -> tuple[float, float]:
-    n = len(values)
-    if n == 0:
-        return math.nan, math.nan
-    m = sum(values) / n
-    if n == 1:
-        return m, math.nan
-    return m, math.sqrt(sum((v - m) ** 2 for v in values) / (n - 1) / n)
 
 
 def summarise(folder: Path) -> dict:
@@ -72,33 +62,11 @@ def main() -> int:
     args = ap.parse_args()
     out = args.out or Path(tempfile.mkdtemp(prefix="pyoppt-movo-box-"))
     names = [n for n in CONFIGS if not args.only or n in args.only]
-    for i in range(0, len(names), 2):
-        procs = []
-        for name in names[i : i + 2]:
-            problem, sets = CONFIGS[name]
-            cmd = [
-                sys.executable,
-                "-m",
-                "pyoppt.cli",
-                "run",
-                str(ROOT / "problems" / problem),
-                "--runs",
-                str(args.runs),
-                "--seed",
-                str(args.seed),
-                "--quiet",
-                "--overwrite",
-                "--out",
-                str(out / name.replace(" ", "_")),
-                "--set",
-                f"solver.options.episodes={args.episodes}",
-            ]
-            cmd += [x for s in sets for x in ("--set", s)]
-            procs.append(subprocess.Popen(cmd, stdout=subprocess.DEVNULL))
-        for p in procs:
-            if p.wait():
-                print("a run failed:", p.args, file=sys.stderr)
-                return 1
+    common = ["--runs", str(args.runs), "--seed", str(args.seed)]
+    if run_settings(
+        CONFIGS, names, out, [*common, "--set", f"solver.options.episodes={args.episodes}"]
+    ):
+        return 1
     print(
         f"movo_2arm_box, {args.episodes} search episodes per step, {args.runs} episodes, "
         f"seed {args.seed}"
@@ -110,7 +78,7 @@ def main() -> int:
     )
     print("|---|---|---|---|---|---|---|---|---|")
     for name in names:
-        s = summarise(out / name.replace(" ", "_"))
+        s = summarise(folder(out, name))
         d, r = s["discounted"], s["return"]
         change = "—" if name == "without the box" else f"{s['change_cpu_s']:.4f}"
         hist = "—" if name == "without the box" else f"{s['revised']:.1f} / {s['deleted']:.1f}"

@@ -198,6 +198,9 @@ from typing import Any
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from benchlib import mean_se  # noqa: E402
+
 REPO = Path(__file__).resolve().parents[2]
 GAMMA = 0.95
 MAX_STEPS = 90
@@ -231,14 +234,6 @@ def seed_everything(seed: int, episode: int) -> int:
     random.seed(s)
     np.random.seed(s % 2**32)
     return s
-
-
-def mean_se(xs: list[float]) -> tuple[float, float]:
-    a = np.asarray(xs, float)
-    if len(a) == 0:
-        return float("nan"), float("nan")
-    se = float(a.std(ddof=1) / math.sqrt(len(a))) if len(a) > 1 else float("nan")
-    return float(a.mean()), se
 
 
 def summarise(episodes: list[dict]) -> dict:

@@ -55,6 +55,9 @@ import tempfile
 import tomllib
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from benchlib import mean_se  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[2]
 
 PROBLEMS = {  # name: (pyoppt problem file, TAPIR problem folder)
@@ -115,17 +118,6 @@ def parse_tapir(text: str) -> list[dict]:
                     run[key] = int(m.group(1)) if key == "steps" else float(m.group(1))
                     break
     return [r for r in runs if "discounted_return" in r]  # a run cut short has no result
-
-
-def mean_se(values: list[float]) -> tuple[float, float]:
-    """Mean and standard error of the mean (nan where undefined)."""
-    n = len(values)
-    if n == 0:
-        return math.nan, math.nan
-    m = sum(values) / n
-    if n == 1:
-        return m, math.nan
-    return m, math.sqrt(sum((v - m) ** 2 for v in values) / (n - 1) / n)
 
 
 def tapir_figures(runs: list[dict], process_cpu_s: float) -> dict:
