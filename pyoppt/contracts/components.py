@@ -188,6 +188,20 @@ class Transition(Component[OptionsT]):
         """Single state: ``(next_state, info)``. Optional; the core adapts ``step_batch``."""
         raise NotImplementedError
 
+    def step_after_change(
+        self, state: tuple, action: int, before: tuple, rand: random.Random
+    ) -> tuple[tuple, Info]:
+        """After :meth:`apply_change`, while a solver revises its histories: the changed
+        model's ``(next_state, info)`` from ``(state, action)``, drawn so that it agrees with
+        ``before``, a draw of the model as it was before the change, as often as the two
+        distributions allow. The maximal coupling does it: keep ``before`` with probability
+        ``min(1, p_new(before) / p_old(before))``, and otherwise draw from where ``p_new``
+        exceeds ``p_old``. The result is a draw of the changed model all the same, and a step
+        whose outcome the change did not touch stands instead of being drawn again (on Tag,
+        where the opponent runs at random, most would come out differently). Optional: the
+        default draws afresh, as :meth:`step` does."""
+        return self.step(state, action, rand)
+
     def legal_actions(self, state: tuple) -> tuple[int, ...] | None:
         """The actions worth trying in ``state``, or ``None`` for all of them. Optional.
 

@@ -136,8 +136,34 @@ class Model:
                 raise self.reward_fault(s, a, s2, r) from None
             return s2, o_sample(s2, a, rand), r, t_term(s2, info), info
 
+        if overrides(tr, "step_after_change"):
+            after_change = tr.step_after_change
+        else:
+
+            def after_change(s, a, _before, rand):
+                return t_step(s, a, rand)
+
+        def finish(s: tuple, a: int, s2: tuple, info: Any, rand: random.Random | None):
+            """The rest of a step whose next state is given: the reward (checked as in
+            ``simulate``), the observation (None without ``rand``: the caller keeps the one it
+            had) and whether it ends the episode."""
+            r = r_value(s, a, s2, info)
+            try:
+                if r - r:
+                    raise self.reward_fault(s, a, s2, r)
+            except TypeError:
+                raise self.reward_fault(s, a, s2, r) from None
+            o = o_sample(s2, a, rand) if rand is not None else None
+            return s2, o, r, t_term(s2, info), info
+
         self.simulate: StepFn = step
         _STATE_FRAMES[step.__code__] = "s2"
+        #: (s, a, s2 drawn before a change, rand) -> (s2, info): the transition's
+        #: step_after_change, or a fresh step.
+        self.step_after_change = after_change
+        #: (s, a, s2, info, rand or None) -> (s2, o, r, terminal, info).
+        self.finish_step = finish
+        _STATE_FRAMES[finish.__code__] = "s2"
         self.transition_step = t_step
         self.observation_sample = o_sample
         self.reward_value = r_value

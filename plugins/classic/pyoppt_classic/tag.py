@@ -245,6 +245,40 @@ class TagTransition(_Walls, Transition):
             return outcomes[0], None
         return outcomes[1 + int((u - stay) * self._scale)], None
 
+    def _weight(self, outcomes: tuple, s2: tuple) -> float:
+        """The probability of ``s2`` among one (state, action)'s outcomes: the opponent stays
+        with stay_probability, or takes each of its four candidate cells with equal weight."""
+        w = self._stay if outcomes[0] == s2 else 0.0
+        return w + (1.0 - self._stay) / 4 * outcomes[1:5].count(s2)
+
+    def step_after_change(
+        self, state: tuple, action: int, before: tuple, rand: random.Random
+    ) -> tuple[tuple, None]:
+        """The maximal coupling of the step before and after this step's changes: a candidate
+        cell the change did not touch keeps its weight, so a run into it stands; only a flight
+        through a changed cell is drawn again."""
+        new = self._outcomes[state][action]
+        old = self._old_outcomes[state][action]  # set by change_flags, which comes first
+        if new == old:
+            return before, None
+        p = self._weight(old, before)
+        if p <= 0.0:  # not an outcome of the old model: nothing to agree with
+            return self.step(state, action, rand)
+        keep = self._weight(new, before)
+        if keep >= p or rand.random() * p < keep:
+            return before, None
+        # the rest of the time, from where the new model puts more weight than the old
+        excess = [(s2, self._weight(new, s2) - self._weight(old, s2)) for s2 in set(new[:5])]
+        excess = [(s2, x) for s2, x in excess if x > 0.0]
+        if not excess:  # equal but for rounding
+            return before, None
+        u = rand.random() * sum(x for _s2, x in excess)
+        for s2, x in excess:
+            u -= x
+            if u < 0.0:
+                return s2, None
+        return excess[-1][0], None
+
     def change_flags(self, change: ObstacleChange, states: np.ndarray) -> np.ndarray:
         """Per action: DELETED as TAPIR's, and TRANSITION only for the steps whose outcomes
         moved, the robot's move into or out of a changed cell, or the opponent's flight
@@ -258,6 +292,7 @@ class TagTransition(_Walls, Transition):
         s = np.asarray(states, dtype=np.int64)
         r, o, t = s[:, 0], s[:, 1], s[:, 2]
         old, new = self._before.get("grid"), self.grid
+        self._old_outcomes = outcome_table(old.walls)  # for step_after_change
         # the opponent's flight is one of its candidate cells with equal weights: a set
         flees = np.any(
             np.sort(old.candidates_arr, axis=2) != np.sort(new.candidates_arr, axis=2), axis=2

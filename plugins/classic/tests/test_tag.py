@@ -366,7 +366,7 @@ def test_two_changes_at_one_step_flag_against_the_model_before_both() -> None:
 def test_adapt_with_per_action_flags_keeps_histories_the_model_still_allows() -> None:
     """ABT on Tag across the first change: every step left in a history is still possible
     under the new walls, the node statistics are the histories' own, and more histories stand
-    untouched than TAPIR's per-state flags would leave."""
+    untouched than TAPIR's per-state flags and fresh draws would leave."""
     from pathlib import Path
 
     from pyoppt.contracts.components import ChangeFlag
@@ -382,9 +382,10 @@ def test_adapt_with_per_action_flags_keeps_histories_the_model_still_allows() ->
 
     def adapted(per_state: bool):
         model = build_model(load_problem(root / "problems" / "tag.toml"), "planning")
-        if per_state:  # TAPIR's flags: every step from beside a changed cell
+        if per_state:  # TAPIR's flags (every step from beside a changed cell), drawn afresh
             tr = model.transition
             tr.change_flags = lambda ch, st: tg._Walls.change_flags(tr, ch, st)  # type: ignore
+            model.step_after_change = lambda s, a, _before, rand: model.transition_step(s, a, rand)
         solver = ABT(ABT.Options(episodes=2000, ucb_c=10.0, min_particles=500), model)
         solver.reset(np.random.default_rng(3))
         solver.plan(90)
@@ -421,3 +422,43 @@ def test_adapt_with_per_action_flags_keeps_histories_the_model_still_allows() ->
                 assert node.h == model.heuristic.value(state)
                 re_estimated += 1
     assert re_estimated > 0
+
+
+@pytest.mark.parametrize(
+    "change",
+    [{"add_obstacles": [(3, 6, 4, 6)]}, {"remove_obstacles": [(0, 0, 2, 0)]}],
+    ids=["wall added", "wall removed"],
+)
+def test_the_step_after_a_change_is_the_new_model_and_keeps_what_it_can(change) -> None:
+    """The coupled step: fed draws of the old model, its results are distributed as the new
+    model's, and they agree with the old draw exactly as often as the two distributions allow
+    (the sum of the smaller of the two weights: a maximal coupling)."""
+    from pyoppt_classic.common import ObstacleChange
+
+    tr = Parts().tr
+    old_walls = tr.grid.walls
+    tr.apply_change(ObstacleChange(**change))
+    new_walls = tr.grid.walls
+    tr.change_flags(ObstacleChange(**change), np.zeros((1, 3), dtype=np.int64))
+    rand = random.Random(5)
+    checked = 0
+    for s in [(r, o, 0) for r in range(29) for o in range(29)]:
+        for a in range(4):
+            p_old, p_new = _outcomes(old_walls, s, a, 0.2), _outcomes(new_walls, s, a, 0.2)
+            if p_old == p_new or s[0] in new_walls or s[1] in new_walls:
+                continue
+            n, seen, agree = 20000, Counter(), 0
+            support = list(p_old)
+            for _ in range(n):
+                before = rand.choices(support, weights=[p_old[x] for x in support])[0]
+                after, _info = tr.step_after_change(s, a, before, rand)
+                seen[after] += 1
+                agree += after == before
+            for s2 in set(p_new) | set(seen):
+                assert seen[s2] / n == pytest.approx(p_new.get(s2, 0.0), abs=0.015), (s, a, s2)
+            best = sum(min(p_old[x], p_new.get(x, 0.0)) for x in p_old)
+            assert agree / n == pytest.approx(best, abs=0.015)
+            checked += 1
+            if checked == 6:
+                return
+    assert checked > 0

@@ -57,12 +57,13 @@ def node_value(node: Node) -> float:
 
 def backup(
     steps: list[Step], value: float, discount: float, max_backup: bool, sign: int = 1
-) -> None:
+) -> float:
     """Add the history ``(steps, value)`` to the statistics it passes through, or take it out
-    (``sign = -1``), bottom up."""
+    (``sign = -1``), bottom up. Returns the discounted return from its first step (the mean
+    backup's; 0.0 for max, whose values come from the children)."""
     if max_backup:
         _backup_max(steps, discount, sign)
-        return
+        return 0.0
     g = value
     for node, entry, r, _child, _s2 in reversed(steps):
         g = r + discount * g
@@ -71,6 +72,7 @@ def backup(
         n = n_old + sign
         entry[N] = n
         entry[Q] = (entry[Q] * n_old + sign * g) / n if n else 0.0
+    return g
 
 
 def shift_value(steps: list[Step], delta: float, discount: float) -> None:

@@ -676,19 +676,23 @@ class ABT(Solver[ABTOptions]):
         delete those that start from a deleted state; at each affected step (from a state
         flagged TRANSITION or REWARD, for the recorded action where the component flags per
         action, or into one flagged DELETED or OBSERVATION) ask the new model what the
-        recorded action does. Where it answers as recorded (same next state, reward
-        and belief child), the step stands and the scan goes on; at the first step where it
-        answers otherwise, that answer replaces the step and a new episode goes on from it. A
-        history whose end state's heuristic value moved takes the new estimate. The sample that
-        decides whether a step stands is the one a revised step uses, so every revised next
-        state is a draw of the new model. Returns how many were revised and deleted, and the
-        kept histories that meet a flagged state."""
+        recorded action does: the transition's ``step_after_change``, coupled with the
+        recorded next state, then the rest of the step (the recorded observation stands where
+        the next state does and what it shows did not change). Where it answers as recorded
+        (same next state, reward and belief child), the step stands and the scan goes on; at
+        the first step where it answers otherwise, that answer replaces the step and a new
+        episode goes on from it. A history whose end state's heuristic value moved takes the
+        new estimate. The sample that decides whether a step stands is the one a revised step
+        uses, so every revised next state is a draw of the new model. Returns how many were
+        revised and deleted, and the kept histories that meet a flagged state."""
         depth_limit = min(self.options.max_depth, steps_left)
         horizon_cut = depth_limit == steps_left
         descend = self._descender(depth_limit, horizon_cut)
         discount, max_backup = self.model.discount, self.options.backup == "max"
         sampled = self.options.backup == "max_sampled"
         simulate, rand = self.model.simulate, self.rand
+        after_change, finish = self.model.step_after_change, self.model.finish_step
+        observe = self.model.observation_sample
         find = self.grouping.find_child
         leaf = self._leaf_estimator()
 
@@ -710,6 +714,7 @@ class ABT(Solver[ABTOptions]):
         moved_from = int(ChangeFlag.TRANSITION | ChangeFlag.REWARD)
         moved_into = int(ChangeFlag.DELETED | ChangeFlag.OBSERVATION)
         deleted_flag, heuristic_flag = int(ChangeFlag.DELETED), int(ChangeFlag.HEURISTIC)
+        observation_flag = int(ChangeFlag.OBSERVATION)
         get = flags.get
         kept: list[History] = []
         touched: list[History] = []  # the kept histories that meet a flagged state
@@ -732,11 +737,27 @@ class ABT(Solver[ABTOptions]):
                 if f and state in per_action:  # the component said which actions it touches
                     f = per_action[state][entry[ACTION]] & moved_from
                 if f or (s2 is not None and get(s2, 0) & moved_into):
-                    s2n, o, rn, term, _info = simulate(state, entry[ACTION], rand)
-                    if term:
-                        same = child is None and rn == r
+                    a = entry[ACTION]
+                    if s2 is None:  # it ended the episode: no next state to keep
+                        s2n, o, rn, term, _info = simulate(state, a, rand)
+                        same = term and rn == r
                     else:
-                        same = s2n == s2 and rn == r and find(entry[CHILDREN], o) is child
+                        s2n, info = after_change(state, a, s2, rand)
+                        if s2n == s2 and not get(s2, 0) & observation_flag:
+                            # the next state stands and what it shows did not change: the
+                            # observation that chose the child is still a draw of the model
+                            _s2, o, rn, term, _info = finish(state, a, s2n, info, None)
+                            same = not term and rn == r
+                            if not same and not term:
+                                o = observe(s2n, a, rand)
+                        else:
+                            _s2, o, rn, term, _info = finish(state, a, s2n, info, rand)
+                            same = (
+                                not term
+                                and s2n == s2
+                                and rn == r
+                                and find(entry[CHILDREN], o) is child
+                            )
                     if not same:
                         diverged = k, node, entry, s2n, o, rn, term
                         break
@@ -757,17 +778,27 @@ class ABT(Solver[ABTOptions]):
                 kept.append(history)
                 touched.append(history)
                 continue
-            # Out with the whole history; in with its part before step k, the new model's
-            # answer at k and a new episode on from there; then forget what no history reaches.
+            # Out with the history from step k; in with the new model's answer at k and a new
+            # episode on from there; then forget what no history reaches. The steps before k
+            # keep their counts and rewards: with the mean backup their values move by the
+            # change in the return from k, with max refresh_values recomputes them after.
             k, node, entry, s2n, o, rn, term = diverged
-            take_out(history)
+            if sampled:
+                take_out(history)
+            else:
+                old_return = backup(steps[k:], value, discount, max_backup, sign=-1)
             path = steps[:k]
             value, _depth = descend(node, state, k, path, (entry, s2n, o, rn, term))
             last = path[-1][3] if len(path) > k else None
             # a node the revision created holds its one state (old states leave only later)
             created += last is not None and len(last.particles) == 1
             revision = [start, path, value]
-            put_in(revision)
+            if sampled:
+                put_in(revision)
+            else:
+                new_return = backup(path[k:], value, discount, max_backup, sign=1)
+                if not max_backup and k:
+                    shift_value(path[:k], new_return - old_return, discount)
             prune(steps[k:], later)
             kept.append(revision)
             touched.append(revision)
