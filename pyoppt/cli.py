@@ -496,9 +496,11 @@ def cmd_check(args) -> int:
     for warning in built.solver.warnings():
         print(f"warning: solver {built.solver.name}: {warning}", file=sys.stderr)
     if args.deep:
-        from pyoppt.running.checker import check_model
+        from pyoppt.running.checker import check_changes, check_model
 
         report = check_model(built.planning, seed=0)
+        if loaded.changes:  # they change the model they are checked on: the last check
+            check_changes(built.planning, loaded.changes, report, seed=0)
         console.print(report.render())
         return 0 if report.ok else 1
     return 0

@@ -316,3 +316,47 @@ def test_statistics_match_their_tables():
     for df, exact in ((1, 10.83), (16, 39.25), (100, 149.45)):
         assert exact <= checker._chi2_threshold(df, 1e-3) <= 1.04 * exact
     assert checker._ks_threshold(1024, 1024, 1e-3) == pytest.approx(0.0862, abs=1e-4)
+
+
+# Changes: what the changing components say about them -------------------------------------------
+def _tag_changes():
+    from pyoppt.problem.build import build_model
+    from pyoppt.problem.config import load_problem
+
+    loaded = load_problem(PROBLEMS / "tag_changes.toml")
+    return build_model(loaded, "planning"), loaded.changes
+
+
+def _change_findings(report) -> dict[str, list]:
+    out: dict[str, list] = {}
+    for f in report.findings:
+        if "change at step" in f.component:
+            out.setdefault(f.check, []).append(f)
+    return out
+
+
+@pytest.mark.parametrize("problem", ["tag_changes.toml", "rocksample_7_8_changes.toml"])
+def test_shipped_changes_pass(problem):
+    report = check_problem(PROBLEMS / problem, n=64)
+    assert report.ok, report.render()
+    checks = _change_findings(report)
+    assert "change_flags are ChangeFlag integers" in checks
+    if problem.startswith("tag"):  # Tag's transition couples its steps: checked at every change
+        assert len(checks["a step no flag touches stands"]) == 4
+
+
+def test_flags_of_the_wrong_shape_are_found():
+    model, changes = _tag_changes()
+    model.heuristic.change_flags = lambda change, states: np.zeros((len(states), 2))  # type: ignore
+    report = checker.check_changes(model, changes, checker.CheckReport(), n=32)
+    failed = [f for f in report.failures if f.component.startswith("heuristic tag_distance")]
+    assert failed and "expected (32,) or (32, 5)" in failed[0].detail
+
+
+def test_a_coupling_that_draws_unflagged_steps_again_is_found():
+    # a transition that forgets to flag most of what it changes would do the same
+    model, changes = _tag_changes()
+    model.step_after_change = lambda s, a, before, rand: model.transition_step(s, a, rand)
+    report = checker.check_changes(model, changes, checker.CheckReport(), n=64)
+    failed = [f for f in report.failures if f.check == "a step no flag touches stands"]
+    assert failed and "unflagged steps drew another next state" in failed[0].detail

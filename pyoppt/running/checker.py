@@ -663,11 +663,120 @@ def _batch(info):
     return batch_info([info])
 
 
+def check_changes(
+    model: Model, changes: Sequence[Any], report: CheckReport, n: int = 128, seed: int = 0
+) -> CheckReport:
+    """Apply a problem's ``[[changes]]`` to ``model`` in order (it changes it: give one built
+    for this) and check what the changing components say about them, on ``n`` states reached
+    from the initial belief by a few random steps: ``change_flags`` is ``(B,)`` or
+    ``(B, n_actions)`` integers with no bits beyond :class:`ChangeFlag`'s; where the
+    transition has ``step_after_change``, its next states lie in the state space, and a step
+    no flag touches stands (a maximal coupling keeps every step whose distribution did not
+    change)."""
+    from pyoppt.contracts.components import ChangeFlag
+
+    sp, n_actions = model.state_space, model.action_space.n
+    g = np.random.default_rng([seed, 20])
+    states = model.initial_batch(n, g)
+    for _ in range(int(g.integers(0, 6))):  # a few steps on, to reach more of the map
+        states, _info = model.step_batch(states, g.integers(n_actions, size=n), g)
+    singles = [sp.to_single(x) for x in states]
+    acts = [int(a) for a in g.integers(n_actions, size=n)]
+    rand = random.Random(seed)
+    known = int(ChangeFlag.DELETED | ChangeFlag.REWARD | ChangeFlag.TRANSITION)
+    known |= int(ChangeFlag.OBSERVATION | ChangeFlag.HEURISTIC)
+    coupled = overrides(model.transition, "step_after_change")
+    for change in sorted(changes, key=lambda c: c.step):
+        parts = [
+            (getattr(model, kind), value)
+            for (role, kind), value in change.parts.items()
+            if role == "planning"
+        ]
+        before = [model.transition_step(x, a, rand)[0] for x, a in zip(singles, acts)]
+        rows = np.zeros((n, n_actions), dtype=np.int64)
+        checks = [
+            (_Checks(report, f"{comp.kind} {comp.name}, change at step {change.step}"), comp, v)
+            for comp, v in parts
+        ]
+        for c, comp, value in checks:
+            try:
+                comp.apply_change(value)
+            except Exception as exc:
+                c("apply_change", _said(f"raised {type(exc).__name__}: {exc}"))
+        for c, comp, value in checks:
+            try:
+                flags = np.asarray(comp.change_flags(value, states))
+            except Exception as exc:
+                c("change_flags", _said(f"raised {type(exc).__name__}: {exc}"))
+                continue
+            shape_ok = flags.shape in ((n,), (n, n_actions))
+            ints_ok = flags.dtype.kind in "iub" and not np.any(flags.astype(np.int64) & ~known)
+            shape = f"shape {flags.shape}, expected ({n},) or ({n}, {n_actions})"
+            values = f"dtype {flags.dtype}, values {np.unique(flags).tolist()[:6]}"
+            c("change_flags is (B,) or (B, n_actions)", _said(None if shape_ok else shape))
+            c("change_flags are ChangeFlag integers", _said(None if ints_ok else values))
+            if flags.shape == (n,):
+                rows |= flags.astype(np.int64)[:, None]
+            elif flags.shape == (n, n_actions):
+                rows |= flags.astype(np.int64)
+        if coupled:
+            _check_coupling(model, change.step, singles, acts, before, rows, rand, report)
+    return report
+
+
+def _said(message: str | None) -> Callable[[], str | None]:
+    """A check whose verdict is already known: ``message`` (None when it passed)."""
+    return lambda: message
+
+
+def _check_coupling(
+    model: Model,
+    step: int,
+    singles: list[tuple],
+    acts: list[int],
+    before: list[tuple],
+    rows: np.ndarray,
+    rand: random.Random,
+    report: CheckReport,
+) -> None:
+    from pyoppt.contracts.components import ChangeFlag
+
+    c = _Checks(report, f"transition {model.transition.name}, change at step {step}")
+    sp = model.state_space
+    try:
+        after = [
+            model.step_after_change(x, a, b, rand)[0] for x, a, b in zip(singles, acts, before)
+        ]
+    except Exception as exc:
+        c("step_after_change", _said(f"raised {type(exc).__name__}: {exc}"))
+        return
+    outside = int((~sp.contains(sp.to_batch(after))).sum())
+    c(
+        "step_after_change gives states in the state space",
+        lambda: None if not outside else f"{outside} of {len(after)} outside the bounds",
+    )
+    touched = int(ChangeFlag.TRANSITION | ChangeFlag.DELETED)
+    untouched = [i for i in range(len(after)) if not rows[i, acts[i]] & touched]
+    stood = [i for i in untouched if after[i] != before[i]]
+    first = stood[0] if stood else 0
+    message = (
+        f"{len(stood)} of {len(untouched)} unflagged steps drew another next state, e.g. "
+        f"{_state(singles[first])}, action {acts[first]}: {before[first]} became "
+        f"{after[first]} (the flags miss a change, or the coupling draws again)"
+    )
+    c("a step no flag touches stands", lambda: message if stood else None)
+
+
 def check_problem(
     path: str | Path, overrides: Sequence[str] = (), n: int = 256, seed: int = 0
 ) -> CheckReport:
-    """Load a problem file, build its planning model and check it."""
+    """Load a problem file, build its planning model and check it, and its changes on a model
+    built for them."""
     from pyoppt.problem.build import build_model
     from pyoppt.problem.config import load_problem
 
-    return check_model(build_model(load_problem(path, list(overrides)), "planning"), n, seed)
+    loaded = load_problem(path, list(overrides))
+    report = check_model(build_model(loaded, "planning"), n, seed)
+    if loaded.changes:
+        check_changes(build_model(loaded, "planning"), loaded.changes, report, seed=seed)
+    return report
