@@ -43,14 +43,14 @@ from .scene import (
     WindowOptions,
     state_space,
 )
-from .transition import StepInfo, single_info
+from .transition import StepInfo, single_info, window_contains
 
 #: The MOVO state's dimensions (scene.state_space), which every MOVO component reads.
 STATE_NAMES = state_space().names
 
 
 # Observation ---------------------------------------------------------------------------------
-class SensorOptions(SceneOptions):
+class SensorOptions(WindowOptions):
     object_noise: float = Field(0.03, ge=0, description="object (x, y) error, uniform +-")
     encoder_noise: float = Field(0.05, ge=0, description="right-arm encoder error, uniform +-")
     # Redraws happen every step (rejuvenation, replenishment), so a margin m widens the belief
@@ -72,25 +72,33 @@ class SensorOptions(SceneOptions):
     joint_margin: float = Field(
         0.0002, ge=0, description="consistent states: the same for redrawn joints (rad)"
     )
+    # A CLOSE that leaves the hand empty and the object where it was rules out every state with
+    # the object in the grasp window, and the belief update drops them. The redraws above are
+    # uniform in boxes and knew nothing of that: some of each step's redrawn states went back
+    # into the window (13.7 % in test_step_limit's belief), and the planner, seeing 11-64 % of
+    # its belief there again, closed and reopened the hand every other step beside a ball just
+    # outside the window (docs/results/movo.md, "The step-limit effect").
+    keep_window_side: bool = Field(
+        True,
+        description="consistent states: a state redrawn from one with the object outside the "
+        "grasp window (or inside it) stays outside (inside); redrawn up to window_redraws times, "
+        "then taken as drawn",
+    )
+    window_redraws: int = Field(8, ge=0, description="redraws for keep_window_side")
 
 
-def _draw_in_box(
-    centre: np.ndarray,
-    half: float,
-    values: np.ndarray,
-    margin: float,
-    n: int,
-    rng: np.random.Generator,
-) -> np.ndarray:
-    """``n`` points uniform in the box centre +- half, cut per axis to the extent of ``values``
-    widened by ``margin``; axes where the two do not overlap use the whole box."""
+def _box_bounds(
+    centre: np.ndarray, half: float, values: np.ndarray, margin: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The box centre +- half, cut per axis to the extent of ``values`` widened by ``margin``;
+    axes where the two do not overlap keep the whole box."""
     lo, hi = centre - half, centre + half
     if len(values):
         vlo, vhi = values.min(axis=0) - margin, values.max(axis=0) + margin
         clo, chi = np.maximum(lo, vlo), np.minimum(hi, vhi)
         overlap = clo <= chi
         lo, hi = np.where(overlap, clo, lo), np.where(overlap, chi, hi)
-    return lo + rng.random((n, len(centre))) * (hi - lo)
+    return lo, hi
 
 
 class MovoSensors(Observation):
@@ -110,6 +118,7 @@ class MovoSensors(Observation):
         dims += [Dimension(n, 0, 1, discrete=True) for n in ("wall", "gripper", "grasp")]
         self.observation_space = Space(tuple(dims))
         self._boxes: list[PlacedBox] = []
+        self._pose: Any = None  # compiled.pose, loaded with the first window test
 
     def apply_change(self, change: BoxChange) -> None:
         """Boxes on the table: the states it builds keep the arm and the object out of them
@@ -151,16 +160,27 @@ class MovoSensors(Observation):
         such boxes); when they do not overlap, inside the whole box. The right-arm joints are
         redrawn the same way in the encoder box. Flags come from the observation."""
         o = np.asarray(observation, float)
-        s = np.array(states, float)
+        given = np.asarray(states, float)
+        s = np.array(given)
         opt = self.options
         n = len(s)
-        s[:, [OX, OY]] = _draw_in_box(
-            o[:2], opt.object_noise, s[:, [OX, OY]], opt.object_margin, n, rng
-        )
+        obj_lo, obj_hi = _box_bounds(o[:2], opt.object_noise, given[:, [OX, OY]], opt.object_margin)
         # All joints, not just those the encoders rule out: a waiting arm has no control noise,
         # so keeping the agreeing joints let resampling copy them down to one value in about
         # 13 waits, a belief sure of a hand pose that the encoders had not pinned down.
-        s[:, 6:12] = _draw_in_box(o[2:8], opt.encoder_noise, s[:, 6:12], opt.joint_margin, n, rng)
+        q_lo, q_hi = _box_bounds(o[2:8], opt.encoder_noise, given[:, 6:12], opt.joint_margin)
+        s[:, [OX, OY]] = obj_lo + rng.random((n, 2)) * (obj_hi - obj_lo)
+        s[:, 6:12] = q_lo + rng.random((n, 6)) * (q_hi - q_lo)
+        if opt.keep_window_side and n:
+            # each redrawn state on the side of the grasp window its given state was on
+            side = self.in_window_batch(given)
+            for _ in range(opt.window_redraws):
+                flip = np.flatnonzero(self.in_window_batch(s) != side)
+                if not len(flip):
+                    break
+                m = len(flip)
+                s[flip[:, None], [OX, OY]] = obj_lo + rng.random((m, 2)) * (obj_hi - obj_lo)
+                s[flip, 6:12] = q_lo + rng.random((m, 6)) * (q_hi - q_lo)
         s[:, [WALL, GRIPPER, GRASP]] = o[8:11]
         s[:, 12:18] = WALL_CONFIG if o[8] else HOME
         if o[8]:  # nothing lies beyond a lowered wall
@@ -170,6 +190,22 @@ class MovoSensors(Observation):
             if bad.any():
                 s[bad] = np.asarray(states, float)[bad]
         return s
+
+    def in_window_batch(self, states: np.ndarray) -> np.ndarray:
+        """Whether each state has the object in the grasp window of its right hand (the
+        transition's ``in_window``, row by row, with the same window options)."""
+        if self._pose is None:
+            from . import compiled  # numba, only when a redraw needs it
+
+            self._pose = compiled.pose
+        pose, o = self._pose, self.options
+        lo, hi = o.table_top + o.window_height[0], o.table_top + o.window_height[1]
+        tilt = math.sin(math.radians(o.window_tilt_deg))
+        out = np.zeros(len(states), bool)
+        for i, s in enumerate(np.asarray(states, float).tolist()):
+            ee, ax, cl, _ = pose(tuple(s[6:12]))
+            out[i] = window_contains(s[OX], s[OY], ee, ax, cl, o, lo, hi, tilt)
+        return out
 
     def likelihood_batch(self, observation, next_states, actions):
         """Product of the uniform densities: zero outside the noise box, or for other flags."""

@@ -69,6 +69,31 @@ from .scene import (
 RIGHT_ARM_REF = RIGHT_START
 
 
+def _window_plane(ox: float, oy: float, ee, ax, cl, o) -> bool:
+    """The table-plane part of the grasp window test: the object axis within the window's
+    depth and width in the gripper frame (the approach and closing axes normalised in the
+    table plane)."""
+    dx, dy = ox - ee[0], oy - ee[1]
+    na = math.hypot(ax[0], ax[1]) or 1.0
+    nc = math.hypot(cl[0], cl[1]) or 1.0
+    along = (dx * ax[0] + dy * ax[1]) / na
+    side = (dx * cl[0] + dy * cl[1]) / nc
+    return -o.window_behind <= along <= o.window_ahead and abs(side) <= o.window_side
+
+
+def window_contains(
+    ox: float, oy: float, ee, ax, cl, o, low: float, high: float, tilt: float
+) -> bool:
+    """:meth:`MovoWall.in_window` for window options ``o`` (``WindowOptions``), with the grasp
+    point's height band ``low``..``high`` (absolute z) and ``tilt`` the sine of the tilt limit
+    worked out once."""
+    if not (low <= ee[2] <= high):
+        return False
+    if abs(ax[2]) > tilt or abs(cl[2]) > tilt:
+        return False
+    return _window_plane(ox, oy, ee, ax, cl, o)
+
+
 class StepInfo(NamedTuple):
     """What one transition learned, read by the reward and the terminal."""
 
@@ -391,13 +416,7 @@ class MovoWall(Transition):
             return False
         if abs(ax[2]) > self._tilt or abs(cl[2]) > self._tilt:
             return False
-        dx, dy = ox - ee[0], oy - ee[1]
-        # Horizontal approach and closing axes, normalised in the table plane.
-        na = math.hypot(ax[0], ax[1]) or 1.0
-        nc = math.hypot(cl[0], cl[1]) or 1.0
-        along = (dx * ax[0] + dy * ax[1]) / na
-        side = (dx * cl[0] + dy * cl[1]) / nc
-        return -o.window_behind <= along <= o.window_ahead and abs(side) <= o.window_side
+        return _window_plane(ox, oy, ee, ax, cl, o)
 
     def _inside(self, x: float, y: float, wall: int) -> bool:
         o = self.options
