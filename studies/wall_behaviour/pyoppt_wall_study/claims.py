@@ -154,6 +154,39 @@ def _int(v: Any) -> int | None:
     return int(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else None
 
 
+def episode_of(row: dict, facts: tuple[float, Variant]) -> Episode | None:
+    """One results row of a MOVO combination (``facts``: its :func:`problem_facts`) as an
+    Episode; None for a row without ``object_start_xy``."""
+    xy = row.get("object_start_xy")
+    if not (
+        isinstance(xy, list) and len(xy) >= 2 and all(isinstance(v, (int, float)) for v in xy[:2])
+    ):
+        return None
+    ret = row.get("discounted_return")
+    return Episode(
+        p=facts[0],
+        variant=facts[1],
+        cell=mc.cell_of(float(xy[0]), float(xy[1])),
+        wall_down_step=_int(row.get("wall_down_step")),
+        first_close_step=_int(row.get("first_close_step")),
+        steps=_int(row.get("steps")),
+        success=row.get("success") is True,
+        discounted_return=float(ret)
+        if isinstance(ret, (int, float)) and not isinstance(ret, bool)
+        else None,
+        wall_at_first_close=row.get("wall_at_first_close")
+        if isinstance(row.get("wall_at_first_close"), bool)
+        else None,
+        wall_actions=_int(row.get("wall_actions")),
+        object_column_at_wall=_int(row.get("object_column_at_wall")),
+        belief_column_at_wall=_int(row.get("belief_column_at_wall")),
+        push_column=_int(row.get("push_column")),
+        wall_after_push=row.get("wall_after_push")
+        if isinstance(row.get("wall_after_push"), bool)
+        else None,
+    )
+
+
 def movo_episodes(results: SweepResults) -> tuple[list[Episode], int]:
     """The episodes of finished MOVO combinations, and how many MOVO rows were left out for
     having no ``object_start_xy``."""
@@ -162,39 +195,11 @@ def movo_episodes(results: SweepResults) -> tuple[list[Episode], int]:
         facts = problem_facts(results.problem_of(row))
         if facts is None:
             continue
-        xy = row.get("object_start_xy")
-        if not (
-            isinstance(xy, list)
-            and len(xy) >= 2
-            and all(isinstance(v, (int, float)) for v in xy[:2])
-        ):
+        episode = episode_of(row, facts)
+        if episode is None:
             skipped += 1
             continue
-        ret = row.get("discounted_return")
-        out.append(
-            Episode(
-                p=facts[0],
-                variant=facts[1],
-                cell=mc.cell_of(float(xy[0]), float(xy[1])),
-                wall_down_step=_int(row.get("wall_down_step")),
-                first_close_step=_int(row.get("first_close_step")),
-                steps=_int(row.get("steps")),
-                success=row.get("success") is True,
-                discounted_return=float(ret)
-                if isinstance(ret, (int, float)) and not isinstance(ret, bool)
-                else None,
-                wall_at_first_close=row.get("wall_at_first_close")
-                if isinstance(row.get("wall_at_first_close"), bool)
-                else None,
-                wall_actions=_int(row.get("wall_actions")),
-                object_column_at_wall=_int(row.get("object_column_at_wall")),
-                belief_column_at_wall=_int(row.get("belief_column_at_wall")),
-                push_column=_int(row.get("push_column")),
-                wall_after_push=row.get("wall_after_push")
-                if isinstance(row.get("wall_after_push"), bool)
-                else None,
-            )
-        )
+        out.append(episode)
 
     # The main (wall-move cost, planning time): the pair most default-heuristic episodes with
     # wall actions used; ties go to the smaller cost and the shorter search.

@@ -79,3 +79,46 @@ def test_belief_trace_tells_each_recorded_step(tmp_path, capsys):
         assert 0.0 <= p_grasp <= 1.0
     with pytest.raises(SystemExit, match="no episode 5"):
         _tool("movo_belief_trace").main([str(tmp_path), "--episode", "5"])
+
+
+def test_compare_runs_counts_as_the_archive_says(capsys):
+    """The fourth run's key cells, seeds 1-2, against counts made here from results.csv."""
+    import csv
+    import json
+
+    tool = _tool("compare_runs")
+    archive = STUDY / "data" / "fourth_sweep"
+    assert tool.main([f"fourth={archive}", "--parts", "key_cells", "--seeds", "1", "2"]) == 0
+    lines = [x for x in capsys.readouterr().out.splitlines() if x.startswith("| key_cells")]
+    assert len(lines) == 6  # three cells, two objects
+    with (archive / "results.csv").open() as f:
+        rows = [r for r in csv.DictReader(f) if r["part"] == "key_cells" and r["seed"] in "12"]
+    for line in lines:
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        _part, obj, _cell, label, n, grasped, direct, early = cells[:8]
+        p = "0.8" if obj == "tube" else "0.5"
+        xy = {"(2, 0)": "-0.26", "(2, 2)": "-0.1", "(2, 4)": "0.06"}[cells[2]]
+        mine = [
+            r
+            for r in rows
+            if r["model.grasp_probability"] == p
+            and json.loads(r["planning.initial_belief.options.object_xy"])[1] == float(xy)
+        ]
+        assert label == "fourth" and int(n) == len(mine) == 10
+        assert grasped == f"{sum(r['success'] == 'True' for r in mine)}/10"
+        early_walls = sum(r["wall_down_step"] != "" and int(r["wall_down_step"]) < 3 for r in mine)
+        assert early == f"{early_walls}/10"
+        closed = [r for r in mine if r["first_close_step"] != ""]
+        directs = sum(
+            r["wall_down_step"] == "" or int(r["wall_down_step"]) >= int(r["first_close_step"])
+            for r in closed
+        )
+        assert direct == f"{directs}/10"
+
+
+def test_compare_runs_says_what_is_wrong_with_its_arguments(tmp_path, capsys):
+    tool = _tool("compare_runs")
+    assert tool.main(["no-label-here"]) == 2
+    assert "is not LABEL=SWEEP_FOLDER" in capsys.readouterr().err
+    assert tool.main([f"x={tmp_path}"]) == 2
+    assert "holds no sweep" in capsys.readouterr().err

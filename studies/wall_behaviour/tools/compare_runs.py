@@ -1,0 +1,117 @@
+"""The wall study's measures for several sweeps side by side, part by part and cell by cell: a
+run before a model change beside the runs after it, or one budget beside another.
+
+    python studies/wall_behaviour/tools/compare_runs.py \\
+        "fourth run, 1 s=studies/wall_behaviour/data/fourth_sweep" \\
+        "6,300 per step=runs/fixed_budget" "0.5 s=runs/cpu_budget" \\
+        --parts key_cells no_wall distance_heuristic --seeds 1 2 3
+
+Each argument is ``LABEL=SWEEP_FOLDER``. One markdown row per part, object, start cell and
+sweep: episodes, grasps, direct grasps (a CLOSE with no WALL-DOWN before it), early walls (the
+first WALL-DOWN at step 0-2), walls before the first CLOSE, mean steps, the mean discounted
+return ± s.e., and search episodes per step. ``--seeds`` keeps the combinations of those seeds
+only (the same starts in each sweep). The definitions are the study's
+(``pyoppt_wall_study.claims``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+from pyoppt.lab.plots import SweepResults
+from pyoppt_wall_study import claims
+
+OBJECTS = {0.8: "tube", 0.5: "ball"}
+
+
+def _share(k: int, n: int) -> str:
+    return f"{k}/{n}" if n else "—"
+
+
+def _mean_se(values: list[float]) -> str:
+    if not values:
+        return "—"
+    m = sum(values) / len(values)
+    if len(values) < 2:
+        return f"{m:.0f}"
+    se = math.sqrt(sum((v - m) ** 2 for v in values) / (len(values) - 1) / len(values))
+    return f"{m:.0f} ± {se:.0f}"
+
+
+def rows_of(folder: Path, seeds: set[int] | None) -> dict[tuple, list[tuple[dict, claims.Episode]]]:
+    """(part, object probability, cell) -> the finished episodes there, each with its row."""
+    results = SweepResults.load(folder)
+    out: dict[tuple, list] = defaultdict(list)
+    for row in results.done:
+        if seeds is not None and row.get("seed") not in seeds:
+            continue
+        facts = claims.problem_facts(results.problem_of(row))
+        episode = claims.episode_of(row, facts) if facts is not None else None
+        if episode is not None:
+            out[(row.get("part") or "", episode.p, episode.cell)].append((row, episode))
+    return out
+
+
+def table(runs: list[tuple[str, Path]], parts: list[str] | None, seeds: set[int] | None) -> str:
+    read = [(label, rows_of(folder, seeds)) for label, folder in runs]
+    keys = sorted({k for _label, got in read for k in got}, key=lambda k: (k[0], -k[1], k[2]))
+    if parts:
+        keys = sorted((k for k in keys if k[0] in parts), key=lambda k: (parts.index(k[0]),))
+    lines = [
+        "| part | object | cell (row, column) | run | episodes | grasped | direct grasp | "
+        "early wall | wall before the first CLOSE | mean steps | discounted return | "
+        "search episodes per step |",
+        "|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for key in keys:
+        part, p, cell = key
+        for label, got in read:
+            eps = got.get(key, [])
+            if not eps:
+                continue
+            n = len(eps)
+            es = [e for _r, e in eps]
+            steps = [e.steps for e in es if e.steps is not None]
+            searched = sum(r.get("search_episodes") or 0 for r, _e in eps)
+            per_step = f"{searched / sum(steps):,.0f}" if steps and searched else "—"
+            returns = [e.discounted_return for e in es if e.discounted_return is not None]
+            lines.append(
+                f"| {part} | {OBJECTS.get(p, p)} | {cell} | {label} | {n} | "
+                f"{_share(sum(e.success for e in es), n)} | "
+                f"{_share(sum(claims.direct_grasp(e) for e in es), n)} | "
+                f"{_share(sum(claims.early_wall(e) for e in es), n)} | "
+                f"{_share(sum(claims.wall_before_grasp(e) for e in es), n)} | "
+                f"{sum(steps) / len(steps):.1f} | {_mean_se(returns)} | {per_step} |"
+                if steps
+                else f"| {part} | {OBJECTS.get(p, p)} | {cell} | {label} | {n} | — | — | — | — | — "
+                f"| — | — |"
+            )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("runs", nargs="+", metavar="LABEL=SWEEP_FOLDER")
+    ap.add_argument("--parts", nargs="*", help="these parts only, in this order")
+    ap.add_argument("--seeds", nargs="*", type=int, help="these combination seeds only")
+    args = ap.parse_args(argv)
+    runs = []
+    for arg in args.runs:
+        label, sep, folder = arg.rpartition("=")
+        if not sep or not label:
+            print(f"error: {arg!r} is not LABEL=SWEEP_FOLDER", file=sys.stderr)
+            return 2
+        if not (Path(folder) / "results.csv").is_file():
+            print(f"error: {folder} holds no sweep (no results.csv)", file=sys.stderr)
+            return 2
+        runs.append((label, Path(folder)))
+    print(table(runs, args.parts, set(args.seeds) if args.seeds else None))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
