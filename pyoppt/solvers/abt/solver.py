@@ -35,6 +35,7 @@ from pyoppt.solvers.abt.history import (
     Removals,
     backup,
     backup_sampled,
+    node_value,
     prune,
     refresh_values,
     reroot,
@@ -135,6 +136,13 @@ class ABTOptions(Options):
         "histories the change affects and keeps the rest of the tree; "
         "rebuild keeps the belief's still possible particles and grows a "
         "new tree; ignore plans on with the old model (a baseline)",
+    )
+    revision: Literal["bootstrap", "episode"] = Field(
+        "bootstrap",
+        description="on_change = adapt, a history the new model answers differently at a "
+        "step: bootstrap ends it there, on the current value of the belief that step reaches "
+        "(its leaf estimate if new); episode runs a new search episode on from there, as "
+        "ABT's paper has it (dearer: in a tree kept over several steps it walks deep)",
     )
     action_values_reported: int = Field(
         10, ge=1, description="root actions listed in the step statistics"
@@ -680,8 +688,9 @@ class ABT(Solver[ABTOptions]):
         recorded next state, then the rest of the step (the recorded observation stands where
         the next state does and what it shows did not change). Where it answers as recorded
         (same next state, reward and belief child), the step stands and the scan goes on; at
-        the first step where it answers otherwise, that answer replaces the step and a new
-        episode goes on from it. A history whose end state's heuristic value moved takes the
+        the first step where it answers otherwise, that answer replaces the step, and the
+        history ends there on the value of the belief it reaches (``revision = "bootstrap"``)
+        or a new episode goes on from it (``"episode"``). A history whose end state's heuristic value moved takes the
         new estimate. The sample that decides whether a step stands is the one a revised step
         uses, so every revised next state is a draw of the new model. Returns how many were
         revised and deleted, and the kept histories that meet a flagged state."""
@@ -692,6 +701,35 @@ class ABT(Solver[ABTOptions]):
         sampled = self.options.backup == "max_sampled"
         simulate, rand = self.model.simulate, self.rand
         after_change, finish = self.model.step_after_change, self.model.finish_step
+        episode_on = self.options.revision == "episode"
+        key_of, add = self.grouping.key, self.grouping.add_child
+        exact = not self.grouping.continuous
+
+        def reach(node, entry, k, path, s2n, o, rn, term) -> float:
+            """The new model's step k appended to ``path``; the value the history ends on."""
+            if term:
+                path.append((node, entry, rn, None, None))
+                return 0.0
+            children = entry[CHILDREN]
+            if exact:
+                child = children.get(key_of(o))
+            else:
+                child = find(children, o)
+            depth = k + 1
+            if child is None:
+                child = self._new_node(s2n)
+                if exact:
+                    children[key_of(o)] = child
+                else:
+                    add(children, o, child)
+                child.v = child.h = estimate(s2n, depth)
+                value = child.h
+            else:
+                value = 0.0 if horizon_cut and depth >= depth_limit else node_value(child)
+            child.particles.append(s2n)
+            path.append((node, entry, rn, child, s2n))
+            return value
+
         observe = self.model.observation_sample
         find = self.grouping.find_child
         leaf = self._leaf_estimator()
@@ -788,7 +826,10 @@ class ABT(Solver[ABTOptions]):
             else:
                 old_return = backup(steps[k:], value, discount, max_backup, sign=-1)
             path = steps[:k]
-            value, _depth = descend(node, state, k, path, (entry, s2n, o, rn, term))
+            if episode_on:
+                value, _depth = descend(node, state, k, path, (entry, s2n, o, rn, term))
+            else:
+                value = reach(node, entry, k, path, s2n, o, rn, term)
             last = path[-1][3] if len(path) > k else None
             # a node the revision created holds its one state (old states leave only later)
             created += last is not None and len(last.particles) == 1
