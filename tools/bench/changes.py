@@ -81,6 +81,13 @@ def main() -> int:
     budget.add_argument("--time", type=float, help="CPU seconds per step instead")
     ap.add_argument("--out", type=Path, help="keep the runs here")
     ap.add_argument("--problem", choices=sorted(PROBLEMS), default="rocksample")
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY.PATH=VALUE",
+        help="a value for every setting's problem file (repeatable), as pyoppt run --set",
+    )
     args = ap.parse_args()
     out = args.out or Path(tempfile.mkdtemp(prefix="pyoppt-changes-"))
     CONFIGS = configs(args.problem)
@@ -91,9 +98,9 @@ def main() -> int:
         if args.time
         else f"solver.options.episodes={args.episodes}",
     ]
-    if run_settings(
-        CONFIGS, names, out, ["--runs", str(args.runs), "--seed", str(args.seed), *budget]
-    ):
+    common = ["--runs", str(args.runs), "--seed", str(args.seed), *budget]
+    common += [x for value in args.set for x in ("--set", value)]
+    if run_settings(CONFIGS, names, out, common):
         return 1
     per_step = f"{args.time} CPU s" if args.time else f"{args.episodes} search episodes"
     print(
