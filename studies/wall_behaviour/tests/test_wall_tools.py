@@ -122,3 +122,13 @@ def test_compare_runs_says_what_is_wrong_with_its_arguments(tmp_path, capsys):
     assert "is not LABEL=SWEEP_FOLDER" in capsys.readouterr().err
     assert tool.main([f"x={tmp_path}"]) == 2
     assert "holds no sweep" in capsys.readouterr().err
+
+
+def test_compare_runs_groups_by_the_start_it_was_given(capsys):
+    tool = _tool("compare_runs")
+    archive = STUDY / "data" / "fourth_sweep"
+    assert tool.main([f"fourth={archive}", "--parts", "key_cells", "--by-start"]) == 0
+    lines = [x for x in capsys.readouterr().out.splitlines() if x.startswith("| key_cells")]
+    starts = {line.split("|")[3].strip() for line in lines}
+    assert starts == {"(0.9, 0.06)", "(0.9, -0.1)", "(0.9, -0.26)"}
+    assert all(line.split("|")[5].strip() == "30" for line in lines)  # 30 per start and object

@@ -10,7 +10,8 @@ Each argument is ``LABEL=SWEEP_FOLDER``. One markdown row per part, object, star
 sweep: episodes, grasps, direct grasps (a CLOSE with no WALL-DOWN before it), early walls (the
 first WALL-DOWN at step 0-2), walls before the first CLOSE, mean steps, the mean discounted
 return ± s.e., and search episodes per step. ``--seeds`` keeps the combinations of those seeds
-only (the same starts in each sweep). The definitions are the study's
+only (the same starts in each sweep); ``--by-start`` groups by the belief's mean an episode
+started from rather than the cell its object's true start fell in. The definitions are the study's
 (``pyoppt_wall_study.claims``).
 """
 
@@ -42,8 +43,14 @@ def _mean_se(values: list[float]) -> str:
     return f"{m:.0f} ± {se:.0f}"
 
 
-def rows_of(folder: Path, seeds: set[int] | None) -> dict[tuple, list[tuple[dict, claims.Episode]]]:
-    """(part, object probability, cell) -> the finished episodes there, each with its row."""
+START = "planning.initial_belief.options.object_xy"
+
+
+def rows_of(
+    folder: Path, seeds: set[int] | None, by_start: bool = False
+) -> dict[tuple, list[tuple[dict, claims.Episode]]]:
+    """(part, object probability, cell) -> the finished episodes there, each with its row; with
+    ``by_start`` the belief's mean the episode started from stands for the cell."""
     results = SweepResults.load(folder)
     out: dict[tuple, list] = defaultdict(list)
     for row in results.done:
@@ -52,17 +59,24 @@ def rows_of(folder: Path, seeds: set[int] | None) -> dict[tuple, list[tuple[dict
         facts = claims.problem_facts(results.problem_of(row))
         episode = claims.episode_of(row, facts) if facts is not None else None
         if episode is not None:
-            out[(row.get("part") or "", episode.p, episode.cell)].append((row, episode))
+            where = tuple(row.get(START) or ()) if by_start else episode.cell
+            out[(row.get("part") or "", episode.p, where)].append((row, episode))
     return out
 
 
-def table(runs: list[tuple[str, Path]], parts: list[str] | None, seeds: set[int] | None) -> str:
-    read = [(label, rows_of(folder, seeds)) for label, folder in runs]
+def table(
+    runs: list[tuple[str, Path]],
+    parts: list[str] | None,
+    seeds: set[int] | None,
+    by_start: bool = False,
+) -> str:
+    read = [(label, rows_of(folder, seeds, by_start)) for label, folder in runs]
     keys = sorted({k for _label, got in read for k in got}, key=lambda k: (k[0], -k[1], k[2]))
     if parts:
         keys = sorted((k for k in keys if k[0] in parts), key=lambda k: (parts.index(k[0]),))
     lines = [
-        "| part | object | cell (row, column) | run | episodes | grasped | direct grasp | "
+        f"| part | object | {'start (x, y)' if by_start else 'cell (row, column)'} | run | "
+        "episodes | grasped | direct grasp | "
         "early wall | wall before the first CLOSE | mean steps | discounted return | "
         "search episodes per step |",
         "|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
@@ -98,6 +112,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("runs", nargs="+", metavar="LABEL=SWEEP_FOLDER")
     ap.add_argument("--parts", nargs="*", help="these parts only, in this order")
     ap.add_argument("--seeds", nargs="*", type=int, help="these combination seeds only")
+    ap.add_argument(
+        "--by-start",
+        action="store_true",
+        help="group by the belief's mean each episode started from (the part's object_xy), not "
+        "by the cell of the object's true start",
+    )
     args = ap.parse_args(argv)
     runs = []
     for arg in args.runs:
@@ -109,7 +129,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"error: {folder} holds no sweep (no results.csv)", file=sys.stderr)
             return 2
         runs.append((label, Path(folder)))
-    print(table(runs, args.parts, set(args.seeds) if args.seeds else None))
+    print(table(runs, args.parts, set(args.seeds) if args.seeds else None, args.by_start))
     return 0
 
 
