@@ -690,10 +690,11 @@ class ABT(Solver[ABTOptions]):
         (same next state, reward and belief child), the step stands and the scan goes on; at
         the first step where it answers otherwise, that answer replaces the step, and the
         history ends there on the value of the belief it reaches (``revision = "bootstrap"``)
-        or a new episode goes on from it (``"episode"``). A history whose end state's heuristic value moved takes the
-        new estimate. The sample that decides whether a step stands is the one a revised step
-        uses, so every revised next state is a draw of the new model. Returns how many were
-        revised and deleted, and the kept histories that meet a flagged state."""
+        or a new episode goes on from it (``"episode"``). A history whose end state's heuristic
+        value moved takes the new estimate. The sample that decides whether a step stands is
+        the one a revised step uses, so every revised next state is a draw of the new model.
+        Returns how many were revised and deleted, and the kept histories that meet a flagged
+        state."""
         depth_limit = min(self.options.max_depth, steps_left)
         horizon_cut = depth_limit == steps_left
         descend = self._descender(depth_limit, horizon_cut)
