@@ -9,7 +9,7 @@ import random
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from pyoppt.contracts.components import (
     Heuristic,
@@ -366,10 +366,30 @@ class BeliefOptions(SceneOptions):
         RIGHT_START, description="nominal right-arm configuration"
     )
 
+    @model_validator(mode="after")
+    def _start_inside_the_area(self) -> "BeliefOptions":
+        (x0, x1), (y0, y1) = self.area_x, self.area_y
+        x, y = self.object_xy
+        if not (x0 <= x <= x1 and y0 <= y <= y1):
+            raise ValueError(
+                f"object_xy {list(self.object_xy)} is outside the working area "
+                f"(x {x0}..{x1}, y {y0}..{y1}): an episode there would end before it began"
+            )
+        return self
+
+    def object_box(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        """Where the object starts: ``object_xy`` +- ``object_error``, cut to the working
+        area."""
+        (x, y), e = self.object_xy, self.object_error
+        (x0, x1), (y0, y1) = self.area_x, self.area_y
+        return (max(x - e, x0), max(y - e, y0)), (min(x + e, x1), min(y + e, y1))
+
 
 class MovoInitialBelief(InitialBelief):
     """The nominal start with uniform error on the object position and the right-arm joints;
-    wall up, gripper open, nothing grasped."""
+    wall up, gripper open, nothing grasped. The object's error box is cut to the working area:
+    a start outside it would be out of bounds before the first step (a state no episode can
+    start from), so near the area's border the start is uniform on what is left of the box."""
 
     reads_state = STATE_NAMES
 
@@ -379,7 +399,13 @@ class MovoInitialBelief(InitialBelief):
     def draw_batch(self, n: int, rng: np.random.Generator) -> np.ndarray:
         o = self.options
         s = np.zeros((n, STATE_SIZE))
-        s[:, [OX, OY]] = np.asarray(o.object_xy) + rng.uniform(-1, 1, (n, 2)) * o.object_error
+        u = rng.uniform(-1, 1, (n, 2))
+        lo, hi = o.object_box()
+        for k, (col, mid) in enumerate(zip((OX, OY), o.object_xy)):
+            if (lo[k], hi[k]) == (mid - o.object_error, mid + o.object_error):
+                s[:, col] = mid + u[:, k] * o.object_error  # uncut: the draws as ever
+            else:
+                s[:, col] = lo[k] + 0.5 * (u[:, k] + 1.0) * (hi[k] - lo[k])
         s[:, OZ] = o.table_top + o.object_height / 2
         s[:, 6:12] = np.asarray(o.right_start) + rng.uniform(-1, 1, (n, 6)) * o.joint_error
         s[:, 12:18] = HOME

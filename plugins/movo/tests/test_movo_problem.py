@@ -9,11 +9,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from movo_helpers import components, state
+from movo_helpers import components, context, state
 
 from pyoppt.cli import main
 from pyoppt.problem.config import load_problem
 from pyoppt.running.recording import read_jsonl
+from pyoppt_movo.components import BeliefOptions, MovoInitialBelief
 from pyoppt_movo.scene import CLOSE, OPEN, WALL_DOWN
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -186,3 +187,35 @@ def test_heuristic_table_command_prints_the_chain(capsys):
     )
     rows = json.loads(capsys.readouterr().out)
     assert np.allclose(rows, value_table(0.5, True)) and len(rows) == 5
+
+
+def test_a_start_by_the_area_border_is_drawn_inside_the_area_and_uniform_on_what_is_left():
+    ctx = context()
+    area_x, area_y = BeliefOptions().area_x, BeliefOptions().area_y
+    # 0.025 m from the far corner: an uncut +-0.03 box would start 1 in 12 draws out of bounds
+    near = MovoInitialBelief(BeliefOptions(object_xy=(1.08, -0.275)), ctx)
+    s = near.draw_batch(20_000, np.random.default_rng(3))
+    assert s[:, 0].max() <= area_x[1] and s[:, 1].min() >= area_y[0]
+    assert s[:, 0].min() == pytest.approx(1.05, abs=1e-3) and s[:, 1].max() == pytest.approx(
+        -0.245, abs=1e-3
+    )
+    # uniform on the cut box: x on 1.05..1.10, mean 1.075, y on -0.30..-0.245, mean -0.2725
+    assert s[:, 0].mean() == pytest.approx(1.075, abs=1e-3)
+    assert s[:, 1].mean() == pytest.approx(-0.2725, abs=1e-3)
+    # away from the border nothing changes, not even the draws
+    mid = MovoInitialBelief(BeliefOptions(object_xy=(0.9, -0.1)), ctx)
+    u = np.random.default_rng(5).uniform(-1, 1, (50, 2))
+    np.testing.assert_array_equal(
+        mid.draw_batch(50, np.random.default_rng(5))[:, :2], np.array([0.9, -0.1]) + u * 0.03
+    )
+
+
+def test_a_start_outside_the_working_area_says_where_the_area_is(capsys):
+    assert (
+        main(["check", str(MOVO), "--set", "planning.initial_belief.options.object_xy=[1.2, 0]"])
+        != 0
+    )
+    err = capsys.readouterr()
+    text = err.out + err.err
+    assert "planning.initial_belief.options" in text
+    assert "object_xy [1.2, 0.0] is outside the working area (x 0.7..1.1, y -0.3..0.1)" in text
