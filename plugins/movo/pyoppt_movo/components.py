@@ -251,6 +251,12 @@ class RewardOptions(Options):
         "not in the spec's table, where moving the left arm costs a step "
         "like any action and so ties with waiting (docs/movo.md, 'Waiting')",
     )
+    wait: float = Field(
+        0.0,
+        le=0,
+        description="OPEN with the hand already open (the wait), on top of the step; "
+        "not in the spec's table",
+    )
 
 
 class MovoReward(Reward):
@@ -286,6 +292,8 @@ class MovoReward(Reward):
             r += o.out_of_bounds
         if action == WALL_DOWN or action == WALL_UP:
             r += o.wall_move
+        elif action == OPEN and not state[GRIPPER]:
+            r += o.wait
         return r
 
     def reward_batch(self, states, actions, next_states, info):
@@ -367,7 +375,7 @@ class BeliefOptions(SceneOptions):
     )
 
     @model_validator(mode="after")
-    def _start_inside_the_area(self) -> "BeliefOptions":
+    def _start_inside_the_area(self) -> BeliefOptions:
         (x0, x1), (y0, y1) = self.area_x, self.area_y
         x, y = self.object_xy
         if not (x0 <= x <= x1 and y0 <= y <= y1):

@@ -760,6 +760,26 @@ def test_wall_moves_cost_the_wall_move_option_and_nothing_else_does():
         assert extra == (-10.0 if a in (WALL_DOWN, WALL_UP) else 0.0)
 
 
+def test_the_wait_option_costs_open_with_the_hand_open_and_nothing_else():
+    from movo_helpers import context
+
+    from pyoppt_movo.components import MovoReward
+
+    tr = components()["transition"]
+    plain, costly = (MovoReward(MovoReward.Options(wait=v), context()) for v in (0.0, -25.0))
+    for s, a, charged in (
+        (state(), OPEN, True),  # the wait
+        (state(gripper=1), OPEN, False),  # reopening an empty hand is no wait
+        (state(), WALL_DOWN, False),
+        (state(), 0, False),
+        (state(), CLOSE, False),
+        (state(gripper=1), 5, False),
+    ):
+        nxt, info = tr.step(s, a, random.Random(0))
+        extra = costly.reward(s, a, nxt, info) - plain.reward(s, a, nxt, info)
+        assert extra == (-25.0 if charged else 0.0), (s, a)
+
+
 @pytest.mark.parametrize(
     "object_margin, joint_margin, sharp", [(0.0001, 0.0002, True), (0.005, 0.02, False)]
 )
