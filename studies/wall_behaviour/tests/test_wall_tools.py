@@ -116,6 +116,30 @@ def test_compare_runs_counts_as_the_archive_says(capsys):
         assert direct == f"{directs}/10"
 
 
+def test_compare_runs_totals_pool_every_cell_and_say_how_the_rest_ended(capsys):
+    """Success over the map: the fourth run's map and key cells, against results.csv."""
+    import csv
+
+    tool = _tool("compare_runs")
+    archive = STUDY / "data" / "fourth_sweep"
+    parts = ("map", "map_seed_2", "key_cells")
+    assert tool.main([f"fourth={archive}", "--parts", *parts, "--totals"]) == 0
+    lines = [x for x in capsys.readouterr().out.splitlines() if x.startswith("| fourth")]
+    assert [line.split("|")[2].strip() for line in lines] == ["tube", "ball"]
+    with (archive / "results.csv").open() as f:
+        rows = [r for r in csv.DictReader(f) if r["part"] in parts and r["status"] == "done"]
+    for line, p in zip(lines, ("0.8", "0.5")):
+        mine = [r for r in rows if r["model.grasp_probability"] == p]
+        n, k = len(mine), sum(r["success"] == "True" for r in mine)
+        oob = sum(r["out_of_bounds"] == "True" for r in mine)
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        assert cells[2] == str(n) and cells[3] == f"{k}/{n} ({k / n:.2f})"
+        lo, hi = (float(v) for v in cells[4].strip("[]").split(","))
+        assert lo < k / n < hi
+        assert cells[5:7] == [str(oob), str(n - k - oob)]
+    assert k < n  # the ball's map has failures to count
+
+
 def test_compare_runs_says_what_is_wrong_with_its_arguments(tmp_path, capsys):
     tool = _tool("compare_runs")
     assert tool.main(["no-label-here"]) == 2

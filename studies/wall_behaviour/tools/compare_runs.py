@@ -11,8 +11,10 @@ sweep: episodes, grasps, direct grasps (a CLOSE with no WALL-DOWN before it), ea
 first WALL-DOWN at step 0-2), walls before the first CLOSE, mean steps, the mean discounted
 return ± s.e., and search episodes per step. ``--seeds`` keeps the combinations of those seeds
 only (the same starts in each sweep); ``--by-start`` groups by the belief's mean an episode
-started from rather than the cell its object's true start fell in. The definitions are the study's
-(``pyoppt_wall_study.claims``).
+started from rather than the cell its object's true start fell in. ``--totals`` gives instead one
+row per sweep and object, pooled over the chosen parts and every cell (success over the map): grasps
+with their 95% (Wilson) interval, and how the others ended, out of bounds or out of steps. The
+definitions are the study's (``pyoppt_wall_study.claims``).
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ import sys
 from collections import defaultdict
 from pathlib import Path
 
-from pyoppt.lab.plots import SweepResults
+from pyoppt.lab.plots import SweepResults, wilson_interval
 from pyoppt_wall_study import claims
 
 OBJECTS = {0.8: "tube", 0.5: "ball"}
@@ -107,6 +109,32 @@ def table(
     return "\n".join(lines)
 
 
+def totals(runs: list[tuple[str, Path]], parts: list[str] | None, seeds: set[int] | None) -> str:
+    """One row per sweep and object over the chosen parts' episodes, every cell pooled."""
+    lines = [
+        "| run | object | episodes | grasped | 95% interval | out of bounds | out of steps | "
+        "mean steps |",
+        "|---|---|---:|---:|---|---:|---:|---:|",
+    ]
+    for label, folder in runs:
+        pooled: dict[float, list[tuple[dict, claims.Episode]]] = defaultdict(list)
+        for (part, p, _cell), eps in rows_of(folder, seeds).items():
+            if not parts or part in parts:
+                pooled[p].extend(eps)
+        for p in sorted(pooled, reverse=True):
+            eps = pooled[p]
+            n, k = len(eps), sum(e.success for _r, e in eps)
+            lo, hi = wilson_interval(k, n)
+            oob = sum(str(r.get("out_of_bounds")) == "True" for r, _e in eps)
+            steps = [e.steps for _r, e in eps if e.steps is not None]
+            mean_steps = f"{sum(steps) / len(steps):.1f}" if steps else "—"
+            lines.append(
+                f"| {label} | {OBJECTS.get(p, p)} | {n} | {k}/{n} ({k / n:.2f}) | "
+                f"[{lo:.2f}, {hi:.2f}] | {oob} | {n - k - oob} | {mean_steps} |"
+            )
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("runs", nargs="+", metavar="LABEL=SWEEP_FOLDER")
@@ -117,6 +145,11 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="group by the belief's mean each episode started from (the part's object_xy), not "
         "by the cell of the object's true start",
+    )
+    ap.add_argument(
+        "--totals",
+        action="store_true",
+        help="one row per sweep and object, pooled over the parts and cells: success over the map",
     )
     args = ap.parse_args(argv)
     runs = []
@@ -129,7 +162,11 @@ def main(argv: list[str] | None = None) -> int:
             print(f"error: {folder} holds no sweep (no results.csv)", file=sys.stderr)
             return 2
         runs.append((label, Path(folder)))
-    print(table(runs, args.parts, set(args.seeds) if args.seeds else None, args.by_start))
+    seeds = set(args.seeds) if args.seeds else None
+    if args.totals:
+        print(totals(runs, args.parts, seeds))
+    else:
+        print(table(runs, args.parts, seeds, args.by_start))
     return 0
 
 
