@@ -469,14 +469,6 @@ class ChainOptions(WindowOptions):
         "closes in; a hand short of that counts the way back and forth again "
         "(0: off; see docs/movo.md, 'The heuristic's distance')",
     )
-    outside_steps: float = Field(
-        0.0,
-        ge=0,
-        description="steps a state with the object outside the grasp window is "
-        "still short of the chain's first attempt, charged and discounted as the tree does: "
-        "d measures to the window's centre, so without it a hand 1 mm outside the window is "
-        "worth what one inside is (0: off; docs/movo.md, 'The heuristic's distance')",
-    )
 
 
 def reference_pose(q: tuple) -> tuple:
@@ -531,14 +523,6 @@ class MovoMarkovChain(Heuristic):
         self._cone, self._side = o.cone, o.window_side
         self._half = 0.5 * (o.window_ahead + o.window_behind)
         self._reopen = o.failed_attempt_cost
-        k = o.outside_steps
-        self._out_keep = context.discount**k
-        # the cost of k steps, discounted: c (1 + g + ... + g^(k-1)), for any real k
-        self._out_cost = (
-            o.step_cost * (1.0 - self._out_keep) / (1.0 - context.discount)
-            if context.discount < 1.0
-            else o.step_cost * k
-        )
 
     def window_offset(self, state: tuple) -> tuple[float, float]:
         """The object's offset from the grasp window's centre in the gripper frame, in metres:
@@ -588,16 +572,7 @@ class MovoMarkovChain(Heuristic):
         )
         if state[GRIPPER]:  # closed on nothing: the failed attempt's reopening is still to pay
             v -= self._reopen
-        if self._out_keep != 1.0 and not self.in_window(state):
-            v = self._out_keep * v - self._out_cost
         return v
-
-    def in_window(self, state: tuple) -> bool:
-        """Whether a CLOSE in ``state`` could grasp: the transition's grasp-window test."""
-        ee, ax, cl, _ = self._pose(state[6:12])
-        return window_contains(
-            state[OX], state[OY], ee, ax, cl, self.options, self._h[0], self._h[1], self._tilt
-        )
 
     def value_batch(self, states) -> np.ndarray:
         return np.array([self.value(tuple(s)) for s in np.asarray(states, float).tolist()])

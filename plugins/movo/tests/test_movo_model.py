@@ -872,24 +872,3 @@ def test_the_joint_belief_of_a_waiting_arm_keeps_the_exact_posterior_spread(seed
             ratios.append(np.std(j, axis=0).mean() / ((hi - lo) / math.sqrt(12)).mean())
     assert outside <= 2
     assert 0.8 < np.mean(ratios) < 1.8
-
-
-def test_the_heuristic_window_is_the_one_a_close_grasps_in_and_outside_it_costs_the_steps(c):
-    from pyoppt_movo.components import MovoMarkovChain
-
-    plain = c["heuristic"]
-    k = 1.0
-    out = MovoMarkovChain(MovoMarkovChain.Options(outside_steps=k), c["context"])
-    tr, rng = c["transition"], np.random.default_rng(11)
-    inside = 0
-    for q in (RIGHT_START, PARKED["q"]):
-        for _ in range(400):
-            xy = in_front(q, along=rng.uniform(-0.03, 0.06), side=rng.uniform(-0.03, 0.03))
-            s = state(object_xy=xy, q=q)
-            _nxt, info = tr.step(s, CLOSE, random.Random(0))
-            assert out.in_window(s) == info.grasp_attempt
-            inside += info.grasp_attempt
-            g = c["context"].discount ** k
-            want = plain.value(s) if info.grasp_attempt else g * plain.value(s) - 50.0 * k
-            assert out.value(s) == pytest.approx(want, abs=1e-9)
-    assert 100 < inside < 700  # both kinds of state were tried
