@@ -856,8 +856,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress display")
     p.set_defaults(func=cmd_playback)
 
-    _manager().hook.pyoppt_register_commands(subparsers=sub)
+    _register_plugin_commands(sub)
     return parser
+
+
+def _register_plugin_commands(sub: Any) -> None:
+    """Each plugin's commands in turn, in pluggy's call order. A plugin whose hook raises
+    loses its commands, with a warning that names it; every other command still works."""
+    caller = _manager().hook.pyoppt_register_commands
+    for impl in reversed(caller.get_hookimpls()):
+        try:
+            impl.function(*[{"subparsers": sub}[name] for name in impl.argnames])
+        except Exception as exc:  # noqa: BLE001 - any plugin fault; reported, not raised
+            from pyoppt.running.runner import hook_error
+
+            err = hook_error("pyoppt_register_commands", caller, exc)
+            print(f"warning: {err}; its commands are left out", file=sys.stderr)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

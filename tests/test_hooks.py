@@ -121,6 +121,28 @@ def test_register_commands_adds_a_subcommand(capsys):
         pm.unregister(mod)
 
 
+def test_a_plugin_whose_commands_hook_raises_loses_its_commands_and_nothing_else(capsys):
+    def broken(subparsers):
+        subparsers.add_parser("half", help="registered before the fault")
+        raise RuntimeError("no config for my command")
+
+    mod = types.ModuleType("broken_commands_plugin")
+    mod.pyoppt_register_commands = hookimpl(broken)
+    pm = default_manager().pm
+    pm.register(mod)
+    try:
+        assert main(["plugins"]) == 0  # a built-in command still works
+        out = capsys.readouterr()
+        assert "movo_wall" in out.out or "rocksample" in out.out
+        assert (
+            "warning: hook pyoppt_register_commands of plugin 'broken_commands_plugin': raised "
+            "RuntimeError: no config for my command" in out.err
+        )
+        assert "its commands are left out" in out.err
+    finally:
+        pm.unregister(mod)
+
+
 class NaNAtStep3(RockSampleReward):
     """Returns NaN for the true world's fourth step."""
 

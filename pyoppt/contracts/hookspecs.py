@@ -45,6 +45,8 @@ def pyoppt_register_commands(subparsers: Any) -> None:
 
     ``subparsers`` is the ``argparse`` sub-parser action of the ``pyoppt`` parser. A command sets
     ``func`` with ``parser.set_defaults(func=...)``; ``func(args)`` returns the exit status.
+    An implementation that raises loses its plugin's commands, with a warning that names the
+    plugin; every other command still works.
     """
 
 
