@@ -53,9 +53,10 @@ EDGE_COLUMN = N - 1
 @dataclass(frozen=True, order=True)
 class Variant:
     """The planner's configuration an ablation changes. ``wall_move`` is the planner's extra
-    cost of a wall action (reward option) and ``planning_time`` its CPU seconds per step
-    (solver option, None where the problem sets an episode budget instead). ``main`` marks the
-    pair of them that most of the sweep's Markov-chain episodes with wall actions planned with
+    cost of a wall action (reward option), ``planning_time`` its CPU seconds per step
+    (solver option, None where the problem sets an episode budget instead) and ``episodes``
+    that episode budget (solver option ``episodes``, None under a CPU budget). ``main`` marks
+    the three of them that most of the sweep's Markov-chain episodes with wall actions planned with
     (set by :func:`movo_episodes`), so a part that changes only these is an ablation of its
     own; ``differs`` then says how, for its label."""
 
@@ -63,6 +64,7 @@ class Variant:
     wall_actions: bool
     wall_move: float = 0.0
     planning_time: float | None = None
+    episodes: int | None = None
     main: bool = True
     differs: str = ""
 
@@ -146,8 +148,10 @@ def problem_facts(problem: dict | None) -> tuple[float, Variant] | None:
         else f"{leaf} leaf estimate"
     )
     budget = solver_opts.get("planning_time")
-    planning_time = float(budget) if isinstance(budget, (int, float)) else None
-    return p, Variant(str(heuristic), wall, wall_move, planning_time)
+    episodes = _int(solver_opts.get("episodes"))
+    # an episode budget overrides the CPU one (ABT's options)
+    planning_time = float(budget) if isinstance(budget, (int, float)) and not episodes else None
+    return p, Variant(str(heuristic), wall, wall_move, planning_time, episodes)
 
 
 def _int(v: Any) -> int | None:
@@ -201,18 +205,34 @@ def movo_episodes(results: SweepResults) -> tuple[list[Episode], int]:
             continue
         out.append(episode)
 
-    # The main (wall-move cost, planning time): the pair most default-heuristic episodes with
-    # wall actions used; ties go to the smaller cost and the shorter search.
+    # The main (wall-move cost, planning time, episode budget): the three most default-heuristic
+    # episodes with wall actions used; ties go to the smaller cost and the shorter search.
     def ablatable(e: Episode) -> bool:
         return e.variant.heuristic == DEFAULT_HEURISTIC and e.variant.wall_actions
 
-    configs = Counter((e.variant.wall_move, e.variant.planning_time) for e in out if ablatable(e))
+    configs = Counter(
+        (e.variant.wall_move, e.variant.planning_time, e.variant.episodes)
+        for e in out
+        if ablatable(e)
+    )
     if len(configs) > 1:
-        wm, pt = max(configs, key=lambda c: (configs[c], -abs(c[0]), -(c[1] or 0.0)))
+        wm, pt, ne = max(
+            configs, key=lambda c: (configs[c], -abs(c[0]), -(c[1] or 0.0), -(c[2] or 0))
+        )
 
         def marked(v: Variant) -> Variant:
-            differs = (f", wall_move {v.wall_move:g}" if v.wall_move != wm else "") + (
-                f", {v.planning_time:g} s per step" if v.planning_time != pt else ""
+            differs = (
+                (f", wall_move {v.wall_move:g}" if v.wall_move != wm else "")
+                + (
+                    f", {v.planning_time:g} s per step"
+                    if v.planning_time != pt and v.planning_time is not None
+                    else ""
+                )
+                + (
+                    f", {v.episodes:,} search episodes per step"
+                    if v.episodes != ne and v.episodes is not None
+                    else ""
+                )
             )
             return replace(v, main=not differs, differs=differs)
 

@@ -540,3 +540,31 @@ def test_a_part_that_only_searches_longer_is_a_variant_of_its_own(tmp_path):
     assert all(
         e.variant.is_default == (e.variant.label == "markov_chain, wall actions") for e in episodes
     )
+
+
+def test_a_part_at_another_episode_budget_is_a_variant_of_its_own(tmp_path):
+    """The fixed-budget sweep's far_3100 part searches 3,100 episodes a step against the other
+    parts' 6,300: its episodes are not pooled with theirs, and its label says so."""
+
+    def planned(**solver) -> dict:
+        prob = problem(0.8)
+        prob.setdefault("solver", {})["options"] = solver
+        return prob
+
+    # an episode budget overrides the CPU one, as in ABT
+    assert mp.problem_facts(planned(planning_time=1.0, episodes=6300))[1].planning_time is None
+    saved = dict(COMBOS)
+    try:
+        COMBOS.clear()
+        COMBOS["0000"] = (planned(episodes=6300), [(centre(2, 0), N_, 0, True, 1800.0, 1)] * 3)
+        COMBOS["0001"] = (planned(episodes=3100), [(centre(2, 0), 0, 2, True, 1500.0, 3)] * 2)
+        COMBOS["0002"] = (planned(planning_time=0.5), [(centre(2, 0), 0, 2, True, 1500.0, 3)])
+        episodes, _ = mp.movo_episodes(SweepResults.load(make_movo_sweep(tmp_path / "s")))
+    finally:
+        COMBOS.clear()
+        COMBOS.update(saved)
+    assert Counter(e.variant.label for e in episodes) == {
+        "markov_chain, wall actions": 3,
+        "markov_chain, wall actions, 3,100 search episodes per step": 2,
+        "markov_chain, wall actions, 0.5 s per step": 1,
+    }
