@@ -145,6 +145,18 @@ def test_extends_chain(base, tmp_path, registry):
     assert [p.name for p in lp.sources] == ["top.toml", "middle.toml", "base.toml"]
 
 
+def test_a_childs_changes_replace_the_bases_whole(tmp_path):
+    # Arrays are values: a child that lists one change has that change only (docs/problem_files.md)
+    base_file = Path(__file__).resolve().parents[1] / "problems" / "rocksample_7_8_changes.toml"
+    assert [c.step for c in load_problem(base_file).changes] == [3, 5, 9, 12, 18]
+    child_file = tmp_path / "child.toml"
+    child_file.write_text(
+        f'extends = "{base_file.as_posix()}"\n[[changes]]\nstep = 20\n'
+        "add_obstacles = [[6, 6, 6, 6]]\n"
+    )
+    assert [c.step for c in load_problem(child_file).changes] == [20]
+
+
 def test_plugin_swap_drops_base_options(base, tmp_path, registry):
     # half_efficiency_distance belonged to grid_observation: noisy_observation must not see it.
     lp = load_problem(
