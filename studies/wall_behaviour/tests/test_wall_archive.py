@@ -35,12 +35,14 @@ def _tracked() -> set[str] | None:
 def test_the_archives_are_there():
     assert [a.name for a in ARCHIVES] == [
         "before_sweep",
+        "cpu_budget",
         "far_1s",
         "far_2s",
         "fourth_sweep",
         "reuse_sweep",
         "sweep",
         "third_sweep",
+        "wait_cost",
         "wall_cost",
     ]
 

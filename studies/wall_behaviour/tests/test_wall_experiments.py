@@ -12,7 +12,13 @@ EXPERIMENTS = STUDY / "experiments"
 
 
 @pytest.mark.parametrize(
-    "experiment,archive", [("wall_behaviour", "fourth_sweep"), ("wall_cost", "wall_cost")]
+    "experiment,archive",
+    [
+        ("wall_behaviour", "fourth_sweep"),
+        ("wall_cost", "wall_cost"),
+        ("cpu_budget", "cpu_budget"),
+        ("wait_cost", "wait_cost"),
+    ],
 )
 def test_the_experiment_files_are_the_sweeps_of_their_archives(experiment, archive, monkeypatch):
     # Sweeps keep paths relative to the folder they were started in, the repository's root;
