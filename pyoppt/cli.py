@@ -865,12 +865,17 @@ def _register_plugin_commands(sub: Any) -> None:
     loses its commands, with a warning that names it; every other command still works."""
     caller = _manager().hook.pyoppt_register_commands
     for impl in reversed(caller.get_hookimpls()):
+        # what argparse holds of the commands, to take back what a failing hook added
+        names, listed = dict(sub.choices), list(sub._choices_actions)
         try:
             impl.function(*[{"subparsers": sub}[name] for name in impl.argnames])
         except Exception as exc:  # noqa: BLE001 - any plugin fault; reported, not raised
-            from pyoppt.running.runner import hook_error
+            from pyoppt.running.runner import plugin_hook_error
 
-            err = hook_error("pyoppt_register_commands", caller, exc)
+            sub.choices.clear()
+            sub.choices.update(names)
+            sub._choices_actions[:] = listed
+            err = plugin_hook_error("pyoppt_register_commands", impl.plugin, exc)
             print(f"warning: {err}; its commands are left out", file=sys.stderr)
 
 

@@ -139,6 +139,10 @@ def test_a_plugin_whose_commands_hook_raises_loses_its_commands_and_nothing_else
             "RuntimeError: no config for my command" in out.err
         )
         assert "its commands are left out" in out.err
+        # and what it added before it raised is gone too: no half-made command to run
+        with pytest.raises(SystemExit) as exit_:
+            main(["half"])
+        assert exit_.value.code == 2 and "invalid choice: 'half'" in capsys.readouterr().err
     finally:
         pm.unregister(mod)
 

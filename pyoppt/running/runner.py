@@ -70,12 +70,18 @@ def hook_error(name: str, caller: Any, exc: BaseException) -> HookError:
             found = impl
     if found is None and len(impls) == 1:
         found = impls[0]
+    return plugin_hook_error(name, found.plugin if found is not None else None, exc)
+
+
+def plugin_hook_error(name: str, plugin: object | None, exc: BaseException) -> HookError:
+    """A HookError naming hook ``name`` and ``plugin`` (None: not known) that raised ``exc``,
+    and where in the code it raised."""
     last = traceback.extract_tb(exc.__traceback__)[-1] if exc.__traceback__ else None
     at = f" at {Path(last.filename).name}:{last.lineno}" if last else ""
     message = f"raised {type(exc).__name__}: {exc}{at}"
-    if found is None:
+    if plugin is None:
         return HookError(name, "(unknown plugin)", "", message)
-    return HookError(name, *_plugin_label(found.plugin), message)
+    return HookError(name, *_plugin_label(plugin), message)
 
 
 class _Hooks:

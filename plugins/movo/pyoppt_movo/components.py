@@ -251,11 +251,11 @@ class RewardOptions(Options):
         "not in the spec's table, where moving the left arm costs a step "
         "like any action and so ties with waiting (docs/movo.md, 'Waiting')",
     )
-    wait: float = Field(
+    wait_cost: float = Field(
         0.0,
         le=0,
         description="OPEN with the hand already open (the wait), on top of the step; "
-        "not in the spec's table",
+        "not in the spec's table (the transition's option 'wait' says whether a wait is legal)",
     )
 
 
@@ -293,7 +293,7 @@ class MovoReward(Reward):
         if action == WALL_DOWN or action == WALL_UP:
             r += o.wall_move
         elif action == OPEN and not state[GRIPPER]:
-            r += o.wait
+            r += o.wait_cost
         return r
 
     def reward_batch(self, states, actions, next_states, info):

@@ -760,13 +760,13 @@ def test_wall_moves_cost_the_wall_move_option_and_nothing_else_does():
         assert extra == (-10.0 if a in (WALL_DOWN, WALL_UP) else 0.0)
 
 
-def test_the_wait_option_costs_open_with_the_hand_open_and_nothing_else():
+def test_the_wait_cost_option_charges_open_with_the_hand_open_and_nothing_else():
     from movo_helpers import context
 
     from pyoppt_movo.components import MovoReward
 
     tr = components()["transition"]
-    plain, costly = (MovoReward(MovoReward.Options(wait=v), context()) for v in (0.0, -25.0))
+    plain, costly = (MovoReward(MovoReward.Options(wait_cost=v), context()) for v in (0.0, -25.0))
     for s, a, charged in (
         (state(), OPEN, True),  # the wait
         (state(gripper=1), OPEN, False),  # reopening an empty hand is no wait
