@@ -38,6 +38,7 @@ def test_the_archives_are_there():
         "cpu_budget",
         "far_1s",
         "far_2s",
+        "fixed_budget",
         "fourth_sweep",
         "reuse_sweep",
         "sweep",

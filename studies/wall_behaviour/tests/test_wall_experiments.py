@@ -16,6 +16,7 @@ EXPERIMENTS = STUDY / "experiments"
     [
         ("wall_behaviour", "fourth_sweep"),
         ("wall_cost", "wall_cost"),
+        ("fixed_budget", "fixed_budget"),
         ("cpu_budget", "cpu_budget"),
         ("wait_cost", "wait_cost"),
     ],
