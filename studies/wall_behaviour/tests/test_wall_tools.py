@@ -146,6 +146,10 @@ def test_compare_runs_says_what_is_wrong_with_its_arguments(tmp_path, capsys):
     assert "is not LABEL=SWEEP_FOLDER" in capsys.readouterr().err
     assert tool.main([f"x={tmp_path}"]) == 2
     assert "holds no sweep" in capsys.readouterr().err
+    archive = STUDY / "data" / "fourth_sweep"
+    assert tool.main([f"fourth={archive}", "--parts", "key_cels"]) == 2
+    err = capsys.readouterr().err
+    assert "no sweep given has a part 'key_cels'" in err and "did you mean 'key_cells'?" in err
 
 
 def test_compare_runs_groups_by_the_start_it_was_given(capsys):

@@ -20,6 +20,7 @@ definitions are the study's (``pyoppt_wall_study.claims``).
 from __future__ import annotations
 
 import argparse
+import difflib
 import math
 import sys
 from collections import defaultdict
@@ -162,6 +163,18 @@ def main(argv: list[str] | None = None) -> int:
             print(f"error: {folder} holds no sweep (no results.csv)", file=sys.stderr)
             return 2
         runs.append((label, Path(folder)))
+    if args.parts:
+        known = {row.get("part") or "" for _l, f in runs for row in SweepResults.load(f).rows}
+        for part in args.parts:
+            if part not in known:
+                close = difflib.get_close_matches(part, sorted(known), n=1)
+                hint = f"; did you mean {close[0]!r}?" if close else ""
+                print(
+                    f"error: no sweep given has a part {part!r} (parts: "
+                    f"{', '.join(sorted(known))}){hint}",
+                    file=sys.stderr,
+                )
+                return 2
     seeds = set(args.seeds) if args.seeds else None
     if args.totals:
         print(totals(runs, args.parts, seeds))
