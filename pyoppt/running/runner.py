@@ -57,7 +57,7 @@ class RunError(Exception):
         super().__init__(f"{error.who()} failed in {where}: {error.message}")
 
 
-def hook_error(name: str, caller: Any, exc: BaseException) -> HookError:
+def _hook_error(name: str, caller: Any, exc: BaseException) -> HookError:
     """A HookError naming hook ``name`` and the plugin whose hookimpl raised ``exc``: the
     hookimpl whose function is in the traceback (pluggy's ``plugin`` of it), its entry point
     and package from the registry."""
@@ -98,7 +98,7 @@ class _Hooks:
         try:
             return caller(**kw)
         except Exception as exc:
-            raise hook_error(name, caller, exc) from exc
+            raise _hook_error(name, caller, exc) from exc
 
 
 def episode_streams(
