@@ -296,7 +296,8 @@ class ABT(Solver[ABTOptions]):
         episode on from ``node`` in state ``s`` at ``depth``, appending its steps to ``path``
         (a history's steps) until it creates a node, ends or reaches the depth limit;
         ``value`` is the estimate it ends on. ``given = (entry, s', o, r, terminal)`` makes
-        the first step that one instead of a new choice and draw. The search loop in
+        the first step that one instead of a new choice and draw; ``stop`` ends the episode
+        after it, on the value of the belief node it reached. The search loop in
         :meth:`_search` is this, inlined; the revision of histories calls it."""
         step = self.model.simulate
         rand = self.rand
@@ -311,7 +312,12 @@ class ABT(Solver[ABTOptions]):
         new_node = self._new_node
 
         def descend(
-            node: Node, s: tuple, depth: int, path: list, given: tuple | None = None
+            node: Node,
+            s: tuple,
+            depth: int,
+            path: list,
+            given: tuple | None = None,
+            stop: bool = False,
         ) -> tuple[float, int]:
             while True:
                 if depth >= depth_limit:
@@ -372,6 +378,10 @@ class ABT(Solver[ABTOptions]):
                         0.0 if horizon_cut and depth >= depth_limit else leaf(s2, depth)
                     )
                     return child.h, depth
+                if stop:  # end on the value the belief reached has now
+                    return (
+                        0.0 if horizon_cut and depth >= depth_limit else node_value(child)
+                    ), depth
                 node = child
                 s = s2
 
@@ -703,34 +713,6 @@ class ABT(Solver[ABTOptions]):
         simulate, rand = self.model.simulate, self.rand
         after_change, finish = self.model.step_after_change, self.model.finish_step
         episode_on = self.options.revision == "episode"
-        key_of, add = self.grouping.key, self.grouping.add_child
-        exact = not self.grouping.continuous
-
-        def reach(node, entry, k, path, s2n, o, rn, term) -> float:
-            """The new model's step k appended to ``path``; the value the history ends on."""
-            if term:
-                path.append((node, entry, rn, None, None))
-                return 0.0
-            children = entry[CHILDREN]
-            if exact:
-                child = children.get(key_of(o))
-            else:
-                child = find(children, o)
-            depth = k + 1
-            if child is None:
-                child = self._new_node(s2n)
-                if exact:
-                    children[key_of(o)] = child
-                else:
-                    add(children, o, child)
-                child.v = child.h = estimate(s2n, depth)
-                value = child.h
-            else:
-                value = 0.0 if horizon_cut and depth >= depth_limit else node_value(child)
-            child.particles.append(s2n)
-            path.append((node, entry, rn, child, s2n))
-            return value
-
         observe = self.model.observation_sample
         find = self.grouping.find_child
         leaf = self._leaf_estimator()
@@ -827,10 +809,9 @@ class ABT(Solver[ABTOptions]):
             else:
                 old_return = backup(steps[k:], value, discount, max_backup, sign=-1)
             path = steps[:k]
-            if episode_on:
-                value, _depth = descend(node, state, k, path, (entry, s2n, o, rn, term))
-            else:
-                value = reach(node, entry, k, path, s2n, o, rn, term)
+            value, _depth = descend(
+                node, state, k, path, (entry, s2n, o, rn, term), stop=not episode_on
+            )
             last = path[-1][3] if len(path) > k else None
             # a node the revision created holds its one state (old states leave only later)
             created += last is not None and len(last.particles) == 1
