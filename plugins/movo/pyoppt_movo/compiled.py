@@ -639,3 +639,170 @@ def pose(q):
         (rot[0][1], rot[1][1], rot[2][1]),
         rot[2][2],
     )
+
+
+# --------------------------------------------------------------------------- window reach
+# Indices into reach_window's win array (MovoMarkovChain builds it from its options).
+W_BEHIND, W_AHEAD, W_SIDE, W_Z0, W_Z1, W_TILT, W_MARGIN, W_DELTA, W_SCREEN = range(9)
+N_WIN = 9
+
+
+@njit(cache=True)
+def _task(q, ox, oy, out):
+    """What the grasp window tests, of joints ``q`` and the object at (ox, oy): the object's
+    offset along the approach and sideways (the window's table-plane frame, as
+    ``transition._window_plane``), the grasp point's height, and the approach and closing axes'
+    z components."""
+    e, ax, cl, _ = pose((q[0], q[1], q[2], q[3], q[4], q[5]))
+    dx, dy = ox - e[0], oy - e[1]
+    na = math.hypot(ax[0], ax[1])
+    nc = math.hypot(cl[0], cl[1])
+    na = na if na != 0.0 else 1.0
+    nc = nc if nc != 0.0 else 1.0
+    out[0] = (dx * ax[0] + dy * ax[1]) / na
+    out[1] = (dx * cl[0] + dy * cl[1]) / nc
+    out[2] = e[2]
+    out[3] = ax[2]
+    out[4] = cl[2]
+
+
+@njit(cache=True)
+def _inside(t, win, m):
+    """Whether task values ``t`` are in the grasp window shrunk by ``m`` metres along and
+    sideways (``m`` = 0: the transition's window test)."""
+    return (
+        -win[W_BEHIND] + m <= t[0] <= win[W_AHEAD] - m
+        and abs(t[1]) <= win[W_SIDE] - m
+        and win[W_Z0] <= t[2] <= win[W_Z1]
+        and abs(t[3]) <= win[W_TILT]
+        and abs(t[4]) <= win[W_TILT]
+    )
+
+
+@njit(cache=True)
+def _screened(lin, win, m, s):
+    """``_inside`` widened by ``s`` on every side: what a first-order model may pass on."""
+    return (
+        -win[W_BEHIND] + m - s <= lin[0] <= win[W_AHEAD] - m + s
+        and abs(lin[1]) <= win[W_SIDE] - m + s
+        and win[W_Z0] - s <= lin[2] <= win[W_Z1] + s
+        and abs(lin[3]) <= win[W_TILT] + s
+        and abs(lin[4]) <= win[W_TILT] + s
+    )
+
+
+@njit(cache=True)
+def _lands(q, code, base, n_values, step, ox, oy, win, m, lo, hi, q1, t1):
+    """Whether the joint step numbered ``code`` (one digit in base ``n_values`` per joint,
+    joint 0 lowest, digit v giving (v - base) * step) lands the object in the window."""
+    c = code
+    for j in range(6):
+        v = q[j] + (c % n_values - base) * step
+        c //= n_values
+        q1[j] = lo[j] if v < lo[j] else (hi[j] if v > hi[j] else v)
+    _task(q1, ox, oy, t1)
+    return _inside(t1, win, m)
+
+
+@njit(cache=True)
+def _search(q, t, jac, ox, oy, win, lo, hi, n_values, base, step, s, exact, q1, t1):
+    """Whether any joint step of ``_lands``' numbering puts the object in the window: every one
+    tried exactly with ``exact``, else those a first-order model at ``q`` puts within ``s``
+    of it (each joint's clipped step contributes on its own, so the model's values add up
+    joint by joint)."""
+    n = n_values**6
+    if exact:
+        for code in range(n):
+            if _lands(q, code, base, n_values, step, ox, oy, win, win[W_MARGIN], lo, hi, q1, t1):
+                return True
+        return False
+    contrib = np.empty((6, n_values, 5))
+    for j in range(6):
+        for v in range(n_values):
+            x = q[j] + (v - base) * step
+            x = lo[j] if x < lo[j] else (hi[j] if x > hi[j] else x)
+            for r in range(5):
+                contrib[j, v, r] = jac[r, j] * (x - q[j])
+    # The window widened by s, and what the joints after each one can still add: a branch of
+    # the depth-first walk over the joints whose values cannot reach the window is cut.
+    m = win[W_MARGIN]
+    box = np.empty((5, 2))
+    box[0, 0], box[0, 1] = -win[W_BEHIND] + m - s, win[W_AHEAD] - m + s
+    box[1, 0], box[1, 1] = -(win[W_SIDE] - m + s), win[W_SIDE] - m + s
+    box[2, 0], box[2, 1] = win[W_Z0] - s, win[W_Z1] + s
+    box[3, 0], box[3, 1] = -(win[W_TILT] + s), win[W_TILT] + s
+    box[4, 0], box[4, 1] = box[3, 0], box[3, 1]
+    rest = np.zeros((7, 5, 2))
+    for j in range(5, -1, -1):
+        for r in range(5):
+            lo_c, hi_c = contrib[j, 0, r], contrib[j, 0, r]
+            for v in range(1, n_values):
+                lo_c = min(lo_c, contrib[j, v, r])
+                hi_c = max(hi_c, contrib[j, v, r])
+            rest[j, r, 0] = rest[j + 1, r, 0] + lo_c
+            rest[j, r, 1] = rest[j + 1, r, 1] + hi_c
+    part = np.empty((7, 5))
+    for r in range(5):
+        part[0, r] = t[r]
+    pick = np.full(6, -1)
+    level = 0
+    while level >= 0:
+        pick[level] += 1
+        if pick[level] == n_values:
+            pick[level] = -1
+            level -= 1
+            continue
+        ok = True
+        for r in range(5):
+            x = part[level, r] + contrib[level, pick[level], r]
+            part[level + 1, r] = x
+            if x + rest[level + 1, r, 1] < box[r, 0] or x + rest[level + 1, r, 0] > box[r, 1]:
+                ok = False
+        if not ok:
+            continue
+        if level < 5:
+            level += 1
+            continue
+        code = 0
+        for j in range(5, -1, -1):
+            code = code * n_values + pick[j]
+        if _lands(q, code, base, n_values, step, ox, oy, win, m, lo, hi, q1, t1):
+            return True
+    return False
+
+
+@njit(cache=True)
+def reach_window(q, ox, oy, win, lo, hi, exact):
+    """How many arm actions put the object at (ox, oy) into the grasp window of joints ``q``:
+    0 (it is in), 1, 2, or 3 for more. Without control noise or collisions; a move must land
+    ``win[W_MARGIN]`` inside the window's depth and width, so that the control error and the
+    belief's spread leave it a chance.
+
+    One action is a joint step of +-delta on every joint (the 64 actions); two add up to -2
+    delta, 0 or +2 delta per joint (729 steps), clipped to the joint limits once. With
+    ``exact`` each is tried through the forward kinematics. Without it, a first-order model of
+    the window values at ``q`` screens them, and only those it puts within ``win[W_SCREEN]``
+    of the window (half that for one action, whose model is four times closer) are tried
+    exactly. Exact is the reference the screen is tested against."""
+    t = np.empty(5)
+    _task(q, ox, oy, t)
+    if _inside(t, win, 0.0):
+        return 0
+    q1 = np.empty(6)
+    t1 = np.empty(5)
+    jac = np.empty((5, 6))
+    if not exact:
+        h = 1e-6
+        for j in range(6):
+            for k in range(6):
+                q1[k] = q[k]
+            q1[j] += h
+            _task(q1, ox, oy, t1)
+            for r in range(5):
+                jac[r, j] = (t1[r] - t[r]) / h
+    delta, s = win[W_DELTA], win[W_SCREEN]
+    if _search(q, t, jac, ox, oy, win, lo, hi, 2, 0.5, 2.0 * delta, 0.5 * s, exact, q1, t1):
+        return 1
+    if _search(q, t, jac, ox, oy, win, lo, hi, 3, 1.0, 2.0 * delta, s, exact, q1, t1):
+        return 2
+    return 3

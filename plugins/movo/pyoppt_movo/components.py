@@ -469,6 +469,24 @@ class ChainOptions(WindowOptions):
         "closes in; a hand short of that counts the way back and forth again "
         "(0: off; see docs/movo.md, 'The heuristic's distance')",
     )
+    reach: bool = Field(
+        False,
+        description="count the approach in arm actions near the object: 1 or 2 when that many "
+        "actions put it in the grasp window (tried without control noise or collisions), at "
+        "least 3 when two do not, and d / step_length beyond (docs/movo.md, 'Reach')",
+    )
+    reach_margin: float = Field(
+        0.004,
+        ge=0,
+        description="with reach: metres a move must land inside the window's depth and width",
+    )
+    reach_screen: float = Field(
+        0.03,
+        gt=0,
+        description="with reach: the first-order screen's slack; a move it puts farther than "
+        "this outside the window is not tried exactly",
+    )
+    delta: float = Field(0.05, gt=0, description="with reach: the arm action's joint step (rad)")
 
 
 def reference_pose(q: tuple) -> tuple:
@@ -523,6 +541,22 @@ class MovoMarkovChain(Heuristic):
         self._cone, self._side = o.cone, o.window_side
         self._half = 0.5 * (o.window_ahead + o.window_behind)
         self._reopen = o.failed_attempt_cost
+        self._reach = o.reach
+        self._gamma = context.discount
+        if o.reach:
+            right = arm("right")
+            self._reach_fn = compiled.reach_window
+            self._lo6, self._hi6 = np.array(right.lower6), np.array(right.upper6)
+            win = np.empty(compiled.N_WIN)
+            win[compiled.W_BEHIND], win[compiled.W_AHEAD] = o.window_behind, o.window_ahead
+            win[compiled.W_SIDE] = o.window_side
+            win[compiled.W_Z0], win[compiled.W_Z1] = self._h
+            win[compiled.W_TILT], win[compiled.W_MARGIN] = self._tilt, o.reach_margin
+            win[compiled.W_DELTA], win[compiled.W_SCREEN] = o.delta, o.reach_screen
+            self._win = win
+            # loaded now, not in the first planning step
+            start = np.array(RIGHT_START, float)
+            self._reach_fn(start, 0.9, -0.1, win, self._lo6, self._hi6, False)
 
     def window_offset(self, state: tuple) -> tuple[float, float]:
         """The object's offset from the grasp window's centre in the gripper frame, in metres:
@@ -564,12 +598,37 @@ class MovoMarkovChain(Heuristic):
                 d += 2.0 * short
         return d
 
+    def reach_steps(self, state: tuple) -> int:
+        """Arm actions that put the object in the grasp window: 0, 1, 2, or 3 for more
+        (:func:`.compiled.reach_window`, screened)."""
+        q = np.array(state[6:12], float)
+        return int(self._reach_fn(q, state[OX], state[OY], self._win, self._lo6, self._hi6, False))
+
+    def approach_steps(self, state: tuple) -> float:
+        """The approach term's number of steps: d / step_length, or with ``reach`` the arm
+        actions to the window where two or fewer do, and at least 3 where they do not."""
+        steps = self.approach_distance(state) * self._per_m / self.options.step_cost
+        if not self._reach:
+            return steps
+        n = self.reach_steps(state)
+        return float(n) if n < 3 else max(3.0, steps)
+
     def value(self, state: tuple) -> float:
         if state[GRASP]:
             return 0.0
-        v = self._look(state[OX], state[OY], state[WALL]) - self._per_m * self.approach_distance(
-            state
-        )
+        if self._reach:
+            # n steps to the first attempt valued as the tree values them, gamma^n V - c (1 +
+            # gamma + .. + gamma^(n-1)), for the first three; the spec's c a step beyond
+            n = self.approach_steps(state)
+            near = min(n, 3.0)
+            g = self._gamma**near
+            chain = self._look(state[OX], state[OY], state[WALL])
+            c = self.options.step_cost
+            v = g * chain - c * (1.0 - g) / (1.0 - self._gamma) - c * (n - near)
+        else:
+            v = self._look(state[OX], state[OY], state[WALL]) - self._per_m * (
+                self.approach_distance(state)
+            )
         if state[GRIPPER]:  # closed on nothing: the failed attempt's reopening is still to pay
             v -= self._reopen
         return v

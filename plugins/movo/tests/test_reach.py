@@ -1,0 +1,165 @@
+"""The heuristic's reach option: how many arm actions put the object in the grasp window.
+
+The compiled count (pyoppt_movo.compiled.reach_window) is checked against a plain-Python count
+that tries every single action and every two-action joint step through the reference forward
+kinematics and the transition's own window test, on states spread around the object. The
+heuristic's values are checked against the formula they stand for.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+
+import numpy as np
+import pytest
+from movo_helpers import context, ee_pose, reach, state
+
+from pyoppt_movo import compiled
+from pyoppt_movo.components import MovoMarkovChain
+from pyoppt_movo.robot.kinematics import arm
+from pyoppt_movo.scene import RIGHT_START
+from pyoppt_movo.transition import WallOptions, window_contains
+
+OPTS = WallOptions()
+LOW, HIGH = OPTS.table_top + OPTS.window_height[0], OPTS.table_top + OPTS.window_height[1]
+TILT = math.sin(math.radians(OPTS.window_tilt_deg))
+LO6, HI6 = arm("right").lower6, arm("right").upper6
+
+
+def in_window(q, ox, oy, margin: float) -> bool:
+    """The transition's window test, with the window's depth and width shrunk by ``margin``."""
+    o = OPTS.model_copy(
+        update=dict(
+            window_behind=OPTS.window_behind - margin,
+            window_ahead=OPTS.window_ahead - margin,
+            window_side=OPTS.window_side - margin,
+        )
+    )
+    ee, ax, cl = ee_pose(q)
+    return window_contains(ox, oy, ee, ax, cl, o, LOW, HIGH, TILT)
+
+
+def clip(q):
+    return tuple(min(max(v, lo), hi) for v, lo, hi in zip(q, LO6, HI6))
+
+
+def reference_reach(q, ox, oy, delta=0.05, margin=0.004) -> int:
+    if in_window(q, ox, oy, 0.0):
+        return 0
+    for i in range(64):
+        d = [delta if (i >> j) & 1 else -delta for j in range(6)]
+        if in_window(clip([a + b for a, b in zip(q, d)]), ox, oy, margin):
+            return 1
+    for i in range(729):
+        d = [((i // 3**j) % 3 - 1) * 2 * delta for j in range(6)]
+        if in_window(clip([a + b for a, b in zip(q, d)]), ox, oy, margin):
+            return 2
+    return 3
+
+
+def near_states(n: int, seed: int) -> list[tuple]:
+    """Arms around the start and around a hand low over the table, each with the object placed
+    up to 8 cm ahead of or behind the grasp point and 7 cm to its side."""
+    rs = random.Random(seed)
+    q_table = reach((0.85, -0.3, 0.74 + 0.065))
+    out = []
+    for i in range(n):
+        base = (RIGHT_START, q_table)[i % 2]
+        q = tuple(v + rs.uniform(-0.3, 0.3) for v in base)
+        ee, ax, cl = ee_pose(q)
+        na, nc = math.hypot(ax[0], ax[1]), math.hypot(cl[0], cl[1])
+        along, side = rs.uniform(-0.06, 0.08), rs.uniform(-0.07, 0.07)
+        ox = ee[0] + along * ax[0] / na + side * cl[0] / nc
+        oy = ee[1] + along * ax[1] / na + side * cl[1] / nc
+        out.append(state(object_xy=(ox, oy), q=q))
+    return out
+
+
+def win_array(margin=0.004, screen=0.03) -> np.ndarray:
+    w = np.empty(compiled.N_WIN)
+    w[compiled.W_BEHIND], w[compiled.W_AHEAD] = OPTS.window_behind, OPTS.window_ahead
+    w[compiled.W_SIDE], w[compiled.W_Z0], w[compiled.W_Z1] = OPTS.window_side, LOW, HIGH
+    w[compiled.W_TILT], w[compiled.W_MARGIN] = TILT, margin
+    w[compiled.W_DELTA], w[compiled.W_SCREEN] = 0.05, screen
+    return w
+
+
+def compiled_reach(s, exact: bool, **kw) -> int:
+    q = np.array(s[6:12], float)
+    return int(
+        compiled.reach_window(q, s[0], s[1], win_array(**kw), np.array(LO6), np.array(HI6), exact)
+    )
+
+
+def test_the_exact_count_is_the_reference_count():
+    states = near_states(120, seed=3)
+    got = [compiled_reach(s, exact=True) for s in states]
+    assert got == [reference_reach(s[6:12], s[0], s[1]) for s in states]
+    assert set(got) == {0, 1, 2, 3}  # the sample has every answer
+
+
+def test_the_screened_count_is_the_exact_count():
+    states = near_states(1500, seed=4)
+    exact = [compiled_reach(s, exact=True) for s in states]
+    screened = [compiled_reach(s, exact=False) for s in states]
+    assert screened == exact
+    assert min(exact.count(k) for k in range(4)) >= 20
+
+
+def test_a_too_tight_screen_misses_two_action_moves():
+    # the screen's slack is what keeps it exact: with almost none, it misses some
+    states = near_states(1500, seed=4)
+    exact = [compiled_reach(s, exact=True) for s in states]
+    tight = [compiled_reach(s, exact=False, screen=1e-4) for s in states]
+    assert tight != exact
+    assert all(t >= e for t, e in zip(tight, exact))  # screened moves are tried exactly
+
+
+def test_the_margin_is_kept():
+    # a move that lands only in the margin's band does not count; a wider margin counts fewer
+    states = near_states(400, seed=5)
+    none = [compiled_reach(s, exact=True, margin=0.0) for s in states]
+    wide = [compiled_reach(s, exact=True, margin=0.008) for s in states]
+    assert all(w >= n for w, n in zip(wide, none))
+    assert wide != none
+
+
+def chain(reach_on: bool) -> MovoMarkovChain:
+    o = MovoMarkovChain.Options(distance="window", cone=1.0, reach=reach_on)
+    return MovoMarkovChain(o, context())
+
+
+@pytest.mark.parametrize("seed", [6, 7])
+def test_the_value_is_the_reach_formula(seed):
+    h, plain = chain(True), chain(False)
+    g, c = 0.95, 50.0
+    seen = set()
+    for s in near_states(300, seed=seed):
+        n = h.reach_steps(s)
+        seen.add(n)
+        look = h._look(s[0], s[1], 0)
+        steps = plain.approach_distance(s) / 0.037
+        if n < 3:
+            want = g**n * look - c * (1 - g**n) / (1 - g)
+        else:
+            steps = max(3.0, steps)
+            want = g**3 * look - c * (1 + g + g * g) - c * (steps - 3)
+        assert h.value(s) == pytest.approx(want, rel=1e-12)
+    assert seen == {0, 1, 2, 3}
+
+
+def test_reach_off_is_the_distance_heuristic():
+    h, plain = chain(False), chain(False)
+    for s in near_states(50, seed=8):
+        assert h.approach_steps(s) == pytest.approx(plain.approach_distance(s) / 0.037)
+
+
+def test_a_state_one_action_from_the_window_is_worth_more_than_one_two_away():
+    h = chain(True)
+    values = {}
+    for s in near_states(400, seed=9):
+        values.setdefault(h.reach_steps(s), []).append(h.value(s) - h._look(s[0], s[1], 0))
+    # the approach term alone: 0, 1 and 2 steps exactly, and 3 steps or more
+    assert max(values[0]) == min(values[0]) == 0.0
+    assert max(values[3]) < min(values[2]) < max(values[2]) < min(values[1]) < max(values[1]) < 0
