@@ -3,7 +3,9 @@ abt_root_values.py), on a short Tag run with saved particles recorded here."""
 
 from __future__ import annotations
 
+import json
 import re
+import shutil
 import sys
 from pathlib import Path
 
@@ -88,6 +90,43 @@ def test_abt_replan_counts_the_choices_of_every_plan(tag_run, monkeypatch, capsy
         _main(
             _tool("abt_replan"), [str(out), "--at", "7:0", "--budgets", "40"], monkeypatch, capsys
         )
+
+
+def test_abt_replan_finds_the_steps_that_end_a_run_of_one_action(tmp_path):
+    # episode 0: wait wait wait move wait wait wait; episode 1 carries on with wait: its own run
+    acts = [(0, "wait"), (0, "wait"), (0, "wait"), (0, "move"), (0, "wait"), (0, "wait")]
+    acts += [(0, "wait"), (1, "wait"), (1, "wait"), (1, "wait")]
+    steps, last = [], {}
+    for ep, a in acts:
+        last[ep] = last.get(ep, -1) + 1
+        steps.append({"episode": ep, "step": last[ep], "action": a, "particles": [[0.0]]})
+    (tmp_path / "steps.jsonl").write_text("".join(json.dumps(r) + "\n" for r in steps))
+    found = _tool("abt_replan").recorded_steps(tmp_path, [], set(), ("wait", 3))
+    assert [(r["episode"], r["step"]) for r in found] == [(0, 2), (0, 6), (1, 2)]
+    assert _tool("abt_replan").recorded_steps(tmp_path, [], set(), ("wait", 4)) == []
+    # without --run-of the action names pick the steps
+    assert len(_tool("abt_replan").recorded_steps(tmp_path, [], {"move"})) == 1
+
+
+def test_abt_replan_pools_several_runs_and_rejects_a_bad_run_of(
+    tag_run, tmp_path, monkeypatch, capsys
+):
+    out, steps = tag_run
+    first = steps[0]["action"]
+    twin = tmp_path / "twin"
+    shutil.copytree(out, twin)
+    text = _main(
+        _tool("abt_replan"),
+        [str(out), str(twin), "--run-of", f"{first}:1", "--budgets", "40", "--seeds", "1"],
+        monkeypatch,
+        capsys,
+    )
+    n = 2 * len(_tool("abt_replan").recorded_steps(out, [], set(), (first, 1)))
+    assert n >= 2 and text.startswith(f"{n} recorded beliefs x 1 seeds")
+    assert f"/{n}" in text.splitlines()[1]
+    with pytest.raises(SystemExit):
+        _main(_tool("abt_replan"), [str(out), "--run-of", "open"], monkeypatch, capsys)
+    assert "expected ACTION:N" in capsys.readouterr().err
 
 
 def test_abt_root_values_ranks_the_root_for_both_backups(tag_run, monkeypatch, capsys):

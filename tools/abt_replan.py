@@ -5,7 +5,10 @@ episode budgets and several seeds, and count the root's choices.
         --at 0:14 --at 4:12 --budgets 3500,14000,56000 --seeds 4 --compare open,wall_down,wall_up
 
 Each ``--at EPISODE:STEP`` is one recorded step (it needs ``output.save_particles``); without
-any, every step of the run whose recorded action is one of ``--actions`` is used. Per budget it
+any, every step of the run whose recorded action is one of ``--actions`` is used, or with
+``--run-of ACTION:N`` every step that is the N-th of ACTION in a row (a stall: ``open:5`` is the
+MOVO planner's fifth wait in a row). Several run folders pool their steps; each is replanned
+with its own problem file. Per budget it
 prints how often each action was chosen over all beliefs and seeds, and for ``--compare A,B,..``
 the mean and standard deviation of each later action's root value minus the first's, where both
 were tried. The run's own problem file is used, with ``solver.options.episodes`` set to each
@@ -28,17 +31,29 @@ from pyoppt.problem.config import load_problem
 from pyoppt.running.recording import read_jsonl
 
 
-def recorded_steps(run: Path, at: list[str], actions: set[str]) -> list[dict]:
+def recorded_steps(
+    run: Path, at: list[str], actions: set[str], run_of: tuple[str, int] | None = None
+) -> list[dict]:
     wanted = {tuple(int(v) for v in a.split(":")) for a in at}
     out = []
+    episode, streak = None, 0
     for rec in read_jsonl(run / "steps.jsonl"):
         key = (rec["episode"], rec["step"])
-        if (key in wanted) if wanted else (rec["action"] in actions):
+        if run_of is not None:
+            # the length of the run of run_of[0] that this step ends, within its episode
+            if rec["action"] != run_of[0]:
+                streak = 0
+            else:
+                streak = streak + 1 if rec["episode"] == episode else 1
+            episode = rec["episode"]
+        if (
+            (key in wanted)
+            if wanted
+            else (streak == run_of[1] if run_of is not None else rec["action"] in actions)
+        ):
             if not rec.get("particles"):
                 sys.exit(f"{run}: episode {key[0]}, step {key[1]} has no saved particles")
             out.append(rec)
-    if not out:
-        sys.exit(f"{run}: no recorded step matches")
     return out
 
 
@@ -56,35 +71,51 @@ def replan(built, loaded, rec: dict, seed: int) -> dict[str, float]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("run", type=Path, help="a run folder with saved particles")
+    ap.add_argument("run", type=Path, nargs="+", help="run folders with saved particles")
     ap.add_argument("--at", action="append", default=[], metavar="EPISODE:STEP")
     ap.add_argument(
         "--actions",
         default="wall_down,wall_up",
         help="without --at: the recorded actions whose steps to replan",
     )
+    ap.add_argument(
+        "--run-of",
+        metavar="ACTION:N",
+        help="without --at: the steps that are the N-th of ACTION in a row",
+    )
     ap.add_argument("--budgets", default="3500,14000,56000", help="search episodes per plan")
     ap.add_argument("--seeds", type=int, default=4)
     ap.add_argument("--compare", default="", help="actions whose root values to compare")
     ap.add_argument("--set", action="append", default=[], metavar="KEY.PATH=VALUE")
     args = ap.parse_args()
-    recs = recorded_steps(args.run, args.at, set(args.actions.split(",")))
+    run_of = None
+    if args.run_of:
+        name, _, n = args.run_of.rpartition(":")
+        if not name or not n.isdigit() or int(n) < 1:
+            ap.error(f"--run-of {args.run_of!r}: expected ACTION:N, N a positive whole number")
+        run_of = (name, int(n))
+    recs = {
+        run: recorded_steps(run, args.at, set(args.actions.split(",")), run_of) for run in args.run
+    }
+    if not any(recs.values()):
+        sys.exit(f"{', '.join(map(str, args.run))}: no recorded step matches")
     compare = [a for a in args.compare.split(",") if a]
-    print(f"{len(recs)} recorded beliefs x {args.seeds} seeds")
+    print(f"{sum(map(len, recs.values()))} recorded beliefs x {args.seeds} seeds")
     for budget in (int(b) for b in args.budgets.split(",")):
-        loaded = load_problem(
-            args.run / "problem.toml", [f"solver.options.episodes={budget}", *args.set]
-        )
-        built = build(loaded)
         chosen: Counter = Counter()
         gaps: dict[str, list[float]] = {a: [] for a in compare[1:]}
-        for rec in recs:
-            for seed in range(args.seeds):
-                values = replan(built, loaded, rec, 1000 + seed)
-                chosen[values["_best"]] += 1
-                for a in compare[1:]:
-                    if a in values and compare[0] in values:
-                        gaps[a].append(values[a] - values[compare[0]])
+        for run, run_recs in recs.items():
+            loaded = load_problem(
+                run / "problem.toml", [f"solver.options.episodes={budget}", *args.set]
+            )
+            built = build(loaded)
+            for rec in run_recs:
+                for seed in range(args.seeds):
+                    values = replan(built, loaded, rec, 1000 + seed)
+                    chosen[values["_best"]] += 1
+                    for a in compare[1:]:
+                        if a in values and compare[0] in values:
+                            gaps[a].append(values[a] - values[compare[0]])
         total = sum(chosen.values())
         top = ", ".join(f"{a} {n}/{total}" for a, n in chosen.most_common(6))
         print(f"budget {budget}: chosen {top}")

@@ -2,11 +2,14 @@
 
     python tools/bench/movo_speed.py [--n 2000] [--batch 1000]
 
-Prints µs per call of the transition, one observation sample and one likelihood, at B = 1
-(the single-state methods the tree search calls) and at B = 1000 (the batched methods of the
-belief update, per call and per state). The baseline row is the right arm's forward kinematics
-alone, the floor under every arm transition. States come from the initial belief with uniformly
-random actions, at a fixed seed. For ABT episodes per CPU second and the solver's share, run
+Prints µs per call of the transition, one observation sample and one likelihood, at B = 1 (the
+single-state methods the tree search calls) and at B = 1000 (the batched methods of the belief
+update, per call and per state), and the heuristic's single-state value with and without its
+``reach`` option, on the same states and on states with the object moved to within 6 cm of the
+grasp point (where reach tries the arm actions exactly). The baseline row is the right arm's
+forward kinematics alone, the floor under every arm transition. States come from the initial
+belief with uniformly random actions, at a fixed seed. For ABT episodes per CPU second and the
+solver's share, run
 ``python tools/bench/abt_throughput.py --problems movo_2arm``.
 """
 
@@ -60,6 +63,19 @@ def main() -> int:
         return run
 
     b = args.batch
+    h_plain = model.heuristic
+    h_reach = build_model(
+        load_problem(
+            ROOT / "problems" / "movo_2arm.toml", ["planning.heuristic.options.reach=true"]
+        ),
+        "planning",
+    ).heuristic
+    near = []
+    for s in singles:
+        ee = tr.right.fk6(s[6:12])[0][-1]
+        t = list(s)
+        t[0], t[1] = ee[0] + rand.uniform(-0.06, 0.06), ee[1] + rand.uniform(-0.06, 0.06)
+        near.append(tuple(t))
     sb, ab, nb = states[:b], actions[:b], nxt[:b]
     rows = [
         ("right-arm FK (baseline)", per_call(loop(lambda i: fk(singles[i][6:12])), args.n), None),
@@ -81,6 +97,10 @@ def main() -> int:
             ),
             per_call(lambda r: [ob.likelihood_batch(obs[0], nb, ab) for _ in range(r)], 50) / b,
         ),
+        ("heuristic", per_call(loop(lambda i: h_plain.value(singles[i])), args.n), None),
+        ("heuristic, reach", per_call(loop(lambda i: h_reach.value(singles[i])), args.n), None),
+        ("heuristic, near", per_call(loop(lambda i: h_plain.value(near[i])), args.n), None),
+        ("heuristic, reach, near", per_call(loop(lambda i: h_reach.value(near[i])), args.n), None),
     ]
     base = rows[0][1]
     print(f"{'call':24} {'B=1 µs':>10} {'x FK':>7} {'B=' + str(b) + ' µs/state':>18}")

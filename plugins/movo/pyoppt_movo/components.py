@@ -440,6 +440,13 @@ class ChainOptions(WindowOptions):
         "to come); 0 is the spec's chain, 50 what the model charges (the step that reopens "
         "the hand; the reward's -700 falls only on a step that does not reopen it)",
     )
+    reopen_cost: float | None = Field(
+        None,
+        ge=0,
+        description="taken off a state whose hand is closed on nothing, for the step that "
+        "reopens it; unset: failed_attempt_cost (the two were one number until the reach "
+        "option, whose failed attempt also costs the way back to the window)",
+    )
     push_split: markov_chain.PushSplit = Field(
         markov_chain.PUSH_SPLIT,
         description="how a failed attempt of the chain pushes the object: probabilities of "
@@ -540,7 +547,7 @@ class MovoMarkovChain(Heuristic):
         self._tilt = math.sin(math.radians(o.window_tilt_deg))
         self._cone, self._side = o.cone, o.window_side
         self._half = 0.5 * (o.window_ahead + o.window_behind)
-        self._reopen = o.failed_attempt_cost
+        self._reopen = o.failed_attempt_cost if o.reopen_cost is None else o.reopen_cost
         self._reach = o.reach
         self._gamma = context.discount
         if o.reach:
