@@ -163,3 +163,21 @@ def test_a_state_one_action_from_the_window_is_worth_more_than_one_two_away():
     # the approach term alone: 0, 1 and 2 steps exactly, and 3 steps or more
     assert max(values[0]) == min(values[0]) == 0.0
     assert max(values[3]) < min(values[2]) < max(values[2]) < min(values[1]) < max(values[1]) < 0
+
+
+def test_the_reopening_is_charged_apart_from_the_failed_attempt():
+    s = near_states(1, seed=10)[0]
+    closed = list(s)
+    closed[19] = 1.0
+    closed = tuple(closed)
+
+    def h(**kw):
+        return MovoMarkovChain(MovoMarkovChain.Options(**kw), context())
+
+    # unset, the reopening costs what a failed attempt costs (the one number it was)
+    assert h(failed_attempt_cost=350.0).value(s) - h(failed_attempt_cost=350.0).value(
+        closed
+    ) == pytest.approx(350.0)
+    both = h(failed_attempt_cost=350.0, reopen_cost=50.0)
+    assert both.value(s) - both.value(closed) == pytest.approx(50.0)
+    assert both.value(s) == h(failed_attempt_cost=350.0).value(s)
