@@ -102,10 +102,12 @@ def test_the_push_split_is_one_model_value_for_the_transition_and_the_chain():
     assert other.options["planning"]["transition"].push_split == (0.1, 0.2, 0.7)
     assert other.options["planning"]["heuristic"].push_split == (0.1, 0.2, 0.7)
     assert mc.chain(0.8, False, split=(0.1, 0.2, 0.7)).split == (0.1, 0.2, 0.7)
-    # The heuristic's failed-attempt cost is what a failed attempt costs beyond its CLOSE: the
-    # step that reopens the hand (the reward's -700 falls only if OPEN does not follow).
+    # A leaf with the hand closed on nothing is charged the step that reopens it (the reward's
+    # -700 falls only if OPEN does not follow); a failed attempt of the chain costs that step
+    # and, with reach, the way back to the window (docs/movo.md, "Reach").
     heuristic = base.options["planning"]["heuristic"]
-    assert heuristic.failed_attempt_cost == -base.options["execution"]["reward"].step == 50
+    assert heuristic.reopen_cost == -base.options["execution"]["reward"].step == 50
+    assert heuristic.reach and heuristic.failed_attempt_cost == 350
 
 
 @pytest.mark.parametrize(
