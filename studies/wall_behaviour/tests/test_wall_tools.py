@@ -160,3 +160,54 @@ def test_compare_runs_groups_by_the_start_it_was_given(capsys):
     starts = {line.split("|")[3].strip() for line in lines}
     assert starts == {"(0.9, 0.06)", "(0.9, -0.1)", "(0.9, -0.26)"}
     assert all(line.split("|")[5].strip() == "30" for line in lines)  # 30 per start and object
+
+
+def test_compare_runs_pairs_episodes_by_their_start(capsys):
+    """The wait-cost sweep against the fixed-budget one: the same starts, the counts as the two
+    results.csv files give them, and McNemar's exact test."""
+    import csv
+
+    tool = _tool("compare_runs")
+    a, b = STUDY / "data" / "fixed_budget", STUDY / "data" / "wait_cost"
+    argv = [f"no cost={a}", f"cost={b}", "--parts", "map", "key_cells", "--paired"]
+    assert tool.main(argv) == 0
+    lines = capsys.readouterr().out.splitlines()[2:]
+    assert [line.split("|")[1].strip() for line in lines] == ["tube", "ball", "all"]
+
+    def rows(folder):
+        with (folder / "results.csv").open() as f:
+            return {
+                (
+                    r["part"],
+                    r["seed"],
+                    r[tool.START],
+                    r["model.grasp_probability"],
+                    r["run"],
+                    r["episode"],
+                ): r
+                for r in csv.DictReader(f)
+                if r["part"] in ("map", "key_cells") and r["status"] == "done"
+            }
+
+    ra, rb = rows(a), rows(b)
+    for line, p in zip(lines, ("0.8", "0.5")):
+        keys = [k for k in ra.keys() & rb.keys() if k[3] == p]
+        assert all(ra[k]["start_state"] == rb[k]["start_state"] for k in keys)
+        won = [(ra[k]["success"] == "True", rb[k]["success"] == "True") for k in keys]
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        want = [won.count((True, True)), won.count((True, False))]
+        want += [won.count((False, True)), won.count((False, False))]
+        assert cells[1:6] == [str(len(keys))] + [str(v) for v in want]
+        assert cells[6] == f"{tool.mcnemar_p(want[1], want[2]):.2g}"
+    # a sweep against itself: no pair differs
+    assert tool.main([f"x={a}", f"y={a}", "--parts", "key_cells", "--paired"]) == 0
+    last = capsys.readouterr().out.splitlines()[-1].split("|")
+    assert last[3].strip() == last[4].strip() == "0" and last[6].strip() == "1"
+    assert tool.main([f"x={a}", "--paired"]) == 2
+
+
+def test_mcnemar_exact_p_is_the_binomial_tail():
+    tool = _tool("compare_runs")
+    assert tool.mcnemar_p(0, 5) == pytest.approx(2 / 32)
+    assert tool.mcnemar_p(4, 4) == 1.0 and tool.mcnemar_p(0, 0) == 1.0
+    assert tool.mcnemar_p(1, 9) == pytest.approx(2 * 11 / 1024)

@@ -13,7 +13,10 @@ return ± s.e., and search episodes per step. ``--seeds`` keeps the combinations
 only (the same starts in each sweep); ``--by-start`` groups by the belief's mean an episode
 started from rather than the cell its object's true start fell in. ``--totals`` gives instead one
 row per sweep and object, pooled over the chosen parts and every cell (success over the map): grasps
-with their 95% (Wilson) interval, and how the others ended, out of bounds or out of steps. The
+with their 95% (Wilson) interval, and how the others ended, out of bounds or out of steps.
+``--paired`` takes two sweeps run with the same seeds and pairs their episodes that started from
+the same state (same part, seed, grid point, run and episode): per object, the episodes grasped
+by both, by one only and by neither, with McNemar's exact test on the ones that differ. The
 definitions are the study's (``pyoppt_wall_study.claims``).
 """
 
@@ -136,6 +139,63 @@ def totals(runs: list[tuple[str, Path]], parts: list[str] | None, seeds: set[int
     return "\n".join(lines)
 
 
+def mcnemar_p(b: int, c: int) -> float:
+    """McNemar's exact two-sided p-value for ``b`` and ``c`` discordant pairs."""
+    n, k = b + c, min(b, c)
+    if n == 0:
+        return 1.0
+    tail = sum(math.comb(n, i) for i in range(k + 1)) / 2.0**n
+    return min(1.0, 2.0 * tail)
+
+
+def _paired_key(row: dict) -> tuple:
+    return (
+        row.get("part") or "",
+        row.get("seed"),
+        str(row.get(START)),
+        row.get("model.grasp_probability"),
+        row.get("run"),
+        row.get("episode"),
+    )
+
+
+def paired(runs: list[tuple[str, Path]], parts: list[str] | None, seeds: set[int] | None) -> str:
+    """Two sweeps' episodes paired by their start: per object, grasped by both, by one only, by
+    neither, and McNemar's exact p. Pairs whose recorded start states differ are an error."""
+    (la, fa), (lb, fb) = runs
+    got = []
+    for folder in (fa, fb):
+        eps = {}
+        for (part, _p, _cell), found in rows_of(folder, seeds).items():
+            if not parts or part in parts:
+                eps.update({_paired_key(r): (r, e) for r, e in found})
+        got.append(eps)
+    keys = sorted(set(got[0]) & set(got[1]), key=str)
+    counts: dict[float, list[int]] = defaultdict(lambda: [0, 0, 0, 0])
+    for key in keys:
+        (ra, ea), (rb, eb) = got[0][key], got[1][key]
+        if str(ra.get("start_state")) != str(rb.get("start_state")):
+            raise SystemExit(f"error: {key} started from different states in the two sweeps")
+        counts[ea.p][(not ea.success) * 2 + (not eb.success)] += 1
+    lines = [
+        f"| object | pairs | both | {la} only | {lb} only | neither | McNemar exact p |",
+        "|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    total = [0, 0, 0, 0]
+    for p in sorted(counts, reverse=True):
+        c = counts[p]
+        total = [t + v for t, v in zip(total, c)]
+        lines.append(
+            f"| {OBJECTS.get(p, p)} | {sum(c)} | {c[0]} | {c[1]} | {c[2]} | {c[3]} | "
+            f"{mcnemar_p(c[1], c[2]):.2g} |"
+        )
+    lines.append(
+        f"| all | {sum(total)} | {total[0]} | {total[1]} | {total[2]} | {total[3]} | "
+        f"{mcnemar_p(total[1], total[2]):.2g} |"
+    )
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("runs", nargs="+", metavar="LABEL=SWEEP_FOLDER")
@@ -152,7 +212,15 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="one row per sweep and object, pooled over the parts and cells: success over the map",
     )
+    ap.add_argument(
+        "--paired",
+        action="store_true",
+        help="two sweeps with the same seeds: their episodes paired by start, and McNemar's test",
+    )
     args = ap.parse_args(argv)
+    if args.paired and len(args.runs) != 2:
+        print("error: --paired compares exactly two sweeps", file=sys.stderr)
+        return 2
     runs = []
     for arg in args.runs:
         label, sep, folder = arg.rpartition("=")
@@ -176,7 +244,9 @@ def main(argv: list[str] | None = None) -> int:
                 )
                 return 2
     seeds = set(args.seeds) if args.seeds else None
-    if args.totals:
+    if args.paired:
+        print(paired(runs, args.parts, seeds))
+    elif args.totals:
         print(totals(runs, args.parts, seeds))
     else:
         print(table(runs, args.parts, seeds, args.by_start))
