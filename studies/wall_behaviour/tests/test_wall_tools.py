@@ -202,7 +202,7 @@ def test_compare_runs_pairs_episodes_by_their_start(capsys):
     # a sweep against itself: no pair differs
     assert tool.main([f"x={a}", f"y={a}", "--parts", "key_cells", "--paired"]) == 0
     last = capsys.readouterr().out.splitlines()[-1].split("|")
-    assert last[3].strip() == last[4].strip() == "0" and last[6].strip() == "1"
+    assert last[4].strip() == last[5].strip() == "0" and last[7].strip() == "1"
     assert tool.main([f"x={a}", "--paired"]) == 2
 
 
