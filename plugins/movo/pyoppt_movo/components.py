@@ -436,9 +436,10 @@ class ChainOptions(WindowOptions):
         0.0,
         ge=0,
         description="k: also charge each failed attempt of the chain, "
-        "- k (t - P_S), and k off a state whose hand is closed on nothing (its reopening is still "
-        "to come); 0 is the spec's chain, 50 what the model charges (the step that reopens "
-        "the hand; the reward's -700 falls only on a step that does not reopen it)",
+        "- k (t - P_S), and (unless reopen_cost is set) k off a state whose hand is closed on "
+        "nothing (its reopening is still to come); 0 is the spec's chain, 50 what the model "
+        "charges (the step that reopens the hand; the reward's -700 falls only on a step that "
+        "does not reopen it), 350 with reach (that step and the way back to the window)",
     )
     reopen_cost: float | None = Field(
         None,

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import importlib.util
 import math
+from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 
@@ -93,3 +96,14 @@ def in_front(q, along=0.01, side=0.0):
         ee[0] + along * ax[0] / na + side * cl[0] / nc,
         ee[1] + along * ax[1] / na + side * cl[1] / nc,
     )
+
+
+def load_tool(name: str) -> ModuleType:
+    """The MOVO plugin's tool ``plugins/movo/tools/<name>.py`` as a module (tools are scripts,
+    not part of the package)."""
+    path = Path(__file__).resolve().parents[1] / "tools" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module

@@ -3,13 +3,12 @@ a state in the grasp window, on states placed by hand."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import shutil
 from pathlib import Path
 
 import numpy as np
-from movo_helpers import in_front, reach, state
+from movo_helpers import in_front, load_tool, reach, state
 
 from pyoppt.problem.build import build_model
 from pyoppt.problem.config import load_problem
@@ -17,12 +16,7 @@ from pyoppt_movo.scene import CLOSE
 
 ROOT = Path(__file__).resolve().parents[3]
 PROBLEM = ROOT / "problems" / "movo_2arm.toml"
-_spec = importlib.util.spec_from_file_location(
-    "movo_close_value", ROOT / "plugins" / "movo" / "tools" / "movo_close_value.py"
-)
-assert _spec is not None and _spec.loader is not None
-tool = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(tool)
+tool = load_tool("movo_close_value")
 
 #: a level hand 10 cm over the table, with the tube 1.2 cm beyond its grasp point (in the window)
 Q = reach(np.array([0.86, -0.14, 0.84]))

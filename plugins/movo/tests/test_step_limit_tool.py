@@ -3,24 +3,18 @@ real MOVO run and on a hand-written folder whose every count is known."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
 
 import numpy as np
 import pytest
-from movo_helpers import components, in_front, reach, state
+from movo_helpers import components, in_front, load_tool, reach, state
 
 from pyoppt.cli import main as pyoppt_main
 
 ROOT = Path(__file__).resolve().parents[3]
 BALL = ROOT / "problems" / "movo_2arm_ball.toml"
-_spec = importlib.util.spec_from_file_location(
-    "movo_step_limit", ROOT / "plugins" / "movo" / "tools" / "movo_step_limit.py"
-)
-assert _spec is not None and _spec.loader is not None
-tool = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(tool)
+tool = load_tool("movo_step_limit")
 
 #: The right arm reaching a level grasp point 10 cm over the table, and a ball just in front of
 #: it, so that an 8-step episode can grasp (from the problem's own start it cannot).
