@@ -554,6 +554,9 @@ class MovoMarkovChain(Heuristic):
         if o.reach:
             right = arm("right")
             self._reach_fn = compiled.reach_window
+            from numba.core.errors import TypingError
+
+            self._typing_error = TypingError
             self._lo6, self._hi6 = np.array(right.lower6), np.array(right.upper6)
             win = np.empty(compiled.N_WIN)
             win[compiled.W_BEHIND], win[compiled.W_AHEAD] = o.window_behind, o.window_ahead
@@ -563,8 +566,7 @@ class MovoMarkovChain(Heuristic):
             win[compiled.W_DELTA], win[compiled.W_SCREEN] = o.delta, o.reach_screen
             self._win = win
             # loaded now, not in the first planning step
-            start = np.array(RIGHT_START, float)
-            self._reach_fn(start, 0.9, -0.1, win, self._lo6, self._hi6, False)
+            self._reach_fn(tuple(RIGHT_START), 0.9, -0.1, win, self._lo6, self._hi6, False)
 
     def window_offset(self, state: tuple) -> tuple[float, float]:
         """The object's offset from the grasp window's centre in the gripper frame, in metres:
@@ -609,17 +611,24 @@ class MovoMarkovChain(Heuristic):
     def reach_steps(self, state: tuple) -> int:
         """Arm actions that put the object in the grasp window: 0, 1, 2, or 3 for more
         (:func:`.compiled.reach_window`, screened)."""
-        q = np.array(state[6:12], float)
-        return int(self._reach_fn(q, state[OX], state[OY], self._win, self._lo6, self._hi6, False))
+        fn, q = self._reach_fn, state[6:12]
+        if type(q) is not tuple:
+            q = np.array(q, float)
+        try:  # a tuple as it comes: the tree's states are tuples of floats
+            return int(fn(q, state[OX], state[OY], self._win, self._lo6, self._hi6, False))
+        except self._typing_error:  # a tuple that mixes ints and floats
+            q = np.array(q, float)
+            return int(fn(q, state[OX], state[OY], self._win, self._lo6, self._hi6, False))
 
     def approach_steps(self, state: tuple) -> float:
         """The approach term's number of steps: d / step_length, or with ``reach`` the arm
         actions to the window where two or fewer do, and at least 3 where they do not."""
+        if self._reach:
+            n = self.reach_steps(state)
+            if n < 3:  # the distance is not needed (nor worked out)
+                return float(n)
         steps = self.approach_distance(state) * self._per_m / self.options.step_cost
-        if not self._reach:
-            return steps
-        n = self.reach_steps(state)
-        return float(n) if n < 3 else max(3.0, steps)
+        return max(3.0, steps) if self._reach else steps
 
     def value(self, state: tuple) -> float:
         if state[GRASP]:

@@ -181,3 +181,13 @@ def test_the_reopening_is_charged_apart_from_the_failed_attempt():
     both = h(failed_attempt_cost=350.0, reopen_cost=50.0)
     assert both.value(s) - both.value(closed) == pytest.approx(50.0)
     assert both.value(s) == h(failed_attempt_cost=350.0).value(s)
+
+
+def test_joints_given_as_ints_or_a_list_count_the_same():
+    h = chain(True)
+    s = near_states(1, seed=11)[0]
+    n = h.reach_steps(s)
+    mixed = list(s)
+    mixed[6] = round(mixed[6])  # an int among the joints
+    assert h.reach_steps(tuple(mixed)) == compiled_reach(tuple(mixed), exact=True)
+    assert h.reach_steps(list(s)) == n
