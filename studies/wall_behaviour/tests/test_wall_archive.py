@@ -40,6 +40,7 @@ def test_the_archives_are_there():
         "far_2s",
         "fixed_budget",
         "fourth_sweep",
+        "reach",
         "reuse_sweep",
         "sweep",
         "third_sweep",
@@ -153,3 +154,50 @@ def test_the_report_s_numbers_are_the_fourth_run_s():
             "distance, wall actions",
         )
     ] == [80, 59, 57]
+
+
+def test_the_report_s_reach_numbers_are_the_reach_archive_s():
+    """The section "After issue 16's last change" of studies/wall_behaviour/report.md."""
+    results = SweepResults.load(DATA / "reach")
+    episodes, _skipped = wc.movo_episodes(results)
+    claims = wc.claim_numbers(episodes)
+
+    def counts(claim, **match):
+        r = _result(claims, claim, **match)
+        return r["count"], r["n"]
+
+    assert counts(1, object_p=0.8, measure="direct_grasp") == (119, 121)
+    assert counts(2, object_p=0.8, measure="early_wall") == (145, 145)
+    assert counts(2, object_p=0.5, measure="early_wall") == (55, 55)
+    assert counts(3, object_p=0.8, measure="late_wall") == (13, 65)
+    assert counts(3, object_p=0.8, measure="late_wall_nearer_edge") == (9, 65)
+    assert counts(3, object_p=0.8, measure="wall_after_push_near_edge") == (8, 14)
+    for col, ball, tube in ((1, (42, 50), (2, 50)), (2, (55, 55), (7, 65))):
+        assert counts(4, object_p=0.5, column=col, measure="wall_before_grasp") == ball
+        assert counts(4, object_p=0.8, column=col, measure="wall_before_grasp") == tube
+    # claim 5 at the edge key cell, tube: the default and the wall ablation 90 each here, the
+    # distance heuristic 75 here (and 15 in fixed_budget)
+    cells = {
+        (c["variant"], c["row"], c["col"]): c
+        for c in wc.cell_numbers(episodes)
+        if c["object_p"] == 0.8
+    }
+    got = [
+        (cells[(v, 2, 4)]["successes"], cells[(v, 2, 4)]["n"])
+        for v in (
+            "markov_chain, wall actions",
+            "markov_chain, no wall actions",
+            "distance, wall actions",
+        )
+    ]
+    assert got == [(89, 90), (60, 90), (47, 75)]
+    # success over the map: both map seeds and the key cells
+    with open(DATA / "reach" / "results.csv", newline="") as f:
+        rows = [
+            r
+            for r in csv.DictReader(f)
+            if r["status"] == "done" and r["part"] in ("map", "map_seed_2", "key_cells")
+        ]
+    for p, want in (("0.8", (245, 265)), ("0.5", (223, 265))):
+        mine = [r for r in rows if r["model.grasp_probability"] == p]
+        assert (sum(r["success"] == "True" for r in mine), len(mine)) == want
