@@ -41,6 +41,7 @@ def test_the_archives_are_there():
         "fixed_budget",
         "fourth_sweep",
         "reach",
+        "reach_cpu",
         "reuse_sweep",
         "sweep",
         "third_sweep",
