@@ -63,13 +63,12 @@ def main() -> int:
         return run
 
     b = args.batch
-    h_plain = model.heuristic
-    h_reach = build_model(
-        load_problem(
-            ROOT / "problems" / "movo_2arm.toml", ["planning.heuristic.options.reach=true"]
-        ),
-        "planning",
-    ).heuristic
+
+    def heuristic(reach: bool):
+        sets = [f"planning.heuristic.options.reach={str(reach).lower()}"]
+        return build_model(load_problem(ROOT / "problems" / "movo_2arm.toml", sets), "planning")
+
+    h_plain, h_reach = heuristic(False).heuristic, heuristic(True).heuristic
     near = []
     for s in singles:
         ee = tr.right.fk6(s[6:12])[0][-1]
