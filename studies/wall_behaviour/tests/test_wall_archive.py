@@ -114,14 +114,35 @@ def _result(claims: dict, claim: int, **match) -> dict:
     return next(r for r in c["results"] if all(r.get(k) == v for k, v in match.items()))
 
 
+def _counter(claims: dict):
+    """``counts(claim, **match)``: the (count, n) of the claim's result that matches."""
+
+    def counts(claim: int, **match) -> tuple[int, int]:
+        r = _result(claims, claim, **match)
+        return r["count"], r["n"]
+
+    return counts
+
+
+#: Claim 5's planners, as the figures name their variants.
+PLANNERS = ("markov_chain, wall actions", "markov_chain, no wall actions", "distance, wall actions")
+
+
+def _edge_key_cell(episodes) -> list[tuple[int, int]]:
+    """(successes, episodes) at the edge key cell with the tube, for each of claim 5's planners."""
+    cells = {
+        (c["variant"], c["row"], c["col"]): c
+        for c in wc.cell_numbers(episodes)
+        if c["object_p"] == 0.8
+    }
+    return [(cells[(v, 2, 4)]["successes"], cells[(v, 2, 4)]["n"]) for v in PLANNERS]
+
+
 def test_the_report_s_numbers_are_the_fourth_run_s():
     episodes, skipped = wc.movo_episodes(SweepResults.load(DATA / "fourth_sweep"))
     assert len(episodes) == 1140 and skipped == 0
     claims = wc.claim_numbers(episodes)
-
-    def counts(claim, **match):
-        r = _result(claims, claim, **match)
-        return r["count"], r["n"]
+    counts = _counter(claims)
 
     # the summary table of studies/wall_behaviour/report.md
     assert counts(1, object_p=0.8, measure="direct_grasp") == (82, 120)
@@ -142,19 +163,7 @@ def test_the_report_s_numbers_are_the_fourth_run_s():
     assert pushes[(0.8, 3)] == (24, 25) and pushes[(0.8, 2)] == (2, 11)
     assert pushes[(0.8, 1)] == (4, 14)
     # claim 5 at the edge key cell, tube, 90 episodes each
-    cells = {
-        (c["variant"], c["row"], c["col"]): c
-        for c in wc.cell_numbers(episodes)
-        if c["object_p"] == 0.8
-    }
-    assert [
-        cells[(v, 2, 4)]["successes"]
-        for v in (
-            "markov_chain, wall actions",
-            "markov_chain, no wall actions",
-            "distance, wall actions",
-        )
-    ] == [80, 59, 57]
+    assert _edge_key_cell(episodes) == [(80, 90), (59, 90), (57, 90)]
 
 
 def test_the_report_s_reach_numbers_are_the_reach_archive_s():
@@ -162,10 +171,7 @@ def test_the_report_s_reach_numbers_are_the_reach_archive_s():
     results = SweepResults.load(DATA / "reach")
     episodes, _skipped = wc.movo_episodes(results)
     claims = wc.claim_numbers(episodes)
-
-    def counts(claim, **match):
-        r = _result(claims, claim, **match)
-        return r["count"], r["n"]
+    counts = _counter(claims)
 
     assert counts(1, object_p=0.8, measure="direct_grasp") == (119, 121)
     assert counts(2, object_p=0.8, measure="early_wall") == (145, 145)
@@ -178,20 +184,7 @@ def test_the_report_s_reach_numbers_are_the_reach_archive_s():
         assert counts(4, object_p=0.8, column=col, measure="wall_before_grasp") == tube
     # claim 5 at the edge key cell, tube: the default and the wall ablation 90 each here, the
     # distance heuristic 75 here (and 15 in fixed_budget)
-    cells = {
-        (c["variant"], c["row"], c["col"]): c
-        for c in wc.cell_numbers(episodes)
-        if c["object_p"] == 0.8
-    }
-    got = [
-        (cells[(v, 2, 4)]["successes"], cells[(v, 2, 4)]["n"])
-        for v in (
-            "markov_chain, wall actions",
-            "markov_chain, no wall actions",
-            "distance, wall actions",
-        )
-    ]
-    assert got == [(89, 90), (60, 90), (47, 75)]
+    assert _edge_key_cell(episodes) == [(89, 90), (60, 90), (47, 75)]
     # success over the map: both map seeds and the key cells
     with open(DATA / "reach" / "results.csv", newline="") as f:
         rows = [
