@@ -680,15 +680,8 @@ def _inside(t, win, m):
 
 
 @njit(cache=True)
-def _screened(lin, win, m, s):
-    """``_inside`` widened by ``s`` on every side: what a first-order model may pass on."""
-    return (
-        -win[W_BEHIND] + m - s <= lin[0] <= win[W_AHEAD] - m + s
-        and abs(lin[1]) <= win[W_SIDE] - m + s
-        and win[W_Z0] - s <= lin[2] <= win[W_Z1] + s
-        and abs(lin[3]) <= win[W_TILT] + s
-        and abs(lin[4]) <= win[W_TILT] + s
-    )
+def _clip(v, lo, hi):
+    return lo if v < lo else (hi if v > hi else v)
 
 
 @njit(cache=True)
@@ -699,7 +692,7 @@ def _lands(q, code, base, n_values, step, ox, oy, win, m, lo, hi, q1, t1):
     for j in range(6):
         v = q[j] + (c % n_values - base) * step
         c //= n_values
-        q1[j] = lo[j] if v < lo[j] else (hi[j] if v > hi[j] else v)
+        q1[j] = _clip(v, lo[j], hi[j])
     _task(q1, ox, oy, t1)
     return _inside(t1, win, m)
 
@@ -719,8 +712,7 @@ def _search(q, t, jac, ox, oy, win, lo, hi, n_values, base, step, s, exact, q1, 
     contrib = np.empty((6, n_values, 5))
     for j in range(6):
         for v in range(n_values):
-            x = q[j] + (v - base) * step
-            x = lo[j] if x < lo[j] else (hi[j] if x > hi[j] else x)
+            x = _clip(q[j] + (v - base) * step, lo[j], hi[j])
             for r in range(5):
                 contrib[j, v, r] = jac[r, j] * (x - q[j])
     # The window widened by s, and what the joints after each one can still add: a branch of

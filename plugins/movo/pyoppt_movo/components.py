@@ -494,7 +494,12 @@ class ChainOptions(WindowOptions):
         description="with reach: the first-order screen's slack; a move it puts farther than "
         "this outside the window is not tried exactly",
     )
-    delta: float = Field(0.05, gt=0, description="with reach: the arm action's joint step (rad)")
+    delta: float = Field(
+        0.05,
+        gt=0,
+        description="with reach: the arm action's joint step (rad); the transition's option of "
+        "the same name, so set it in [model] to change both",
+    )
 
 
 def reference_pose(q: tuple) -> tuple:
@@ -633,19 +638,17 @@ class MovoMarkovChain(Heuristic):
     def value(self, state: tuple) -> float:
         if state[GRASP]:
             return 0.0
+        chain = self._look(state[OX], state[OY], state[WALL])
         if self._reach:
             # n steps to the first attempt valued as the tree values them, gamma^n V - c (1 +
             # gamma + .. + gamma^(n-1)), for the first three; the spec's c a step beyond
             n = self.approach_steps(state)
             near = min(n, 3.0)
             g = self._gamma**near
-            chain = self._look(state[OX], state[OY], state[WALL])
             c = self.options.step_cost
             v = g * chain - c * (1.0 - g) / (1.0 - self._gamma) - c * (n - near)
         else:
-            v = self._look(state[OX], state[OY], state[WALL]) - self._per_m * (
-                self.approach_distance(state)
-            )
+            v = chain - self._per_m * self.approach_distance(state)
         if state[GRIPPER]:  # closed on nothing: the failed attempt's reopening is still to pay
             v -= self._reopen
         return v
