@@ -698,16 +698,70 @@ def _lands(q, code, base, n_values, step, ox, oy, win, m, lo, hi, q1, t1):
 
 
 @njit(cache=True)
-def _search(q, t, jac, ox, oy, win, lo, hi, n_values, base, step, s, exact, q1, t1):
+def _clean_move(q, ox, oy, d, win, lo, hi, path):
+    """One arm action of increments ``d`` from joints ``q``, as the transition moves the arm
+    without control error (``path``: the scene, as :func:`arm_move` reads it, and the wall
+    flag): its end joints and the object's position, and whether it hit nothing, pushed
+    nothing and kept the object in the working area."""
+    prm, left, left_boxes, left_whole, n, wall = path
+    u = np.full(6, 0.5)  # the control error's uniform numbers at their middle: no error
+    r = arm_move(q, ox, oy, wall, d, u, lo, hi, n, prm, left, left_boxes, left_whole)
+    q_end, x, y, table_hit, left_hit, pushed, out = r[0], r[1], r[2], r[3], r[4], r[5], r[6]
+    return q_end, x, y, not (table_hit or left_hit or pushed or out)
+
+
+@njit(cache=True)
+def _clean_path(q, code, n_values, base, step, ox, oy, win, lo, hi, path, t1):
+    """Whether the one action (``n_values`` 2) or the two (3) of joint step ``code`` get the
+    object into the window (``win[W_MARGIN]`` inside it) as the transition moves the arm:
+    hitting nothing and sweeping no part of the arm into the object on the way. Of the two
+    orders in which two actions make a joint's zero step (up then down, or down then up),
+    each is tried, the same for every such joint."""
+    half = 0.5 * step if n_values == 3 else step
+    for order in range(2 if n_values == 3 else 1):
+        a = np.empty(6)
+        b = np.empty(6)
+        c = code
+        for j in range(6):
+            v = (c % n_values - base) * step
+            c //= n_values
+            if n_values == 2:
+                a[j] = v
+            elif v != 0.0:
+                a[j] = 0.5 * v
+            else:
+                a[j] = half if order == 0 else -half
+            b[j] = v - a[j]
+        q_end, x, y, ok = _clean_move(q, ox, oy, a, win, lo, hi, path)
+        if ok and n_values == 3:
+            q_end, x, y, ok = _clean_move(q_end, x, y, b, win, lo, hi, path)
+        if ok:
+            _task(q_end, x, y, t1)
+            if _inside(t1, win, win[W_MARGIN]):
+                return True
+    return False
+
+
+@njit(cache=True)
+def _search(q, t, jac, ox, oy, win, lo, hi, n_values, base, step, s, exact, q1, t1, path, tries):
     """Whether any joint step of ``_lands``' numbering puts the object in the window: every one
     tried exactly with ``exact``, else those a first-order model at ``q`` puts within ``s``
     of it (each joint's clipped step contributes on its own, so the model's values add up
-    joint by joint)."""
+    joint by joint). With ``tries`` > 0 a step that lands counts only if its actions get
+    there as the transition moves the arm (:func:`_clean_path`); after ``tries`` steps that
+    land but do not, the search gives up."""
     n = n_values**6
+    left = tries
     if exact:
         for code in range(n):
             if _lands(q, code, base, n_values, step, ox, oy, win, win[W_MARGIN], lo, hi, q1, t1):
-                return True
+                if tries == 0:
+                    return True
+                if _clean_path(q, code, n_values, base, step, ox, oy, win, lo, hi, path, t1):
+                    return True
+                left -= 1
+                if left == 0:
+                    return False
         return False
     contrib = np.empty((6, n_values, 5))
     for j in range(6):
@@ -759,12 +813,18 @@ def _search(q, t, jac, ox, oy, win, lo, hi, n_values, base, step, s, exact, q1, 
         for j in range(5, -1, -1):
             code = code * n_values + pick[j]
         if _lands(q, code, base, n_values, step, ox, oy, win, m, lo, hi, q1, t1):
-            return True
+            if tries == 0:
+                return True
+            if _clean_path(q, code, n_values, base, step, ox, oy, win, lo, hi, path, t1):
+                return True
+            left -= 1
+            if left == 0:
+                return False
     return False
 
 
 @njit(cache=True)
-def reach_window(q, ox, oy, win, lo, hi, exact):
+def reach_window(q, ox, oy, win, lo, hi, exact, path, tries):
     """How many arm actions put the object at (ox, oy) into the grasp window of joints ``q``:
     0 (it is in), 1, 2, or 3 for more. Without control noise or collisions; a move must land
     ``win[W_MARGIN]`` inside the window's depth and width, so that the control error and the
@@ -775,7 +835,13 @@ def reach_window(q, ox, oy, win, lo, hi, exact):
     ``exact`` each is tried through the forward kinematics. Without it, a first-order model of
     the window values at ``q`` screens them, and only those it puts within ``win[W_SCREEN]``
     of the window (half that for one action, whose model is four times closer) are tried
-    exactly. Exact is the reference the screen is tested against."""
+    exactly. Exact is the reference the screen is tested against.
+
+    With ``tries`` > 0 a move counts only if its actions get there as the transition moves
+    the arm without control error (``path``: :func:`arm_move`'s scene and the wall flag),
+    touching nothing on the way; beside the object most moves that land sweep a finger into
+    it. At most ``tries`` landing moves are simulated for each count. ``tries`` 0: the window
+    test alone, and ``path`` is not read."""
     t = np.empty(5)
     _task(q, ox, oy, t)
     if _inside(t, win, 0.0):
@@ -793,8 +859,10 @@ def reach_window(q, ox, oy, win, lo, hi, exact):
             for r in range(5):
                 jac[r, j] = (t1[r] - t[r]) / h
     delta, s = win[W_DELTA], win[W_SCREEN]
-    if _search(q, t, jac, ox, oy, win, lo, hi, 2, 0.5, 2.0 * delta, 0.5 * s, exact, q1, t1):
+    if _search(
+        q, t, jac, ox, oy, win, lo, hi, 2, 0.5, 2.0 * delta, 0.5 * s, exact, q1, t1, path, tries
+    ):
         return 1
-    if _search(q, t, jac, ox, oy, win, lo, hi, 3, 1.0, 2.0 * delta, s, exact, q1, t1):
+    if _search(q, t, jac, ox, oy, win, lo, hi, 3, 1.0, 2.0 * delta, s, exact, q1, t1, path, tries):
         return 2
     return 3

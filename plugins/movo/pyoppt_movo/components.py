@@ -483,6 +483,20 @@ class ChainOptions(WindowOptions):
         "actions put it in the grasp window (tried without control noise or collisions), at "
         "least 3 when two do not, and d / step_length beyond (docs/movo.md, 'Reach')",
     )
+    reach_paths: int = Field(
+        0,
+        ge=0,
+        description="with reach: a move counts only if the transition's arm, moved without "
+        "control error, gets there touching nothing (beside the object most moves that land "
+        "sweep a finger into it); at most this many landing moves are simulated for each "
+        "count, 0: the window test alone. Needs the movo_wall transition",
+    )
+    reach_offset: float = Field(
+        0.0,
+        description="with reach: where two actions do not reach the window, the count is "
+        "max(3, d / step_length + reach_offset); 2 matches exact counts near the object "
+        "(docs/movo.md, 'Reach'), 0 is flat at 3 steps up to 3 step lengths",
+    )
     reach_margin: float = Field(
         0.004,
         ge=0,
@@ -570,8 +584,34 @@ class MovoMarkovChain(Heuristic):
             win[compiled.W_TILT], win[compiled.W_MARGIN] = self._tilt, o.reach_margin
             win[compiled.W_DELTA], win[compiled.W_SCREEN] = o.delta, o.reach_screen
             self._win = win
+            self._tries = o.reach_paths
+            self._paths = self._arm_paths(context, o.reach_paths > 0)
             # loaded now, not in the first planning step
-            self._reach_fn(tuple(RIGHT_START), 0.9, -0.1, win, self._lo6, self._hi6, False)
+            self._reach_fn(
+                tuple(RIGHT_START), 0.9, -0.1, win, self._lo6, self._hi6, False,
+                self._paths[0], self._tries,
+            )  # fmt: skip
+
+    @staticmethod
+    def _arm_paths(context, needed: bool) -> tuple:
+        """For each wall flag, the scene in which :func:`.compiled.reach_window` moves the arm:
+        the transition's, when moves are simulated, else placeholders of the same types (the
+        kernel does not read them, and one compiled version serves both)."""
+        transition = context.components.get("transition")
+        scene = getattr(transition, "arm_scene", None)
+        if scene is not None:
+            prm, left, left_boxes, left_whole, n = scene()
+        elif needed:
+            raise ValueError(
+                "reach_paths needs the movo_wall transition, whose arm it moves; the "
+                f"transition is {getattr(transition, 'name', None)!r}"
+            )
+        else:
+            from . import compiled
+
+            prm, left = np.zeros(compiled.N_PARAMS), np.zeros((2, 1, 7))
+            left_boxes, left_whole, n = np.zeros((2, 1, 6)), np.zeros((2, 6)), 1
+        return tuple((prm, left, left_boxes, left_whole, int(n), wall) for wall in (0, 1))
 
     def window_offset(self, state: tuple) -> tuple[float, float]:
         """The object's offset from the grasp window's centre in the gripper frame, in metres:
@@ -619,11 +659,13 @@ class MovoMarkovChain(Heuristic):
         fn, q = self._reach_fn, state[6:12]
         if type(q) is not tuple:
             q = np.array(q, float)
+        path, tries = self._paths[1 if state[WALL] else 0], self._tries
+        win, lo, hi = self._win, self._lo6, self._hi6
         try:  # a tuple as it comes: the tree's states are tuples of floats
-            return int(fn(q, state[OX], state[OY], self._win, self._lo6, self._hi6, False))
+            return int(fn(q, state[OX], state[OY], win, lo, hi, False, path, tries))
         except self._typing_error:  # a tuple that mixes ints and floats
             q = np.array(q, float)
-            return int(fn(q, state[OX], state[OY], self._win, self._lo6, self._hi6, False))
+            return int(fn(q, state[OX], state[OY], win, lo, hi, False, path, tries))
 
     def approach_steps(self, state: tuple) -> float:
         """The approach term's number of steps: d / step_length, or with ``reach`` the arm
@@ -633,7 +675,7 @@ class MovoMarkovChain(Heuristic):
             if n < 3:  # the distance is not needed (nor worked out)
                 return float(n)
         steps = self.approach_distance(state) * self._per_m / self.options.step_cost
-        return max(3.0, steps) if self._reach else steps
+        return max(3.0, steps + self.options.reach_offset) if self._reach else steps
 
     def value(self, state: tuple) -> float:
         if state[GRASP]:

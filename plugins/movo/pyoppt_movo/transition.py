@@ -456,6 +456,13 @@ class MovoWall(Transition):
         left_whole = np.array([self._left_whole[w] for w in (0, 1)], dtype=float)
         return prm, self._lo, self._hi, o.substeps, left, left_boxes, left_whole
 
+    def arm_scene(self) -> tuple:
+        """What :func:`.compiled.arm_move` reads of the scene besides the joint limits: the
+        params array, the left arm's capsules, their boxes and the boxes' hull (for each wall
+        flag), and the substeps. Boxes placed by changes are not in it."""
+        prm, _, _, n, left, left_boxes, left_whole = self._compiled
+        return prm, left, left_boxes, left_whole, n
+
     def step(self, state: tuple, action: int, rand: random.Random) -> tuple[tuple, StepInfo]:
         """:meth:`step_reference`, with arm actions compiled (:func:`.compiled.arm_move`, the
         same arithmetic; ``tests/test_compiled.py``). With boxes on the table, and for the

@@ -85,11 +85,13 @@ def win_array(margin=0.004, screen=0.03) -> np.ndarray:
     return w
 
 
+NO_PATH = MovoMarkovChain._arm_paths(context(), False)[0]  # placeholders: not read
+
+
 def compiled_reach(s, exact: bool, **kw) -> int:
     q = np.array(s[6:12], float)
-    return int(
-        compiled.reach_window(q, s[0], s[1], win_array(**kw), np.array(LO6), np.array(HI6), exact)
-    )
+    win, lo, hi = win_array(**kw), np.array(LO6), np.array(HI6)
+    return int(compiled.reach_window(q, s[0], s[1], win, lo, hi, exact, NO_PATH, 0))
 
 
 def test_the_exact_count_is_the_reference_count():
