@@ -19,7 +19,7 @@ from pyoppt_movo import compiled
 from pyoppt_movo.components import MovoMarkovChain
 from pyoppt_movo.robot.kinematics import arm
 from pyoppt_movo.scene import RIGHT_START
-from pyoppt_movo.transition import WallOptions, window_contains
+from pyoppt_movo.transition import MovoWall, WallOptions, window_contains
 
 OPTS = WallOptions()
 LOW, HIGH = OPTS.table_top + OPTS.window_height[0], OPTS.table_top + OPTS.window_height[1]
@@ -193,3 +193,94 @@ def test_joints_given_as_ints_or_a_list_count_the_same():
     mixed[6] = round(mixed[6])  # an int among the joints
     assert h.reach_steps(tuple(mixed)) == compiled_reach(tuple(mixed), exact=True)
     assert h.reach_steps(list(s)) == n
+
+
+# Moves checked along their path (reach_paths) ---------------------------------------------
+class _NoError:
+    """A random source whose every draw is the middle of [0, 1): the transition's control
+    error is then zero."""
+
+    def random(self) -> float:
+        return 0.5
+
+
+def path_chain(tries: int) -> tuple[MovoMarkovChain, MovoWall]:
+    ctx = context()
+    tr = MovoWall(MovoWall.Options(), ctx)
+    ctx.components["transition"] = tr
+    o = MovoMarkovChain.Options(distance="window", cone=1.0, reach=True, reach_paths=tries)
+    return MovoMarkovChain(o, ctx), tr
+
+
+def clean_steps(tr: MovoWall, s: tuple, actions) -> tuple | None:
+    """The state after ``actions`` from ``s`` as the transition moves the arm without control
+    error, or None if a step hit anything, pushed the object or lost it."""
+    for a in actions:
+        s, info = tr.step(s, a, _NoError())
+        if info.table_hit or info.left_arm_hit or info.pushed or info.out_of_bounds:
+            return None
+    return s
+
+
+def lands_clean(tr: MovoWall, s: tuple, actions) -> bool:
+    end = clean_steps(tr, s, actions)
+    return end is not None and in_window(end[6:12], end[0], end[1], 0.004)
+
+
+# The stall of issue 16 after a failed grasp (map cell (1.06, -0.10), seed 1, step 20): the
+# object 7 cm ahead of the grasp point and 4.6 cm to the side, against a finger. The window
+# test alone finds two actions that land; each sweeps a finger into the object first.
+STALL = state(
+    object_xy=(1.07194, -0.03954), q=(-0.39386, -0.72777, -0.89642, 0.39151, 0.75819, -1.53627)
+)
+
+
+def test_moves_that_sweep_into_the_object_do_not_count():
+    blind, _ = path_chain(0)
+    checked, tr = path_chain(8)
+    assert blind.reach_steps(STALL) == 2
+    assert checked.reach_steps(STALL) == 3
+    # the transition agrees: no pair of actions gets there touching nothing
+    assert not any(lands_clean(tr, STALL, (a, b)) for a in range(64) for b in range(64))
+    assert checked.value(STALL) < blind.value(STALL)
+
+
+def test_a_checked_count_is_a_path_the_transition_takes():
+    blind, _ = path_chain(0)
+    checked, tr = path_chain(10_000)  # every landing move tried: single actions exactly
+    states = near_states(300, seed=12)
+    seen = set()
+    for s in states:
+        n = checked.reach_steps(s)
+        seen.add(n)
+        assert n >= blind.reach_steps(s)
+        singles = [a for a in range(64) if lands_clean(tr, s, (a,))]
+        assert (n == 1) == (n > 0 and bool(singles)), s
+        if n == 2:  # some pair the kernel tried gets there: the path exists
+            assert any(lands_clean(tr, s, (a, b)) for a in range(64) for b in range(64)), s
+    assert seen == {0, 1, 2, 3}
+
+
+def test_without_paths_the_count_is_the_window_test_alone():
+    blind, _ = path_chain(0)
+    for s in near_states(80, seed=13):
+        assert blind.reach_steps(s) == compiled_reach(s, exact=False)
+
+
+def test_reach_paths_needs_the_movo_transition():
+    with pytest.raises(ValueError, match="reach_paths needs the movo_wall transition"):
+        MovoMarkovChain(MovoMarkovChain.Options(reach=True, reach_paths=4), context())
+
+
+def test_the_offset_shifts_the_count_beyond_two_actions():
+    plain = chain(True)
+    o = MovoMarkovChain.Options(distance="window", cone=1.0, reach=True, reach_offset=2.0)
+    shifted = MovoMarkovChain(o, context())
+    for s in near_states(200, seed=14):
+        n = plain.reach_steps(s)
+        if n < 3:
+            assert shifted.approach_steps(s) == plain.approach_steps(s) == n
+        else:
+            d = plain.approach_distance(s) / 0.037
+            assert plain.approach_steps(s) == pytest.approx(max(3.0, d))
+            assert shifted.approach_steps(s) == pytest.approx(max(3.0, d + 2.0))
