@@ -5,7 +5,8 @@
 Prints µs per call of the transition, one observation sample and one likelihood, at B = 1 (the
 single-state methods the tree search calls) and at B = 1000 (the batched methods of the belief
 update, per call and per state), and the heuristic's single-state value with and without its
-``reach`` option, on the same states and on states with the object moved to within 6 cm of the
+``reach`` option (with its moves checked along their path, ``reach_paths`` 8, and without),
+on the same states and on states with the object moved to within 6 cm of the
 grasp point (where reach tries the arm actions exactly). The baseline row is the right arm's
 forward kinematics alone, the floor under every arm transition. States come from the initial
 belief with uniformly random actions, at a fixed seed. For ABT episodes per CPU second and the
@@ -64,11 +65,14 @@ def main() -> int:
 
     b = args.batch
 
-    def heuristic(reach: bool):
-        sets = [f"planning.heuristic.options.reach={str(reach).lower()}"]
-        return build_model(load_problem(ROOT / "problems" / "movo_2arm.toml", sets), "planning")
+    def heuristic(*sets: str):
+        file = ROOT / "problems" / "movo_2arm.toml"
+        return build_model(load_problem(file, [f"planning.heuristic.options.{s}" for s in sets]),
+                           "planning").heuristic  # fmt: skip
 
-    h_plain, h_reach = heuristic(False).heuristic, heuristic(True).heuristic
+    h_plain = heuristic("reach=false")
+    h_reach = heuristic("reach=true", "reach_paths=0")
+    h_paths = heuristic("reach=true", "reach_paths=8")
     near = []
     for s in singles:
         ee = tr.right.fk6(s[6:12])[0][-1]
@@ -100,6 +104,8 @@ def main() -> int:
         ("heuristic, reach", per_call(loop(lambda i: h_reach.value(singles[i])), args.n), None),
         ("heuristic, near", per_call(loop(lambda i: h_plain.value(near[i])), args.n), None),
         ("heuristic, reach, near", per_call(loop(lambda i: h_reach.value(near[i])), args.n), None),
+        ("heuristic, paths", per_call(loop(lambda i: h_paths.value(singles[i])), args.n), None),
+        ("heuristic, paths, near", per_call(loop(lambda i: h_paths.value(near[i])), args.n), None),
     ]
     base = rows[0][1]
     print(f"{'call':24} {'B=1 µs':>10} {'x FK':>7} {'B=' + str(b) + ' µs/state':>18}")

@@ -645,6 +645,8 @@ def pose(q):
 # Indices into reach_window's win array (MovoMarkovChain builds it from its options).
 W_BEHIND, W_AHEAD, W_SIDE, W_Z0, W_Z1, W_TILT, W_MARGIN, W_DELTA, W_SCREEN = range(9)
 N_WIN = 9
+#: reach_window's path argument where it is not read (tries 0): placeholders of its types
+_NO_PATH = (np.zeros(N_PARAMS), np.zeros((2, 1, 7)), np.zeros((2, 1, 6)), np.zeros((2, 6)), 1, 0)
 
 
 @njit(cache=True)
@@ -866,3 +868,27 @@ def reach_window(q, ox, oy, win, lo, hi, exact, path, tries):
     if _search(q, t, jac, ox, oy, win, lo, hi, 3, 1.0, 2.0 * delta, s, exact, q1, t1, path, tries):
         return 2
     return 3
+
+
+@njit(cache=True)
+def actions_to_window(q, ox, oy, win, lo, hi, k_max):
+    """The least number of arm actions, up to ``k_max``, that put the object at (ox, oy) into
+    the grasp window of joints ``q`` (``win[W_MARGIN]`` inside it), every joint step tried
+    through the forward kinematics; ``k_max`` + 1 when none does. Like
+    :func:`reach_window` with ``exact``: without control noise or collisions, the joints
+    clipped to their limits once. Slow beyond three (7**6 steps at six): a reference for the
+    heuristic's count beyond two, not a part of it."""
+    t = np.empty(5)
+    _task(q, ox, oy, t)
+    if _inside(t, win, 0.0):
+        return 0
+    q1 = np.empty(6)
+    t1 = np.empty(5)
+    jac = np.empty((5, 6))
+    step = 2.0 * win[W_DELTA]
+    for k in range(1, k_max + 1):
+        # k actions of +-delta make k + 1 values per joint: (2v - k) delta, v = 0..k
+        if _search(q, t, jac, ox, oy, win, lo, hi, k + 1, 0.5 * k, step, 0.0, True, q1, t1,
+                   _NO_PATH, 0):  # fmt: skip
+            return k
+    return k_max + 1
