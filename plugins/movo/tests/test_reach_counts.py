@@ -63,8 +63,11 @@ def test_the_heuristic_count_and_its_error():
     assert tool.heuristic_count(2.5, 2, 2.0) == 2.0
     assert tool.heuristic_count(0.5, 3, 2.0) == 3.0  # the count is at least 3
     assert tool.heuristic_count(2.5, 3, 2.0) == 4.5
-    rows = [(2.0, 4), (3.0, 5), (1.0, 2), (4.0, 9)]  # the 2 and the 9 (> k_max 6) are left out
-    assert tool.errors(rows, 6, [0.0, 2.0]) == {0.0: 1.5, 2.0: 0.0}  # |3 - 4|, |3 - 5|
+    rows = [(2.0, 4), (3.0, 5), (1.0, 2), (4.0, 7)]  # the 2 is left out; 7 is "> k_max 6"
+    # offset 0: |3 - 4|, |3 - 5|, and 7 - 4 for the last, whose count is 7 at the least;
+    # offset 2: 0, 0, and 7 - 6
+    assert tool.errors(rows, 6, [0.0, 2.0]) == {0.0: 2.0, 2.0: 1.0 / 3.0}
+    assert tool.errors([(8.0, 7)], 6, [0.0]) == {0.0: 0.0}  # 8 steps: no shortfall of 7
     lines = tool.table(rows, 6)
     assert lines[1].split()[:2] == ["1-2", "1"] and lines[-1].split()[-1] == "1"
 

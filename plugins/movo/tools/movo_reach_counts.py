@@ -6,7 +6,8 @@ distance. For the true states of recorded runs with the hand open and d / step_l
 --max-length, this prints the exact count (:func:`pyoppt_movo.compiled.actions_to_window`, up
 to --k-max actions; more is shown as "> k_max"), grouped by d / step_length, and for each offset
 of --offsets the mean absolute error of the heuristic's count against the exact one over the
-states whose exact count is 3 to --k-max. Each run's own problem file is used, with any --set.
+states whose exact count is 3 or more (where it is more than --k-max, the least the error can
+be). Each run's own problem file is used, with any --set.
 
     python plugins/movo/tools/movo_reach_counts.py runs/reach/runs/map/00* --offsets 0,1,2,3
 """
@@ -58,14 +59,18 @@ def heuristic_count(length: float, exact_two: int, offset: float) -> float:
 
 def errors(rows: list[tuple[float, int]], k_max: int, offsets: list[float]) -> dict[float, float]:
     """Mean absolute error of the heuristic's count, for each offset, over the states whose
-    exact count is 3 to ``k_max``."""
-    far = [(length, n) for length, n in rows if 3 <= n <= k_max]
+    exact count is 3 or more. Where it is more than ``k_max``, only k_max + 1 is known, and
+    the error is counted as the least it can be: what the heuristic's count falls short of
+    k_max + 1 (0 if it does not)."""
+    far = [(length, n) for length, n in rows if n >= 3]
     if not far:
         return {}
-    return {
-        off: statistics.fmean(abs(heuristic_count(length, 3, off) - n) for length, n in far)
-        for off in offsets
-    }
+
+    def error(length: float, n: int, off: float) -> float:
+        h = heuristic_count(length, 3, off)
+        return abs(h - n) if n <= k_max else max(0.0, k_max + 1 - h)
+
+    return {off: statistics.fmean(error(length, n, off) for length, n in far) for off in offsets}
 
 
 def table(rows: list[tuple[float, int]], k_max: int) -> list[str]:
@@ -100,6 +105,8 @@ def main(argv: list[str] | None = None) -> None:
     if far:
         gap = statistics.fmean(n - length for length, n in far)
         print(f"exact count 3-{args.k_max}: {len(far)} states, mean (count - d/L) {gap:+.2f}")
+    censored = sum(n > args.k_max for _, n in rows)
+    print(f"more than {args.k_max}: {censored} states (scored at the least error they can have)")
     for off, err in errors(rows, args.k_max, [float(x) for x in args.offsets.split(",")]).items():
         print(f"reach_offset {off:g}: mean |heuristic count - exact| {err:.2f}")
 
