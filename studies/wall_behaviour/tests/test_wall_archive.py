@@ -40,6 +40,7 @@ def test_the_archives_are_there():
         "far_2s",
         "fixed_budget",
         "fourth_sweep",
+        "offset",
         "paths",
         "reach",
         "reach_cpu",
