@@ -34,6 +34,7 @@ def _tracked() -> set[str] | None:
 
 def test_the_archives_are_there():
     assert [a.name for a in ARCHIVES] == [
+        "ablations_cpu",
         "before_sweep",
         "cpu_budget",
         "far_1s",
