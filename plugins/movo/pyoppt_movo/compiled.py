@@ -552,6 +552,13 @@ def push(caps_prev, have_prev, q_prev, caps, ox, oy, prm):
         have_prev = True
     p = caps[best]
     q = caps_prev[best]
+    # A part already in contact one substep ago that did not go deeper does not sweep into
+    # the object (MovoWall._push)
+    was = capsule_vertical_cylinder(q[0], q[1], q[2], q[3], q[4], q[5], q[6], ox, oy, z0, z1, rad)[
+        0
+    ]
+    if was < tol and best_gap >= was:
+        return ox, oy, False, caps_prev, have_prev
     ux, uy, uz = p[3] - p[0], p[4] - p[1], p[5] - p[2]
     n2 = ux * ux + uy * uy + uz * uz
     t = ((bx - p[0]) * ux + (by - p[1]) * uy + (bz - p[2]) * uz) / n2 if n2 > 0 else 0.0

@@ -391,10 +391,16 @@ class MovoWall(Transition):
             return ox, oy, False, caps_prev
         if caps_prev is None:
             caps_prev = arm_capsules(*self._fk(q_prev))
-        _, i, c = best
+        gap, i, c = best
+        (p0, p1, _), (q0, q1, r0) = caps[i], caps_prev[i]
+        # Only a sweep into the object pushes it: a part that touched it one substep ago and
+        # went no deeper moves along it or away. (A failed grasp's push can leave the object
+        # inside the arm; had every move from there pushed, the planner would wait there.)
+        was = col.capsule_vertical_cylinder(q0, q1, r0, ox, oy, z0, z1, rad)[0]
+        if was < tol and gap >= was:
+            return ox, oy, False, caps_prev
         # The contacting point of the arm, now and one substep ago: the object moves with it in
         # the table plane.
-        (p0, p1, _), (q0, q1, _) = caps[i], caps_prev[i]
         ux, uy, uz = p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]
         n2 = ux * ux + uy * uy + uz * uz
         t = (
@@ -699,6 +705,7 @@ class MovoWall(Transition):
             moving &= ~hit
             # Pushing, for rows still moving: the deepest contact moves the object with it.
             best_gap = np.full(b, np.inf)
+            was_gap = np.full(b, np.inf)
             dx, dy = np.zeros(b), np.zeros(b)
             reach = o.object_radius
             for (p0, p1, r), (q0, q1, _) in zip(caps, prev_caps):
@@ -725,10 +732,15 @@ class MovoWall(Transition):
                 )
                 before = q0 + s[:, None] * (q1 - q0)
                 better = moving & (gap < tol) & (gap < best_gap)
+                if better.any():  # this part's gap one substep ago (MovoWall._push)
+                    was_gap[better] = col.capsule_vertical_cylinder_batch(
+                        q0[better], q1[better], r, ox[better], oy[better], z0, z1, o.object_radius
+                    )[0]
                 best_gap = np.where(better, gap, best_gap)
                 dx = np.where(better, point[:, 0] - before[:, 0], dx)
                 dy = np.where(better, point[:, 1] - before[:, 1], dy)
-            contact = np.isfinite(best_gap)
+            contact = np.isfinite(best_gap) & ~((was_gap < tol) & (best_gap >= was_gap))
+            dx, dy = np.where(contact, dx, 0.0), np.where(contact, dy, 0.0)
             if boxes and contact.any():  # the object slides until it touches a box
                 nx, ny = clamp_motion_batch(boxes, ox, oy, ox + dx, oy + dy, o.object_radius)
                 ox, oy = np.where(contact, nx, ox), np.where(contact, ny, oy)

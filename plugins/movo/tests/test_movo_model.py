@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from movo_helpers import components, ee_pose, in_front, reach, state
 
+from pyoppt_movo.collision import capsule_vertical_cylinder
 from pyoppt_movo.scene import (
     CLOSE,
     GRASP,
@@ -22,6 +23,7 @@ from pyoppt_movo.scene import (
     WALL_CONFIG,
     WALL_DOWN,
     WALL_UP,
+    arm_capsules,
 )
 from pyoppt_movo.transition import StepInfo
 
@@ -253,6 +255,44 @@ def test_the_arm_pushes_the_object_it_sweeps_into(c):
     assert frames_free, "no arm action pushed an object placed against the fingers"
 
 
+# Issue 16's stall (the map's cell (0.82, -0.26), the ball, seed 1, episode 3): a failed grasp
+# at step 9 pushed the object one cell robot-wards, under the wrist, and the planner waited
+# there to the step limit, every arm move having pushed it. The wall is down.
+INSIDE_THE_ARM = state(
+    object_xy=(0.8088 - 0.08, -0.2336 + 0.08),
+    q=(-0.3046, -1.21, -1.2726, 0.2757, 1.2866, -1.4164),
+    wall=1,
+)
+
+
+def test_only_a_sweep_into_the_object_pushes_it(c):
+    # The spec's push is a sweep into the object. A part of the arm that already touches it
+    # and does not go deeper moves along it or away; one that goes deeper pushes it.
+    tr, rw = c["transition"], c["reward"]
+    s = INSIDE_THE_ARM
+    q = tuple(s[6:12])
+    z0, z1 = tr._obj_z
+    gaps = [
+        capsule_vertical_cylinder(p0, p1, r, s[OX], s[OY], z0, z1, tr.options.object_radius)[0]
+        for p0, p1, r in arm_capsules(*tr._fk(q))
+    ]
+    assert min(gaps) < -0.01  # a centimetre and more inside the arm
+    free, pushing = [], []
+    for a in range(64):
+        n, info = tr.step(s, a, random.Random(a))
+        (pushing if info.pushed else free).append((a, n, info))
+    assert len(free) >= 16 and len(pushing) >= 16
+    for a, n, info in free:  # the object stays, and no collision is charged
+        assert (n[OX], n[OY]) == (s[OX], s[OY])
+        assert rw.reward(s, a, n, info) > -250
+    for a, n, info in pushing:
+        assert math.hypot(n[OX] - s[OX], n[OY] - s[OY]) > 1e-4
+        assert rw.reward(s, a, n, info) <= -50 - 250
+    # coming back in, every joint the other way, is a sweep into it
+    back = [tr.step(n, a ^ 0b111111, random.Random(a))[1].pushed for a, n, _ in free]
+    assert sum(back) >= 0.8 * len(back)
+
+
 def test_table_collisions_stop_the_arm_and_are_penalised(c):
     tr, rw = c["transition"], c["reward"]
     ee, _, _ = ee_pose(RIGHT_START)
@@ -272,7 +312,6 @@ def test_table_collisions_stop_the_arm_and_are_penalised(c):
 
 def _caps(s):
     from pyoppt_movo.robot.kinematics import arm
-    from pyoppt_movo.scene import arm_capsules
 
     return arm_capsules(*arm("right").fk6(s[6:12]))
 
@@ -683,6 +722,7 @@ def test_batched_transition_matches_the_single_state_step():
         state(object_xy=in_front(RIGHT_START, 0.0, -0.08)),
         state(object_xy=(1.05, -0.28), q=q_table),
         state(object_xy=(0.75, -0.25), q=q_wall, wall=1),
+        INSIDE_THE_ARM,
     ]
     states = np.array([c for c in cases for _ in range(64)])
     actions = np.tile(np.arange(64), len(cases))
