@@ -91,7 +91,7 @@ def merge_entries(roots: list[list[tuple[int, int, float]]]) -> list[list]:
             t[1] += n * q
             t[2] += q
             t[3] += 1
-    merged = []
+    merged: list[list] = []
     for a in sorted(acc):
         n, weighted, plain, k = acc[a]
         merged.append([weighted / n if n else plain / k, n, a, {}, 0.0, 0.0])
