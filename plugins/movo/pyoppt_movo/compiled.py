@@ -752,6 +752,17 @@ def _clean_path(q, code, n_values, base, step, ox, oy, win, lo, hi, path, t1):
 
 
 @njit(cache=True)
+def _landing(q, code, n_values, base, step, ox, oy, win, lo, hi, path, t1, tries, left):
+    """What a joint step that lands means to :func:`_search`: 1 it counts (``tries`` 0, or
+    its actions get there as the transition moves the arm), -1 the search gives up (the
+    ``tries``-th that does not), 0 the search goes on; and the tries left."""
+    if tries == 0 or _clean_path(q, code, n_values, base, step, ox, oy, win, lo, hi, path, t1):
+        return 1, left
+    left -= 1
+    return (-1 if left == 0 else 0), left
+
+
+@njit(cache=True)
 def _search(q, t, jac, ox, oy, win, lo, hi, n_values, base, step, s, exact, q1, t1, path, tries):
     """Whether any joint step of ``_lands``' numbering puts the object in the window: every one
     tried exactly with ``exact``, else those a first-order model at ``q`` puts within ``s``
@@ -764,13 +775,10 @@ def _search(q, t, jac, ox, oy, win, lo, hi, n_values, base, step, s, exact, q1, 
     if exact:
         for code in range(n):
             if _lands(q, code, base, n_values, step, ox, oy, win, win[W_MARGIN], lo, hi, q1, t1):
-                if tries == 0:
-                    return True
-                if _clean_path(q, code, n_values, base, step, ox, oy, win, lo, hi, path, t1):
-                    return True
-                left -= 1
-                if left == 0:
-                    return False
+                verdict, left = _landing(q, code, n_values, base, step, ox, oy, win, lo, hi,
+                                         path, t1, tries, left)  # fmt: skip
+                if verdict != 0:
+                    return verdict > 0
         return False
     contrib = np.empty((6, n_values, 5))
     for j in range(6):
@@ -822,13 +830,10 @@ def _search(q, t, jac, ox, oy, win, lo, hi, n_values, base, step, s, exact, q1, 
         for j in range(5, -1, -1):
             code = code * n_values + pick[j]
         if _lands(q, code, base, n_values, step, ox, oy, win, m, lo, hi, q1, t1):
-            if tries == 0:
-                return True
-            if _clean_path(q, code, n_values, base, step, ox, oy, win, lo, hi, path, t1):
-                return True
-            left -= 1
-            if left == 0:
-                return False
+            verdict, left = _landing(q, code, n_values, base, step, ox, oy, win, lo, hi, path,
+                                     t1, tries, left)  # fmt: skip
+            if verdict != 0:
+                return verdict > 0
     return False
 
 
