@@ -752,6 +752,14 @@ def _clean_path(q, code, n_values, base, step, ox, oy, win, lo, hi, path, t1):
 
 
 @njit(cache=True)
+def _scratch(q, ox, oy):
+    """The task values at ``q`` (:func:`_task`), and the work arrays of :func:`_search`."""
+    t = np.empty(5)
+    _task(q, ox, oy, t)
+    return t, np.empty(6), np.empty(5), np.empty((5, 6))
+
+
+@njit(cache=True)
 def _landing(q, code, n_values, base, step, ox, oy, win, lo, hi, path, t1, tries, left):
     """What a joint step that lands means to :func:`_search`: 1 it counts (``tries`` 0, or
     its actions get there as the transition moves the arm), -1 the search gives up (the
@@ -856,13 +864,9 @@ def reach_window(q, ox, oy, win, lo, hi, exact, path, tries):
     touching nothing on the way; beside the object most moves that land sweep a finger into
     it. At most ``tries`` landing moves are simulated for each count. ``tries`` 0: the window
     test alone, and ``path`` is not read."""
-    t = np.empty(5)
-    _task(q, ox, oy, t)
+    t, q1, t1, jac = _scratch(q, ox, oy)
     if _inside(t, win, 0.0):
         return 0
-    q1 = np.empty(6)
-    t1 = np.empty(5)
-    jac = np.empty((5, 6))
     if not exact:
         h = 1e-6
         for j in range(6):
@@ -890,13 +894,9 @@ def actions_to_window(q, ox, oy, win, lo, hi, k_max):
     :func:`reach_window` with ``exact``: without control noise or collisions, the joints
     clipped to their limits once. Slow beyond three (7**6 steps at six): a reference for the
     heuristic's count beyond two, not a part of it."""
-    t = np.empty(5)
-    _task(q, ox, oy, t)
+    t, q1, t1, jac = _scratch(q, ox, oy)
     if _inside(t, win, 0.0):
         return 0
-    q1 = np.empty(6)
-    t1 = np.empty(5)
-    jac = np.empty((5, 6))
     step = 2.0 * win[W_DELTA]
     for k in range(1, k_max + 1):
         # k actions of +-delta make k + 1 values per joint: (2v - k) delta, v = 0..k
