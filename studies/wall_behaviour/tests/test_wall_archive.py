@@ -47,6 +47,8 @@ def test_the_archives_are_there():
         "reach_cpu",
         "reuse_sweep",
         "sweep",
+        "sweep_push",
+        "sweep_push_cpu",
         "third_sweep",
         "wait_cost",
         "wall_cost",
@@ -198,3 +200,42 @@ def test_the_report_s_reach_numbers_are_the_reach_archive_s():
     for p, want in (("0.8", (245, 265)), ("0.5", (223, 265))):
         mine = [r for r in rows if r["model.grasp_probability"] == p]
         assert (sum(r["success"] == "True" for r in mine), len(mine)) == want
+
+
+# The section "After issue 16's push fix" of studies/wall_behaviour/report.md
+C1 = (120, 121)
+C2_TUBE, C2_BALL = (145, 145), (55, 55)
+C3_LATE, C3_PUSH = (24, 155), (20, 33)
+C4 = ((1, (38, 50), (0, 50)), (2, (55, 55), (3, 155)))
+C5 = [(87, 90), (63, 90), (53, 75)]
+
+
+def _success(archive: str, parts: tuple[str, ...], p: str) -> tuple[int, int]:
+    with open(DATA / archive / "results.csv", newline="") as f:
+        rows = [
+            r
+            for r in csv.DictReader(f)
+            if r["status"] == "done"
+            and r["part"] in parts
+            and r["model.grasp_probability"] == p
+        ]
+    return sum(r["success"] == "True" for r in rows), len(rows)
+
+
+def test_the_report_s_push_fix_numbers_are_the_sweep_push_archive_s():
+    """The section "After issue 16's push fix" of studies/wall_behaviour/report.md."""
+    episodes, _skipped = wc.movo_episodes(SweepResults.load(DATA / "sweep_push"))
+    counts = _counter(wc.claim_numbers(episodes))
+    assert counts(1, object_p=0.8, measure="direct_grasp") == C1
+    assert counts(2, object_p=0.8, measure="early_wall") == C2_TUBE
+    assert counts(2, object_p=0.5, measure="early_wall") == C2_BALL
+    assert counts(3, object_p=0.8, measure="late_wall") == C3_LATE
+    assert counts(3, object_p=0.8, measure="wall_after_push_near_edge") == C3_PUSH
+    for col, ball, tube in C4:
+        assert counts(4, object_p=0.5, column=col, measure="wall_before_grasp") == ball
+        assert counts(4, object_p=0.8, column=col, measure="wall_before_grasp") == tube
+    assert _edge_key_cell(episodes) == C5
+    # success over the map: both map seeds and the key cells
+    map_parts = ("map", "map_seed_2", "key_cells")
+    assert _success("sweep_push", map_parts, "0.8") == (254, 265)
+    assert _success("sweep_push", map_parts, "0.5") == (234, 265)
