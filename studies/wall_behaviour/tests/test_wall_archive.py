@@ -210,14 +210,16 @@ C4 = ((1, (38, 50), (0, 50)), (2, (55, 55), (3, 155)))
 C5 = [(87, 90), (63, 90), (53, 75)]
 
 
-def _success(archive: str, parts: tuple[str, ...], p: str) -> tuple[int, int]:
+def _success(archive: str, parts: tuple[str, ...], p: str | None) -> tuple[int, int]:
+    """(grasped, episodes) of the archive's finished episodes in these parts, with grasp
+    probability ``p`` (None: a part without that grid key, the problem file's tube)."""
     with open(DATA / archive / "results.csv", newline="") as f:
         rows = [
             r
             for r in csv.DictReader(f)
             if r["status"] == "done"
             and r["part"] in parts
-            and r["model.grasp_probability"] == p
+            and r.get("model.grasp_probability") == ("" if p is None else p)
         ]
     return sum(r["success"] == "True" for r in rows), len(rows)
 
@@ -239,3 +241,7 @@ def test_the_report_s_push_fix_numbers_are_the_sweep_push_archive_s():
     map_parts = ("map", "map_seed_2", "key_cells")
     assert _success("sweep_push", map_parts, "0.8") == (254, 265)
     assert _success("sweep_push", map_parts, "0.5") == (234, 265)
+    # the held-out starts and the key cells at 0.5 s
+    assert _success("sweep_push_cpu", ("held_out",), None) == (32, 32)
+    assert _success("sweep_push_cpu", ("key_cells",), "0.8") == (45, 45)
+    assert _success("sweep_push_cpu", ("key_cells",), "0.5") == (44, 45)
