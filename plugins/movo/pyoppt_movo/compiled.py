@@ -554,9 +554,9 @@ def push(caps_prev, have_prev, q_prev, caps, ox, oy, prm):
     q = caps_prev[best]
     # A part already in contact one substep ago that did not go deeper does not sweep into
     # the object (MovoWall._push)
-    was = capsule_vertical_cylinder(q[0], q[1], q[2], q[3], q[4], q[5], q[6], ox, oy, z0, z1, rad)[
-        0
-    ]
+    was, _, _, _ = capsule_vertical_cylinder(
+        q[0], q[1], q[2], q[3], q[4], q[5], q[6], ox, oy, z0, z1, rad
+    )
     if was < tol and best_gap >= was:
         return ox, oy, False, caps_prev, have_prev
     ux, uy, uz = p[3] - p[0], p[4] - p[1], p[5] - p[2]
